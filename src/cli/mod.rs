@@ -7,6 +7,12 @@ pub mod spectrum;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod cache;
+mod common;
+mod plan;
+mod run;
+mod validate;
+
 /// Reproducible spectral non-rigid 3D shape retrieval.
 ///
 /// shapeprint computes Laplace spectra, spectral descriptors, encodings and
@@ -26,6 +32,14 @@ pub enum Command {
     Score(score::ScoreArgs),
     /// Smallest eigenpairs of one shape's Laplace operator (LBO or KLBO).
     Spectrum(spectrum::SpectrumArgs),
+    /// Check experiment files without computing (exit 0 valid, 1 invalid, 3 dataset absent).
+    Validate(validate::ValidateArgs),
+    /// Show an experiment's grid and what a run would compute (--explain: and why).
+    Plan(plan::PlanArgs),
+    /// Run an experiment: compute what the cache lacks, write the report.
+    Run(run::RunArgs),
+    /// Inspect and prune the stage cache: ls, du, verify, gc.
+    Cache(cache::CacheArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -37,6 +51,10 @@ pub fn main() -> ExitCode {
         }
         Command::Score(args) => score::run(args),
         Command::Spectrum(args) => spectrum::run(args),
+        Command::Validate(a) => validate::run(a),
+        Command::Plan(a) => plan::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Cache(a) => cache::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,109 @@
+//! `shapeprint run`: compute an experiment and write its report.
+
+use anyhow::Context;
+use clap::Args;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Compute every cell of an experiment's grid (reusing the cache) and write the report
+/// to reports/<experiment>/ (or --out DIR): scores.csv, summary.md, manifest.json, ...
+/// A failed item does not stop the run: the others are computed and cached, the
+/// failures are listed at the end (and in failures.csv) and the exit status is 1.
+/// Results do not depend on --jobs.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Experiment file (TOML).
+    pub file: PathBuf,
+    /// Worker threads (default: the number of cores).
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Stop at the first failed item.
+    #[arg(long)]
+    pub fail_fast: bool,
+    /// Cache directory (default: SHAPEPRINT_CACHE, else ./cache). May be shared by
+    /// concurrent runs and by hosts on a shared file system.
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
+    /// Write the report files directly into DIR (default: reports/<experiment>/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Folder relative dataset paths resolve against (default: SHAPEPRINT_DATA, else the
+    /// experiment file's folder).
+    #[arg(long, value_name = "DIR")]
+    pub data_root: Option<PathBuf>,
+    /// Compute only shard I of N (0 <= I < N) of the per-item stages that need no
+    /// dataset-level input, then exit without a report: for job arrays sharing one
+    /// cache. A later plain run finds the shards' entries cached.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub shard: Option<(usize, usize)>,
+    /// No progress output.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s.split_once('/').ok_or("expected I/N, e.g. 0/4")?;
+    let i: usize = i
+        .trim()
+        .parse()
+        .map_err(|_| "I must be a non-negative integer")?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| "N must be a positive integer")?;
+    if n == 0 || i >= n {
+        return Err(format!("expected 0 <= I < N, got {i}/{n}"));
+    }
+    Ok((i, n))
+}
+
+pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
+    let Some(exp) = super::common::load(&a.file, a.data_root.clone()) else {
+        return Ok(ExitCode::from(1));
+    };
+    if !exp.missing.is_empty() {
+        for m in &exp.missing {
+            eprintln!("error: {m}");
+        }
+        return Ok(ExitCode::from(super::validate::EXIT_MISSING_DATASET));
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("reports").join(&exp.name));
+    let opts = shapeprint::experiment::RunOptions {
+        jobs: a.jobs,
+        fail_fast: a.fail_fast,
+        cache_dir: super::common::cache_dir(a.cache.clone()),
+        out_dir: a.shard.is_none().then_some(out.clone()),
+        shard: a.shard,
+        progress: !a.quiet,
+    };
+    let outcome = shapeprint::experiment::run(&exp, &opts)
+        .with_context(|| format!("running {}", a.file.display()))?;
+    for c in &outcome.corrupt {
+        eprintln!("warning: {c}");
+    }
+    if !outcome.failures.is_empty() {
+        eprintln!("{} failure(s):", outcome.failures.len());
+        for f in &outcome.failures {
+            let file = f
+                .file
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|| format!("dataset {}", f.dataset));
+            eprintln!("  {} [{}]: {}", file, f.stage, f.reason);
+        }
+    }
+    if outcome.aborted {
+        eprintln!("stopped at the first failure (--fail-fast)");
+    }
+    if a.shard.is_none() && !a.quiet {
+        eprintln!("report: {}", out.display());
+    }
+    Ok(if outcome.failures.is_empty() && !outcome.aborted {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

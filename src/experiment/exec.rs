@@ -1,0 +1,525 @@
+//! The executor: computes the needed nodes of a plan stage by stage, per-item nodes
+//! in parallel (rayon), reading what the cache holds, publishing what it computes,
+//! then writes the report files and the manifest.
+//!
+//! Determinism: every value is a pure function of its inputs; dataset-level stages get
+//! their per-item inputs in dataset order; report rows are in cell order. The thread
+//! count therefore changes only the manifest's timings.
+
+use super::cache::{Cache, CacheError, Lookup, Record};
+use super::plan::{self, MissReason, NodeInput, Plan, PlanError};
+use super::schema::Experiment;
+use super::stage::{Ctx, Input, ReportCtx, Scope, Value};
+use crate::io_util::PathError;
+use std::collections::HashMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// Version of `manifest.json`'s layout.
+pub const MANIFEST_SCHEMA_VERSION: u32 = 1;
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Thread-pool size (None: rayon's default, the number of cores).
+    pub jobs: Option<usize>,
+    pub fail_fast: bool,
+    pub cache_dir: PathBuf,
+    /// Report folder (None: nothing is written, e.g. for a shard).
+    pub out_dir: Option<PathBuf>,
+    /// `(i, n)`: compute only per-item nodes of items with index % n == i, then stop.
+    pub shard: Option<(usize, usize)>,
+    /// Draw progress bars / lines on stderr.
+    pub progress: bool,
+}
+
+/// Errors that stop a run (as opposed to per-item failures).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Cache(#[from] CacheError),
+    #[error(transparent)]
+    Path(#[from] PathError),
+    #[error("cannot start a pool of {0} threads: {1}")]
+    Pool(usize, String),
+    #[error("shard {0}/{1}: expected 0 <= I < N")]
+    BadShard(usize, usize),
+}
+
+/// Counters of one stage in one run.
+#[derive(Debug, Clone, Default, serde::Serialize, PartialEq)]
+pub struct StageStats {
+    pub stage: String,
+    /// Entries computed (and published) in this run.
+    pub computed: usize,
+    /// Entries the cache already held (read, or not needed because nothing downstream
+    /// had to be computed).
+    pub cached: usize,
+    pub failed: usize,
+    /// Not computed because an input failed.
+    pub skipped: usize,
+    pub total: usize,
+    pub seconds: f64,
+}
+
+/// One failed node.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Failure {
+    pub stage: String,
+    /// The item's file (per-item stages).
+    pub file: Option<PathBuf>,
+    pub dataset: String,
+    pub reason: String,
+}
+
+/// The result of a run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOutcome {
+    pub stats: Vec<StageStats>,
+    pub failures: Vec<Failure>,
+    /// Corrupt entries found (and recomputed).
+    pub corrupt: Vec<String>,
+    pub aborted: bool,
+    /// Report files written.
+    pub written: Vec<PathBuf>,
+}
+
+impl RunOutcome {
+    pub fn stage(&self, name: &str) -> Option<&StageStats> {
+        self.stats.iter().find(|s| s.stage == name)
+    }
+    pub fn computed_total(&self) -> usize {
+        self.stats.iter().map(|s| s.computed).sum()
+    }
+}
+
+enum Fail {
+    Failed,
+    Skipped,
+    Aborted,
+}
+
+struct Counters {
+    computed: AtomicUsize,
+    cached: AtomicUsize,
+    failed: AtomicUsize,
+    skipped: AtomicUsize,
+}
+
+struct Runner<'a> {
+    exp: &'a Experiment,
+    plan: &'a Plan,
+    cache: &'a Cache,
+    memo: Mutex<HashMap<usize, Value>>,
+    done_bad: Mutex<HashMap<usize, bool>>, // node -> true if failed (false if skipped)
+    computing: Vec<bool>,
+    counters: Vec<Counters>,
+    failures: Mutex<Vec<(usize, Failure)>>,
+    corrupt: Mutex<Vec<String>>,
+    abort: AtomicBool,
+    fail_fast: bool,
+}
+
+impl Runner<'_> {
+    fn obtain(&self, id: usize) -> Result<Value, Fail> {
+        if let Some(v) = self.memo.lock().map(|m| m.get(&id).cloned()).ok().flatten() {
+            return Ok(v);
+        }
+        if let Some(&failed) = self
+            .done_bad
+            .lock()
+            .ok()
+            .and_then(|m| m.get(&id).copied())
+            .as_ref()
+        {
+            return Err(if failed { Fail::Failed } else { Fail::Skipped });
+        }
+        let n = &self.plan.nodes[id];
+        let st = &self.exp.pipeline.stages[n.stage];
+        let c = &self.counters[n.stage];
+        if !self.computing[id] {
+            match self.cache.get(st.name(), st.version(), &n.key) {
+                Lookup::Hit(bytes) => match st.decode(&bytes) {
+                    Ok(v) => {
+                        c.cached.fetch_add(1, Ordering::Relaxed);
+                        if let Ok(mut m) = self.memo.lock() {
+                            m.insert(id, v.clone());
+                        }
+                        return Ok(v);
+                    }
+                    Err(e) => self.note_corrupt(id, &format!("undecodable payload: {e}")),
+                },
+                Lookup::Corrupt(cr) => self.note_corrupt(id, &cr.to_string()),
+                Lookup::Missing => {}
+            }
+        }
+        if self.abort.load(Ordering::Relaxed) {
+            return Err(Fail::Aborted);
+        }
+        // Inputs.
+        let mut inputs = Vec::with_capacity(n.inputs.len());
+        for inp in &n.inputs {
+            let r = match inp {
+                NodeInput::One(i) => self.obtain(*i).map(Input::One),
+                NodeInput::All(v) => {
+                    let mut all = Vec::with_capacity(v.len());
+                    let mut err = None;
+                    for i in v {
+                        match self.obtain(*i) {
+                            Ok(x) => all.push(x),
+                            Err(e) => {
+                                err = Some(e);
+                                break;
+                            }
+                        }
+                    }
+                    match err {
+                        None => Ok(Input::All(all)),
+                        Some(e) => Err(e),
+                    }
+                }
+            };
+            match r {
+                Ok(x) => inputs.push(x),
+                Err(Fail::Aborted) => return Err(Fail::Aborted),
+                Err(_) => {
+                    c.skipped.fetch_add(1, Ordering::Relaxed);
+                    if let Ok(mut m) = self.done_bad.lock() {
+                        m.insert(id, false);
+                    }
+                    return Err(Fail::Skipped);
+                }
+            }
+        }
+        let ds = &self.plan.datasets[n.dataset];
+        let item = n.item.map(|i| &ds.items[i]);
+        let ctx = Ctx {
+            dataset: ds,
+            item,
+            seed: n.seed,
+            inputs: &inputs,
+        };
+        let params = &self.exp.cells[n.cell].params[n.stage];
+        let result = st.compute(&params.0, &ctx).and_then(|v| {
+            let bytes = st.encode(&v)?;
+            self.cache
+                .put(st.name(), st.version(), &n.key, &bytes)
+                .map_err(|e| format!("cannot write the cache entry: {e}"))?;
+            let rec = Record {
+                stage: st.name().to_string(),
+                algorithm_version: st.version(),
+                key: n.key.hex(),
+                params: params.1.clone(),
+                inputs: n.input_keys.clone(),
+            };
+            // The index only explains misses: failing to write it loses no result.
+            let _ = self.cache.write_record(&n.identity, &rec);
+            Ok(v)
+        });
+        match result {
+            Ok(v) => {
+                c.computed.fetch_add(1, Ordering::Relaxed);
+                if let Ok(mut m) = self.memo.lock() {
+                    m.insert(id, v.clone());
+                }
+                Ok(v)
+            }
+            Err(reason) => {
+                c.failed.fetch_add(1, Ordering::Relaxed);
+                if self.fail_fast {
+                    self.abort.store(true, Ordering::Relaxed);
+                }
+                if let Ok(mut m) = self.done_bad.lock() {
+                    m.insert(id, true);
+                }
+                if let Ok(mut f) = self.failures.lock() {
+                    f.push((
+                        id,
+                        Failure {
+                            stage: st.name().to_string(),
+                            file: item.map(|i| i.path.clone()),
+                            dataset: ds.name.clone(),
+                            reason,
+                        },
+                    ));
+                }
+                Err(Fail::Failed)
+            }
+        }
+    }
+
+    fn note_corrupt(&self, id: usize, why: &str) {
+        let n = &self.plan.nodes[id];
+        let st = &self.exp.pipeline.stages[n.stage];
+        let msg = format!(
+            "{}: corrupt cache entry, recomputing: {why}",
+            self.cache.entry_path(st.name(), &n.key).display()
+        );
+        if let Ok(mut c) = self.corrupt.lock() {
+            c.push(msg);
+        }
+    }
+}
+
+fn progress_bar(show: bool, total: usize, name: &str) -> indicatif::ProgressBar {
+    if !show || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new(total as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{prefix:>12} [{bar:30}] {pos}/{len} {msg} ETA {eta}",
+    ) {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb.set_prefix(name.to_string());
+    pb
+}
+
+/// Run an experiment.
+pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> {
+    if let Some((i, n)) = opts.shard
+        && (n == 0 || i >= n)
+    {
+        return Err(RunError::BadShard(i, n));
+    }
+    let plan = plan::build(exp)?;
+    let cache = Cache::open(&opts.cache_dir)?;
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = opts.jobs {
+        pool = pool.num_threads(j.max(1));
+    }
+    let pool = pool
+        .build()
+        .map_err(|e| RunError::Pool(opts.jobs.unwrap_or(0), e.to_string()))?;
+
+    let nn = plan.nodes.len();
+    let stages = &exp.pipeline.stages;
+    let finals = exp.pipeline.finals();
+    let in_shard = |id: usize| -> bool {
+        let n = &plan.nodes[id];
+        match opts.shard {
+            None => true,
+            Some((i, k)) => {
+                stages[n.stage].scope() == Scope::Item
+                    && n.item_only
+                    && n.item.is_some_and(|it| it % k == i)
+            }
+        }
+    };
+    let mut want = vec![false; nn];
+    let mut load = vec![false; nn];
+    for (id, n) in plan.nodes.iter().enumerate() {
+        if opts.shard.is_some() {
+            want[id] = in_shard(id);
+        } else if finals.contains(&n.stage) {
+            want[id] = true;
+            load[id] = true;
+        }
+    }
+    let present: Vec<bool> = plan
+        .nodes
+        .iter()
+        .map(|n| cache.contains(stages[n.stage].name(), &n.key))
+        .collect();
+    let mut computing = vec![false; nn];
+    for id in (0..nn).rev() {
+        if (want[id] || load[id]) && !present[id] {
+            computing[id] = true;
+            for inp in &plan.nodes[id].inputs {
+                match inp {
+                    NodeInput::One(i) => load[*i] = true,
+                    NodeInput::All(v) => v.iter().for_each(|i| load[*i] = true),
+                }
+            }
+        }
+    }
+    let runner = Runner {
+        exp,
+        plan: &plan,
+        cache: &cache,
+        memo: Mutex::new(HashMap::new()),
+        done_bad: Mutex::new(HashMap::new()),
+        computing,
+        counters: (0..stages.len())
+            .map(|_| Counters {
+                computed: AtomicUsize::new(0),
+                cached: AtomicUsize::new(0),
+                failed: AtomicUsize::new(0),
+                skipped: AtomicUsize::new(0),
+            })
+            .collect(),
+        failures: Mutex::new(Vec::new()),
+        corrupt: Mutex::new(Vec::new()),
+        abort: AtomicBool::new(false),
+        fail_fast: opts.fail_fast,
+    };
+    // Last stage consuming each stage (to free values).
+    let mut last_consumer = vec![0usize; stages.len()];
+    for (s, st) in stages.iter().enumerate() {
+        for n in st.inputs() {
+            if let Some(i) = exp.pipeline.stage_index(n) {
+                last_consumer[i] = last_consumer[i].max(s);
+            }
+        }
+    }
+    let mut stats = Vec::new();
+    for (s, st) in stages.iter().enumerate() {
+        let ids: Vec<usize> = plan.by_stage[s]
+            .iter()
+            .copied()
+            .filter(|&id| in_shard(id))
+            .collect();
+        if opts.shard.is_some() && ids.is_empty() {
+            continue;
+        }
+        let work: Vec<usize> = ids
+            .iter()
+            .copied()
+            .filter(|&id| load[id] || want[id] && !present[id])
+            .collect();
+        let idle = ids.len() - work.len();
+        let t0 = Instant::now();
+        let pb = progress_bar(opts.progress, ids.len(), st.name());
+        pb.set_position(idle as u64);
+        let c = &runner.counters[s];
+        let update = |pb: &indicatif::ProgressBar| {
+            pb.set_message(format!(
+                "cached {} computed {}",
+                c.cached.load(Ordering::Relaxed) + idle,
+                c.computed.load(Ordering::Relaxed)
+            ));
+        };
+        update(&pb);
+        pool.install(|| {
+            use rayon::prelude::*;
+            work.par_iter().for_each(|&id| {
+                // Nodes already obtained as inputs of a recomputation are not recounted.
+                let _ = runner.obtain(id);
+                pb.inc(1);
+                update(&pb);
+            });
+        });
+        pb.finish_and_clear();
+        let secs = t0.elapsed().as_secs_f64();
+        let computed = c.computed.load(Ordering::Relaxed);
+        let failed = c.failed.load(Ordering::Relaxed);
+        let skipped = c.skipped.load(Ordering::Relaxed);
+        let cached = ids.len().saturating_sub(computed + failed + skipped);
+        let line = StageStats {
+            stage: st.name().to_string(),
+            computed,
+            cached,
+            failed,
+            skipped,
+            total: ids.len(),
+            seconds: secs,
+        };
+        if opts.progress {
+            let msg = format!(
+                "{:>12}: {} total, {} cached, {} computed, {} failed, {} skipped, {:.2} s",
+                line.stage, line.total, line.cached, line.computed, line.failed, line.skipped, secs
+            );
+            eprintln!("{msg}");
+        }
+        stats.push(line);
+        // Free values no later stage reads (finals stay for the report).
+        if let Ok(mut m) = runner.memo.lock() {
+            m.retain(|id, _| {
+                let t = plan.nodes[*id].stage;
+                finals.contains(&t) || last_consumer[t] > s
+            });
+        }
+        if runner.abort.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+    // A stage's entries can also be computed later, as inputs of a downstream node whose
+    // cached entry turned out corrupt: take the final counters.
+    for line in &mut stats {
+        if let Some(s) = exp.pipeline.stage_index(&line.stage) {
+            let c = &runner.counters[s];
+            line.computed = c.computed.load(Ordering::Relaxed);
+            line.failed = c.failed.load(Ordering::Relaxed);
+            line.skipped = c.skipped.load(Ordering::Relaxed);
+            line.cached = line
+                .total
+                .saturating_sub(line.computed + line.failed + line.skipped);
+        }
+    }
+    let aborted = runner.abort.load(Ordering::Relaxed);
+    let mut failures = runner.failures.into_inner().unwrap_or_default();
+    failures.sort_by_key(|(id, _)| *id);
+    let failures: Vec<Failure> = failures.into_iter().map(|(_, f)| f).collect();
+    let corrupt = runner.corrupt.into_inner().unwrap_or_default();
+    let memo = runner.memo.into_inner().unwrap_or_default();
+    let mut outcome = RunOutcome {
+        stats,
+        failures,
+        corrupt,
+        aborted,
+        written: Vec::new(),
+    };
+    if opts.shard.is_none()
+        && let Some(out) = &opts.out_dir
+    {
+        outcome.written = super::report::write(exp, &plan, &memo, &outcome, opts, out)?;
+    }
+    Ok(outcome)
+}
+
+/// Plan only: every node with its status, for `plan` / `plan --explain`.
+pub fn explain(
+    exp: &Experiment,
+    cache_dir: &Path,
+    verify: bool,
+) -> Result<(Plan, Vec<plan::Status>), RunError> {
+    let plan = plan::build(exp)?;
+    let cache = Cache::existing(cache_dir);
+    let st = (0..plan.nodes.len())
+        .map(|id| plan::status(exp, &plan, &cache, id, verify))
+        .collect();
+    Ok((plan, st))
+}
+
+/// Every (stage, key) an experiment reaches (for `cache gc`).
+pub fn reachable(exp: &Experiment) -> Result<Vec<(String, super::cache::Key)>, RunError> {
+    let plan = plan::build(exp)?;
+    Ok(plan
+        .nodes
+        .iter()
+        .map(|n| (exp.pipeline.stages[n.stage].name().to_string(), n.key))
+        .collect())
+}
+
+/// Unused helper kept for symmetry with `plan::corrupt`.
+pub fn describe_miss(m: &MissReason) -> String {
+    m.to_string()
+}
+
+/// The values of a cell's final stages, with the report context.
+pub(crate) fn final_values<'m>(
+    exp: &Experiment,
+    plan: &Plan,
+    memo: &'m HashMap<usize, Value>,
+    cell: usize,
+) -> Option<Vec<(usize, &'m Value)>> {
+    let mut out = Vec::new();
+    for s in exp.pipeline.finals() {
+        for id in &plan.cell_nodes[cell][s] {
+            out.push((s, memo.get(id)?));
+        }
+    }
+    Some(out)
+}
+
+pub(crate) fn report_ctx<'a>(plan: &'a Plan, exp: &Experiment, cell: usize) -> ReportCtx<'a> {
+    ReportCtx {
+        dataset: &plan.datasets[exp.cells[cell].dataset],
+        cell,
+    }
+}

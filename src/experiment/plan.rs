@@ -1,0 +1,415 @@
+//! The stage graph of an experiment: one node per (stage, item) or (stage, cell),
+//! deduplicated by cache key so shared prefixes of the grid are computed once. Keys are
+//! computed from parameters and source-file bytes only, without computing anything.
+
+use super::cache::{Cache, Corruption, Key, KeyBuilder, Lookup};
+use super::schema::Experiment;
+use super::stage::{DATASET, DatasetInfo, ItemSource, SOURCE, Scope};
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+/// Errors building the plan (reading the dataset).
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Io(#[from] crate::io_util::PathError),
+    #[error("dataset `{dataset}`: folder {folder} does not exist")]
+    MissingDataset { dataset: String, folder: PathBuf },
+    #[error("dataset `{dataset}`: folder {folder} holds no item with extension {extensions}")]
+    EmptyDataset {
+        dataset: String,
+        folder: PathBuf,
+        extensions: String,
+    },
+    #[error("dataset `{dataset}`: built-in dataset `{builtin}` is not available in this build")]
+    NoBuiltin { dataset: String, builtin: String },
+}
+
+/// A node's inputs (stage inputs only; pseudo-inputs are in the key).
+#[derive(Debug, Clone)]
+pub enum NodeInput {
+    One(usize),
+    All(Vec<usize>),
+}
+
+/// One unit of work.
+#[derive(Debug, Clone)]
+pub struct Node {
+    pub stage: usize,
+    pub key: Key,
+    pub dataset: usize,
+    pub item: Option<usize>,
+    /// The first cell that reached this node (its parameters are this node's).
+    pub cell: usize,
+    pub seed: u64,
+    pub inputs: Vec<NodeInput>,
+    /// (input name, key) for the index record.
+    pub input_keys: Vec<(String, String)>,
+    /// Stable name of the node across edits of non-axis parameters.
+    pub identity: String,
+    /// Whether every transitive input is per-item (sharding computes only these).
+    pub item_only: bool,
+}
+
+/// The graph of an experiment.
+pub struct Plan {
+    pub datasets: Vec<DatasetInfo>,
+    pub nodes: Vec<Node>,
+    /// Node ids per stage, in creation order (cells, then items).
+    pub by_stage: Vec<Vec<usize>>,
+    /// Per cell, per stage: the node ids it uses.
+    pub cell_nodes: Vec<Vec<Vec<usize>>>,
+}
+
+fn hash_file(p: &std::path::Path) -> Result<String, crate::io_util::PathError> {
+    let bytes = std::fs::read(p).map_err(|e| crate::io_util::PathError::new(p, e))?;
+    Ok(blake3::hash(&bytes).to_hex().to_string())
+}
+
+/// List and hash a dataset's items.
+pub fn dataset_info(exp: &Experiment, index: usize) -> Result<DatasetInfo, PlanError> {
+    let spec = &exp.datasets[index];
+    let Some(folder) = &spec.folder else {
+        return Err(PlanError::NoBuiltin {
+            dataset: spec.name.clone(),
+            builtin: spec.builtin.clone().unwrap_or_default(),
+        });
+    };
+    if !folder.is_dir() {
+        return Err(PlanError::MissingDataset {
+            dataset: spec.name.clone(),
+            folder: folder.clone(),
+        });
+    }
+    let exts = exp.pipeline.item_extensions;
+    let rd = std::fs::read_dir(folder).map_err(|e| crate::io_util::PathError::new(folder, e))?;
+    let mut paths: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| {
+            p.is_file()
+                && p.extension()
+                    .map(|x| exts.contains(&x.to_string_lossy().to_lowercase().as_str()))
+                    .unwrap_or(false)
+        })
+        .collect();
+    paths.sort();
+    if let Some(l) = spec.limit {
+        paths.truncate(l);
+    }
+    if paths.is_empty() {
+        return Err(PlanError::EmptyDataset {
+            dataset: spec.name.clone(),
+            folder: folder.clone(),
+            extensions: exts.join(", "),
+        });
+    }
+    let mut items = Vec::with_capacity(paths.len());
+    let mut kb = KeyBuilder::new("dataset");
+    for (i, p) in paths.into_iter().enumerate() {
+        let content_key = hash_file(&p)?;
+        kb.bytes(content_key.as_bytes());
+        items.push(ItemSource {
+            index: i,
+            name: p
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            path: p,
+            content_key,
+        });
+    }
+    for f in [&spec.classes, &spec.poses] {
+        match f {
+            Some(p) => kb.bytes(hash_file(p)?.as_bytes()),
+            None => kb.bytes(b"-"),
+        };
+    }
+    Ok(DatasetInfo {
+        name: spec.name.clone(),
+        root: folder.clone(),
+        items,
+        classes: spec.classes.clone(),
+        poses: spec.poses.clone(),
+        key: kb.finish().hex(),
+    })
+}
+
+/// Build the graph.
+pub fn build(exp: &Experiment) -> Result<Plan, PlanError> {
+    let datasets: Vec<DatasetInfo> = (0..exp.datasets.len())
+        .map(|i| dataset_info(exp, i))
+        .collect::<Result<_, _>>()?;
+    let stages = &exp.pipeline.stages;
+    let ns = stages.len();
+    // Input stage indices per stage, and transitive properties.
+    let input_idx: Vec<Vec<Option<usize>>> = stages
+        .iter()
+        .map(|s| {
+            s.inputs()
+                .iter()
+                .map(|n| exp.pipeline.stage_index(n))
+                .collect()
+        })
+        .collect();
+    let mut sections: Vec<Vec<&str>> = vec![Vec::new(); ns];
+    let mut seeded = vec![false; ns];
+    let mut item_only = vec![false; ns];
+    for s in 0..ns {
+        let mut secs = vec![stages[s].section()];
+        let mut seed = stages[s].uses_seed();
+        let mut only = stages[s].scope() == Scope::Item;
+        for i in input_idx[s].iter().flatten() {
+            for x in &sections[*i] {
+                if !secs.contains(x) {
+                    secs.push(*x);
+                }
+            }
+            seed |= seeded[*i];
+            only &= item_only[*i];
+        }
+        sections[s] = secs;
+        seeded[s] = seed;
+        item_only[s] = only;
+    }
+
+    let mut nodes: Vec<Node> = Vec::new();
+    let mut by_key: HashMap<Key, usize> = HashMap::new();
+    let mut by_stage: Vec<Vec<usize>> = vec![Vec::new(); ns];
+    let mut cell_nodes = Vec::with_capacity(exp.cells.len());
+    for (ci, cell) in exp.cells.iter().enumerate() {
+        let ds = &datasets[cell.dataset];
+        let nitems = ds.items.len();
+        // Per stage: node ids (one per item, or one).
+        let mut ids: Vec<Vec<usize>> = vec![Vec::new(); ns];
+        for s in 0..ns {
+            let st = &stages[s];
+            let params_bytes = serde_json::to_vec(&cell.params[s].1).unwrap_or_default();
+            let axis_part: String = cell
+                .axis_values
+                .iter()
+                .filter(|(a, _)| {
+                    (a == "experiment.seed" && seeded[s])
+                        || a.split('.')
+                            .next()
+                            .is_some_and(|sec| sections[s].contains(&sec))
+                })
+                .map(|(a, v)| format!("{a}={v};"))
+                .collect();
+            let per_item = st.scope() == Scope::Item;
+            let count = if per_item { nitems } else { 1 };
+            for it in 0..count {
+                let mut kb = KeyBuilder::new("node");
+                kb.bytes(st.name().as_bytes())
+                    .u64(st.version() as u64)
+                    .bytes(&params_bytes);
+                if st.uses_seed() {
+                    kb.u64(cell.seed);
+                }
+                let mut inputs = Vec::new();
+                let mut input_keys = Vec::new();
+                for (n, idx) in st.inputs().iter().zip(&input_idx[s]) {
+                    match (*n, idx) {
+                        (SOURCE, _) => {
+                            let k = if per_item {
+                                ds.items[it].content_key.clone()
+                            } else {
+                                ds.key.clone()
+                            };
+                            kb.bytes(k.as_bytes());
+                            input_keys.push((n.to_string(), k));
+                        }
+                        (DATASET, _) => {
+                            kb.bytes(ds.key.as_bytes());
+                            input_keys.push((n.to_string(), ds.key.clone()));
+                        }
+                        (_, Some(i)) => {
+                            let src = &ids[*i];
+                            let inp = if stages[*i].scope() == Scope::Item && per_item {
+                                NodeInput::One(src[it])
+                            } else if stages[*i].scope() == Scope::Item {
+                                NodeInput::All(src.clone())
+                            } else {
+                                NodeInput::One(src[0])
+                            };
+                            let k = match &inp {
+                                NodeInput::One(id) => nodes[*id].key,
+                                NodeInput::All(v) => {
+                                    let mut h = KeyBuilder::new("all");
+                                    for id in v {
+                                        h.bytes(&nodes[*id].key.0);
+                                    }
+                                    h.finish()
+                                }
+                            };
+                            kb.bytes(&k.0);
+                            input_keys.push((n.to_string(), k.hex()));
+                            inputs.push(inp);
+                        }
+                        (_, None) => {}
+                    }
+                }
+                let key = kb.finish();
+                let id = match by_key.get(&key) {
+                    Some(&id) => id,
+                    None => {
+                        let item_name = if per_item {
+                            ds.items[it].name.as_str()
+                        } else {
+                            "*"
+                        };
+                        let id = nodes.len();
+                        nodes.push(Node {
+                            stage: s,
+                            key,
+                            dataset: cell.dataset,
+                            item: per_item.then_some(it),
+                            cell: ci,
+                            seed: cell.seed,
+                            inputs,
+                            input_keys,
+                            identity: format!(
+                                "{}\u{0}{}\u{0}{}\u{0}{}\u{0}{}",
+                                exp.name,
+                                ds.name,
+                                st.name(),
+                                item_name,
+                                axis_part
+                            ),
+                            item_only: item_only[s],
+                        });
+                        by_key.insert(key, id);
+                        by_stage[s].push(id);
+                        id
+                    }
+                };
+                ids[s].push(id);
+            }
+        }
+        cell_nodes.push(ids);
+    }
+    Ok(Plan {
+        datasets,
+        nodes,
+        by_stage,
+        cell_nodes,
+    })
+}
+
+/// Why a node must be computed.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub enum MissReason {
+    /// Never computed (for this node identity), or evicted.
+    NotCached,
+    /// A parameter differs from the last computation (key path, e.g. `descriptor.samples`).
+    ParamsChanged { key: String },
+    /// An input's key differs (an upstream change or a changed source file).
+    InputChanged { input: String },
+    /// The stage's algorithm version changed.
+    AlgorithmVersion { from: u32, to: u32 },
+    /// The entry exists but failed verification.
+    CorruptEntry { reason: String },
+}
+
+impl std::fmt::Display for MissReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MissReason::NotCached => write!(f, "not cached"),
+            MissReason::ParamsChanged { key } => write!(f, "parameter {key} changed"),
+            MissReason::InputChanged { input } => write!(f, "input {input} changed"),
+            MissReason::AlgorithmVersion { from, to } => {
+                write!(f, "algorithm version changed from {from} to {to}")
+            }
+            MissReason::CorruptEntry { reason } => write!(f, "corrupt entry ({reason})"),
+        }
+    }
+}
+
+/// A node's cache status.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Status {
+    Cached,
+    Miss(MissReason),
+}
+
+/// The first differing key path between two JSON parameter objects.
+fn first_difference(prefix: &str, a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
+    match (a, b) {
+        (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let p = format!("{prefix}.{k}");
+                match (x.get(k), y.get(k)) {
+                    (Some(u), Some(v)) => {
+                        if let Some(d) = first_difference(&p, u, v) {
+                            return Some(d);
+                        }
+                    }
+                    _ => return Some(p),
+                }
+            }
+            None
+        }
+        _ if a == b => None,
+        _ => Some(prefix.to_string()),
+    }
+}
+
+/// The cache status of a node; with `verify`, cached entries are read and checked.
+pub fn status(exp: &Experiment, plan: &Plan, cache: &Cache, id: usize, verify: bool) -> Status {
+    let n = &plan.nodes[id];
+    let st = &exp.pipeline.stages[n.stage];
+    if verify {
+        match cache.get(st.name(), st.version(), &n.key) {
+            Lookup::Hit(_) => return Status::Cached,
+            Lookup::Corrupt(c) => {
+                return Status::Miss(MissReason::CorruptEntry {
+                    reason: c.to_string(),
+                });
+            }
+            Lookup::Missing => {}
+        }
+    } else if cache.contains(st.name(), &n.key) {
+        return Status::Cached;
+    }
+    Status::Miss(miss_reason(exp, plan, cache, id))
+}
+
+/// Compare a missing node with the index record of its identity.
+pub fn miss_reason(exp: &Experiment, plan: &Plan, cache: &Cache, id: usize) -> MissReason {
+    let n = &plan.nodes[id];
+    let st = &exp.pipeline.stages[n.stage];
+    let Some(rec) = cache.read_record(st.name(), &n.identity) else {
+        return MissReason::NotCached;
+    };
+    if rec.algorithm_version != st.version() {
+        return MissReason::AlgorithmVersion {
+            from: rec.algorithm_version,
+            to: st.version(),
+        };
+    }
+    let params = &exp.cells[n.cell].params[n.stage].1;
+    if let Some(k) = first_difference(st.section(), &rec.params, params) {
+        return MissReason::ParamsChanged { key: k };
+    }
+    for (name, key) in &n.input_keys {
+        match rec.inputs.iter().find(|(m, _)| m == name) {
+            Some((_, k)) if k == key => {}
+            _ => {
+                return MissReason::InputChanged {
+                    input: name.clone(),
+                };
+            }
+        }
+    }
+    MissReason::NotCached
+}
+
+/// Corruption as a miss reason (for the executor).
+pub fn corrupt(c: &Corruption) -> MissReason {
+    MissReason::CorruptEntry {
+        reason: c.to_string(),
+    }
+}

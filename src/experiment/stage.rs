@@ -1,0 +1,389 @@
+//! The stage abstraction: one pure step of the pipeline, its parameters, its cache
+//! identity and its value's (de)serialisation.
+//!
+//! A stage is a type implementing [`Stage`]; the engine sees it through the
+//! object-safe [`DynStage`], which a blanket impl provides. Adding a stage is one small
+//! file implementing `Stage` plus one line in a [`Pipeline`] list (see
+//! `pipelines.rs`).
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::any::Any;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// A computed value, type-erased (each stage downcasts to its own types).
+pub type Value = Arc<dyn Any + Send + Sync>;
+
+/// Whether a stage runs once per item (shape) or once per dataset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scope {
+    /// One node per item; nodes of one stage run in parallel across items.
+    Item,
+    /// One node per grid cell (deduplicated by key), after all its inputs.
+    Dataset,
+}
+
+/// Which keys of its section a stage takes as parameters.
+#[derive(Debug, Clone, Copy)]
+pub enum Claim {
+    /// Exactly these keys (absent ones take the struct's defaults).
+    Keys(&'static [&'static str]),
+    /// Every key of the section not claimed by another stage's `Keys`.
+    Rest,
+    /// No parameters at all.
+    Nothing,
+}
+
+/// Pseudo-input: the item's source file (keyed by its bytes).
+pub const SOURCE: &str = "@source";
+/// Pseudo-input: the dataset's class / pose files and the list of item keys.
+pub const DATASET: &str = "@dataset";
+
+/// One item (shape file) of a dataset.
+#[derive(Debug, Clone)]
+pub struct ItemSource {
+    /// Position in the dataset (sorted by file name).
+    pub index: usize,
+    /// File name without folder, as printed in reports.
+    pub name: String,
+    pub path: PathBuf,
+    /// blake3 of the file's bytes (hex).
+    pub content_key: String,
+}
+
+/// The dataset as the stages see it.
+#[derive(Debug, Clone)]
+pub struct DatasetInfo {
+    pub name: String,
+    pub root: PathBuf,
+    pub items: Vec<ItemSource>,
+    pub classes: Option<PathBuf>,
+    pub poses: Option<PathBuf>,
+    /// blake3 over the items' keys, the class and pose files' bytes (hex).
+    pub key: String,
+}
+
+/// What a stage's `compute` gets besides its parameters.
+pub struct Ctx<'a> {
+    pub dataset: &'a DatasetInfo,
+    /// The item for item-scoped stages.
+    pub item: Option<&'a ItemSource>,
+    /// The grid cell's seed (an axis when `experiment.seed` is a list).
+    pub seed: u64,
+    /// The inputs, in the order of `Stage::INPUTS` (pseudo-inputs excluded).
+    pub inputs: &'a [Input],
+}
+
+/// One input as delivered to `compute`.
+#[derive(Clone)]
+pub enum Input {
+    /// The value of an item-scoped input for this item, or of a dataset-scoped input.
+    One(Value),
+    /// All items' values of an item-scoped input, in dataset order (for dataset stages).
+    All(Vec<Value>),
+}
+
+impl Ctx<'_> {
+    /// Input `i` as a single value of type `T`.
+    pub fn one<T: 'static>(&self, i: usize) -> Result<&T, String> {
+        match self.inputs.get(i) {
+            Some(Input::One(v)) => v
+                .downcast_ref::<T>()
+                .ok_or_else(|| format!("input {i} has an unexpected type")),
+            _ => Err(format!("input {i} is not a single value")),
+        }
+    }
+
+    /// Input `i` as all items' values of type `T`, in dataset order.
+    pub fn all<T: 'static>(&self, i: usize) -> Result<Vec<&T>, String> {
+        match self.inputs.get(i) {
+            Some(Input::All(vs)) => vs
+                .iter()
+                .map(|v| {
+                    v.downcast_ref::<T>()
+                        .ok_or_else(|| format!("input {i} has an unexpected type"))
+                })
+                .collect(),
+            _ => Err(format!("input {i} is not a per-item list")),
+        }
+    }
+}
+
+/// An impossible parameter value: the key (relative to the stage's section) and what
+/// was expected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamError {
+    pub key: String,
+    pub expected: String,
+}
+
+impl ParamError {
+    pub fn new(key: impl Into<String>, expected: impl Into<String>) -> Self {
+        ParamError {
+            key: key.into(),
+            expected: expected.into(),
+        }
+    }
+}
+
+/// Files and score columns a final stage contributes to the report.
+#[derive(Debug, Clone, Default)]
+pub struct CellReport {
+    /// Columns of this cell's row in `scores.csv`, after the parameter columns.
+    pub columns: Vec<(String, String)>,
+    /// Extra files, relative to the report folder (e.g. `matrices/cell-3.txt`).
+    pub files: Vec<(String, Vec<u8>)>,
+}
+
+/// A pure pipeline step. See the module docs for how to add one.
+pub trait Stage: Send + Sync + 'static {
+    /// Stage name: directory under `cache/`, key in the manifest.
+    const NAME: &'static str;
+    /// Bump on any change to the stage's mathematics or value encoding: it invalidates
+    /// exactly this stage's entries and everything downstream.
+    const ALGORITHM_VERSION: u32;
+    const SCOPE: Scope;
+    /// The experiment section the parameters come from (e.g. `"descriptor"`).
+    const SECTION: &'static str;
+    const CLAIM: Claim;
+    /// Earlier stages (by name) or the pseudo-inputs [`SOURCE`], [`DATASET`].
+    const INPUTS: &'static [&'static str];
+    /// Whether the grid cell's seed enters the key and the computation.
+    const USES_SEED: bool = false;
+
+    /// Parameters, deserialised from the section (`#[serde(deny_unknown_fields,
+    /// default)]` recommended).
+    type Params: Serialize + DeserializeOwned + Send + Sync + 'static;
+    type Output: Send + Sync + 'static;
+
+    /// Reject impossible values (non-positive counts, ...).
+    fn check(_params: &Self::Params) -> Result<(), ParamError> {
+        Ok(())
+    }
+
+    fn compute(params: &Self::Params, ctx: &Ctx<'_>) -> Result<Self::Output, String>;
+
+    /// Serialise a value for the cache (postcard, or raw little-endian arrays).
+    fn encode(value: &Self::Output) -> Vec<u8>;
+    fn decode(bytes: &[u8]) -> Result<Self::Output, String>;
+
+    /// What a cell's final value contributes to the report (final stages only).
+    fn report(_value: &Self::Output, _ctx: &ReportCtx<'_>) -> CellReport {
+        CellReport::default()
+    }
+}
+
+/// What `Stage::report` knows about the cell.
+pub struct ReportCtx<'a> {
+    pub dataset: &'a DatasetInfo,
+    /// The cell's number in `scores.csv`.
+    pub cell: usize,
+}
+
+/// Typed-erased parameters of one stage in one cell.
+pub type DynParams = Arc<dyn Any + Send + Sync>;
+
+/// The object-safe view of a [`Stage`] the engine works with.
+pub trait DynStage: Send + Sync {
+    fn name(&self) -> &'static str;
+    fn version(&self) -> u32;
+    fn scope(&self) -> Scope;
+    fn section(&self) -> &'static str;
+    fn claim(&self) -> Claim;
+    fn inputs(&self) -> &'static [&'static str];
+    fn uses_seed(&self) -> bool;
+    /// Deserialise and check the parameters; returns them with their canonical JSON.
+    fn parse(
+        &self,
+        table: toml::Spanned<toml::de::DeValue<'static>>,
+    ) -> Result<(DynParams, serde_json::Value), ParseParamsError>;
+    fn compute(&self, params: &DynParams, ctx: &Ctx<'_>) -> Result<Value, String>;
+    fn encode(&self, value: &Value) -> Result<Vec<u8>, String>;
+    fn decode(&self, bytes: &[u8]) -> Result<Value, String>;
+    fn report(&self, value: &Value, ctx: &ReportCtx<'_>) -> CellReport;
+}
+
+/// Why a stage's parameter table was rejected.
+#[derive(Debug)]
+pub enum ParseParamsError {
+    /// From the deserialiser: message and span in the experiment file.
+    Serde(toml::de::Error),
+    /// From `Stage::check`.
+    Check(ParamError),
+}
+
+/// Wraps a `Stage` type as a `DynStage` object.
+pub struct Erased<S: Stage>(std::marker::PhantomData<S>);
+
+impl<S: Stage> Erased<S> {
+    pub fn boxed() -> Box<dyn DynStage> {
+        Box::new(Erased::<S>(std::marker::PhantomData))
+    }
+}
+
+impl<S: Stage> DynStage for Erased<S> {
+    fn name(&self) -> &'static str {
+        S::NAME
+    }
+    fn version(&self) -> u32 {
+        S::ALGORITHM_VERSION
+    }
+    fn scope(&self) -> Scope {
+        S::SCOPE
+    }
+    fn section(&self) -> &'static str {
+        S::SECTION
+    }
+    fn claim(&self) -> Claim {
+        S::CLAIM
+    }
+    fn inputs(&self) -> &'static [&'static str] {
+        S::INPUTS
+    }
+    fn uses_seed(&self) -> bool {
+        S::USES_SEED
+    }
+    fn parse(
+        &self,
+        table: toml::Spanned<toml::de::DeValue<'static>>,
+    ) -> Result<(DynParams, serde_json::Value), ParseParamsError> {
+        let de = toml::de::ValueDeserializer::from(table);
+        let p: S::Params = serde::Deserialize::deserialize(de).map_err(ParseParamsError::Serde)?;
+        S::check(&p).map_err(ParseParamsError::Check)?;
+        let json = serde_json::to_value(&p).map_err(|e| {
+            ParseParamsError::Check(ParamError::new(
+                "",
+                format!("serialisable parameters ({e})"),
+            ))
+        })?;
+        Ok((Arc::new(p), json))
+    }
+    fn compute(&self, params: &DynParams, ctx: &Ctx<'_>) -> Result<Value, String> {
+        let p = params
+            .downcast_ref::<S::Params>()
+            .ok_or("internal: parameters of another stage")?;
+        Ok(Arc::new(S::compute(p, ctx)?))
+    }
+    fn encode(&self, value: &Value) -> Result<Vec<u8>, String> {
+        let v = value
+            .downcast_ref::<S::Output>()
+            .ok_or("internal: value of another stage")?;
+        Ok(S::encode(v))
+    }
+    fn decode(&self, bytes: &[u8]) -> Result<Value, String> {
+        Ok(Arc::new(S::decode(bytes)?))
+    }
+    fn report(&self, value: &Value, ctx: &ReportCtx<'_>) -> CellReport {
+        match value.downcast_ref::<S::Output>() {
+            Some(v) => S::report(v, ctx),
+            None => CellReport::default(),
+        }
+    }
+}
+
+/// An ordered list of stages (each one's inputs come earlier) and the sections an
+/// experiment for it may have.
+pub struct Pipeline {
+    pub name: &'static str,
+    pub stages: Vec<Box<dyn DynStage>>,
+    /// File extensions (lower case, no dot) of the dataset's items.
+    pub item_extensions: &'static [&'static str],
+}
+
+impl Pipeline {
+    pub fn stage_index(&self, name: &str) -> Option<usize> {
+        self.stages.iter().position(|s| s.name() == name)
+    }
+
+    /// Sections any stage reads.
+    pub fn sections(&self) -> Vec<&'static str> {
+        let mut v: Vec<&'static str> = Vec::new();
+        for s in &self.stages {
+            if !v.contains(&s.section()) {
+                v.push(s.section());
+            }
+        }
+        v
+    }
+
+    /// The stages that no other stage consumes: their values are a cell's results.
+    pub fn finals(&self) -> Vec<usize> {
+        (0..self.stages.len())
+            .filter(|&i| {
+                let n = self.stages[i].name();
+                !self.stages.iter().any(|s| s.inputs().contains(&n))
+            })
+            .collect()
+    }
+}
+
+/// Helpers for stages' value encodings.
+pub mod codec {
+    /// Raw little-endian f64s.
+    pub fn f64s_to_le(xs: &[f64]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(8 * xs.len());
+        for x in xs {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out
+    }
+
+    /// Inverse of [`f64s_to_le`].
+    pub fn f64s_from_le(bytes: &[u8]) -> Result<Vec<f64>, String> {
+        if !bytes.len().is_multiple_of(8) {
+            return Err(format!(
+                "{} bytes is not a whole number of f64",
+                bytes.len()
+            ));
+        }
+        Ok(bytes
+            .chunks_exact(8)
+            .map(|c| {
+                let mut a = [0u8; 8];
+                a.copy_from_slice(c);
+                f64::from_le_bytes(a)
+            })
+            .collect())
+    }
+
+    /// A dense row-major matrix: rows, cols (u64 LE) then the f64s.
+    pub fn matrix_to_le(rows: usize, cols: usize, data: &[f64]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(16 + 8 * data.len());
+        out.extend_from_slice(&(rows as u64).to_le_bytes());
+        out.extend_from_slice(&(cols as u64).to_le_bytes());
+        out.extend_from_slice(&f64s_to_le(data));
+        out
+    }
+
+    /// Inverse of [`matrix_to_le`]: (rows, cols, row-major data).
+    pub fn matrix_from_le(bytes: &[u8]) -> Result<(usize, usize, Vec<f64>), String> {
+        if bytes.len() < 16 {
+            return Err("matrix header truncated".into());
+        }
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&bytes[0..8]);
+        let rows = u64::from_le_bytes(a) as usize;
+        a.copy_from_slice(&bytes[8..16]);
+        let cols = u64::from_le_bytes(a) as usize;
+        let data = f64s_from_le(&bytes[16..])?;
+        if rows.checked_mul(cols) != Some(data.len()) {
+            return Err(format!("{rows}×{cols} matrix with {} values", data.len()));
+        }
+        Ok((rows, cols, data))
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+        #[test]
+        fn matrix_roundtrip_and_rejects_bad_sizes() {
+            let b = matrix_to_le(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, -0.0]);
+            let (r, c, d) = matrix_from_le(&b).unwrap();
+            assert_eq!((r, c), (2, 3));
+            assert_eq!(d[5].to_bits(), (-0.0f64).to_bits());
+            assert!(matrix_from_le(&b[..b.len() - 8]).is_err());
+            assert!(f64s_from_le(&[0u8; 7]).is_err());
+        }
+    }
+}
