@@ -16,6 +16,7 @@ pub mod exec;
 pub mod pipelines;
 pub mod plan;
 pub mod report;
+pub mod retrieval;
 pub mod schema;
 pub mod stage;
 pub mod synthetic;

@@ -30,11 +30,25 @@ pub fn by_name(name: &str) -> Option<Pipeline> {
 }
 
 /// The retrieval pipeline: load → operator → spectrum → descriptor → dictionary →
-/// encoding → distance → evaluation, as far as the stages exist in this build.
+/// encoding → distance → score (`retrieval/`).
 fn retrieval() -> Pipeline {
+    use super::retrieval::{
+        descriptor::DescriptorStage, dictionary::DictionaryStage, distance::DistanceStage,
+        encoding::EncodingStage, load::Load, operator::Operator, score::ScoreStage,
+        spectrum::SpectrumStage,
+    };
     Pipeline {
         name: "retrieval",
-        stages: vec![],
+        stages: vec![
+            Erased::<Load>::boxed(),
+            Erased::<Operator>::boxed(),
+            Erased::<SpectrumStage>::boxed(),
+            Erased::<DescriptorStage>::boxed(),
+            Erased::<DictionaryStage>::boxed(),
+            Erased::<EncodingStage>::boxed(),
+            Erased::<DistanceStage>::boxed(),
+            Erased::<ScoreStage>::boxed(),
+        ],
         item_extensions: &["off", "obj", "ply"],
     }
 }

@@ -66,6 +66,62 @@ fn hash_file(p: &std::path::Path) -> Result<String, crate::io_util::PathError> {
     Ok(blake3::hash(&bytes).to_hex().to_string())
 }
 
+/// One piece of a file name for natural ordering: text, or a number compared by value.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub enum NamePart {
+    Text(String),
+    /// (value, digit count): `T01` and `T1` stay distinct and ordered.
+    Number(u128, usize),
+}
+
+/// Natural ordering key of a file name: runs of digits compare by value.
+pub fn natural_key(name: &str) -> Vec<NamePart> {
+    let mut out = Vec::new();
+    let mut text = String::new();
+    let mut digits = String::new();
+    for ch in name.chars() {
+        if ch.is_ascii_digit() {
+            if !text.is_empty() {
+                out.push(NamePart::Text(std::mem::take(&mut text)));
+            }
+            digits.push(ch);
+        } else {
+            if !digits.is_empty() {
+                out.push(number_part(&std::mem::take(&mut digits)));
+            }
+            text.push(ch);
+        }
+    }
+    if !digits.is_empty() {
+        out.push(number_part(&digits));
+    }
+    if !text.is_empty() {
+        out.push(NamePart::Text(text));
+    }
+    out
+}
+
+fn number_part(digits: &str) -> NamePart {
+    // More than 38 digits: compare such runs as text (still a total order).
+    match digits.parse::<u128>() {
+        Ok(v) => NamePart::Number(v, digits.len()),
+        Err(_) => NamePart::Text(digits.to_string()),
+    }
+}
+
+/// The model id of a shape file: the last run of digits in its stem (`T12.off` → 12,
+/// `tr_reg_007.ply` → 7), as PSB class files name models.
+pub fn model_id(path: &std::path::Path) -> Option<u64> {
+    let stem = path.file_stem()?.to_string_lossy();
+    let bytes = stem.as_bytes();
+    let end = bytes.iter().rposition(|b| b.is_ascii_digit())? + 1;
+    let start = bytes[..end]
+        .iter()
+        .rposition(|b| !b.is_ascii_digit())
+        .map_or(0, |i| i + 1);
+    stem[start..end].parse().ok()
+}
+
 /// List and hash a dataset's items.
 pub fn dataset_info(exp: &Experiment, index: usize) -> Result<DatasetInfo, PlanError> {
     let spec = &exp.datasets[index];
@@ -93,7 +149,15 @@ pub fn dataset_info(exp: &Experiment, index: usize) -> Result<DatasetInfo, PlanE
                     .unwrap_or(false)
         })
         .collect();
-    paths.sort();
+    // Natural order (`T2` before `T10`), so that numbered files (SHREC's `T0.off` …
+    // `T199.off`) come in model-id order, which "the first N models" refers to.
+    paths.sort_by_cached_key(|p| {
+        natural_key(
+            &p.file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        )
+    });
     if let Some(l) = spec.limit {
         paths.truncate(l);
     }
@@ -115,6 +179,7 @@ pub fn dataset_info(exp: &Experiment, index: usize) -> Result<DatasetInfo, PlanE
                 .file_name()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default(),
+            model: model_id(&p),
             path: p,
             content_key,
         });
@@ -157,6 +222,13 @@ pub fn build(exp: &Experiment) -> Result<Plan, PlanError> {
     let mut item_only = vec![false; ns];
     for s in 0..ns {
         let mut secs = vec![stages[s].section()];
+        for peek in stages[s].peeks() {
+            if let Some(sec) = peek.split('.').next()
+                && !secs.contains(&sec)
+            {
+                secs.push(sec);
+            }
+        }
         let mut seed = stages[s].uses_seed();
         let mut only = stages[s].scope() == Scope::Item;
         for i in input_idx[s].iter().flatten() {
@@ -411,5 +483,32 @@ pub fn miss_reason(exp: &Experiment, plan: &Plan, cache: &Cache, id: usize) -> M
 pub fn corrupt(c: &Corruption) -> MissReason {
     MissReason::CorruptEntry {
         reason: c.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn natural_order_puts_numbers_in_value_order() {
+        let mut names = vec!["T10.off", "T2.off", "T1.off", "T100.off", "T0.off", "a.off"];
+        names.sort_by_key(|n| natural_key(n));
+        assert_eq!(
+            names,
+            ["T0.off", "T1.off", "T2.off", "T10.off", "T100.off", "a.off"]
+        );
+        let mut padded = vec!["item10.txt", "item02.txt", "item01.txt"];
+        padded.sort_by_key(|n| natural_key(n));
+        assert_eq!(padded, ["item01.txt", "item02.txt", "item10.txt"]);
+    }
+
+    #[test]
+    fn model_ids_are_the_last_digit_run_of_the_stem() {
+        use std::path::Path;
+        assert_eq!(model_id(Path::new("/d/T12.off")), Some(12));
+        assert_eq!(model_id(Path::new("tr_reg_007.ply")), Some(7));
+        assert_eq!(model_id(Path::new("b3x.off")), Some(3));
+        assert_eq!(model_id(Path::new("dog.off")), None);
     }
 }

@@ -5,7 +5,7 @@
 use super::exec::{MANIFEST_SCHEMA_VERSION, RunOptions, RunOutcome, final_values, report_ctx};
 use super::plan::Plan;
 use super::schema::Experiment;
-use super::stage::Value;
+use super::stage::{SummaryCell, Value};
 use crate::io_util::{self, PathError};
 use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
@@ -55,14 +55,21 @@ struct Table {
 }
 
 fn table_of(rows: &[Vec<(String, String)>]) -> Table {
+    table_with_last(rows, &[])
+}
+
+/// As [`table_of`], with the columns named in `last` after all others (result columns
+/// after every parameter column, whichever cell introduced a parameter).
+fn table_with_last(rows: &[Vec<(String, String)>], last: &[String]) -> Table {
     let mut header: Vec<String> = Vec::new();
     for r in rows {
         for (k, _) in r {
-            if !header.contains(k) {
+            if !header.contains(k) && !last.contains(k) {
                 header.push(k.clone());
             }
         }
     }
+    header.extend(last.iter().cloned());
     let rows = rows
         .iter()
         .map(|r| {
@@ -219,7 +226,40 @@ pub fn write(
         params_only.push(pcols);
         rows.push(row);
     }
-    let scores = table_of(&rows);
+    // Summaries over all cells of a dataset (per final stage), in a folder named after
+    // the dataset when the experiment has several.
+    for s in exp.pipeline.finals() {
+        let st = &exp.pipeline.stages[s];
+        for (di, ds) in plan.datasets.iter().enumerate() {
+            let cells: Vec<SummaryCell<'_, Value>> = (0..exp.cells.len())
+                .filter(|&ci| exp.cells[ci].dataset == di)
+                .filter_map(|ci| {
+                    let id = plan.cell_nodes[ci][s].first()?;
+                    Some(SummaryCell {
+                        cell: ci,
+                        dataset: ds,
+                        axis_values: &exp.cells[ci].axis_values,
+                        value: memo.get(id)?,
+                    })
+                })
+                .collect();
+            if cells.is_empty() {
+                continue;
+            }
+            for (name, bytes) in st.summarize(&cells) {
+                let name = if plan.datasets.len() > 1 {
+                    format!("{}/{name}", ds.name)
+                } else {
+                    name
+                };
+                if let Some(rel) = safe_relative(&name) {
+                    put(&rel, &bytes)?;
+                }
+            }
+        }
+    }
+
+    let scores = table_with_last(&rows, &result_names);
     put(
         Path::new("scores.csv"),
         &csv_bytes(&scores).map_err(|e| PathError::new(out.join("scores.csv"), e))?,
@@ -261,7 +301,10 @@ pub fn write(
     ));
     let best: HashMap<usize, f64> = res_cols
         .iter()
-        .filter(|&&i| !scores.header[i].to_lowercase().contains("ci"))
+        .filter(|&&i| {
+            let h = scores.header[i].to_lowercase();
+            !(h.contains("ci") || h.ends_with("_lo") || h.ends_with("_hi"))
+        })
         .filter_map(|&i| {
             scores
                 .rows

@@ -1035,6 +1035,24 @@ fn parse_all(
                     t.insert(k.clone(), v.clone());
                 }
             }
+            for peek in st.peeks() {
+                let mut parts = peek.splitn(2, '.');
+                let (Some(sec), Some(key)) = (parts.next(), parts.next()) else {
+                    continue;
+                };
+                let value = rc
+                    .sections
+                    .get(sec)
+                    .and_then(as_table)
+                    .and_then(|other| get_path(other, &key.split('.').collect::<Vec<_>>()))
+                    .cloned();
+                if let Some(v) = value {
+                    t.insert(
+                        Spanned::new(v.span(), std::borrow::Cow::Owned(peek.to_string())),
+                        v,
+                    );
+                }
+            }
             let table = make_table(t.clone(), span.clone());
             match st.parse(table) {
                 Ok(p) => params.push(p),
@@ -1058,11 +1076,12 @@ fn parse_all(
                     let got = get_path(&t, &path)
                         .map(|v| format!("got {}, ", raw_to_json(v)))
                         .unwrap_or_default();
-                    cx.key_error(
-                        vspan,
-                        &key,
-                        format!("impossible value: {got}expected {}", pe.expected),
-                    );
+                    let message = if pe.complete {
+                        pe.expected.clone()
+                    } else {
+                        format!("impossible value: {got}expected {}", pe.expected)
+                    };
+                    cx.key_error(vspan, &key, message);
                     ok = false;
                 }
             }

@@ -48,6 +48,9 @@ pub struct ItemSource {
     /// File name without folder, as printed in reports.
     pub name: String,
     pub path: PathBuf,
+    /// The model id the class file uses for it: the last run of digits in the file
+    /// stem (`T12.off` → 12), if any.
+    pub model: Option<u64>,
     /// blake3 of the file's bytes (hex).
     pub content_key: String,
 }
@@ -116,13 +119,26 @@ impl Ctx<'_> {
 pub struct ParamError {
     pub key: String,
     pub expected: String,
+    /// `expected` is a complete message (from a library validation), shown as is.
+    pub complete: bool,
 }
 
 impl ParamError {
+    /// "impossible value: got <value>, expected <expected>".
     pub fn new(key: impl Into<String>, expected: impl Into<String>) -> Self {
         ParamError {
             key: key.into(),
             expected: expected.into(),
+            complete: false,
+        }
+    }
+
+    /// A library's own message about the value at `key` (which names its field).
+    pub fn message(key: impl Into<String>, message: impl Into<String>) -> Self {
+        ParamError {
+            key: key.into(),
+            expected: message.into(),
+            complete: true,
         }
     }
 }
@@ -151,6 +167,11 @@ pub trait Stage: Send + Sync + 'static {
     const INPUTS: &'static [&'static str];
     /// Whether the grid cell's seed enters the key and the computation.
     const USES_SEED: bool = false;
+    /// Keys of other sections this stage also reads (`"encoding.kind"`): each value is
+    /// copied into the stage's parameter table under that literal dotted key, so it
+    /// enters the stage's canonical parameters (and key) like its own keys. The dictionary
+    /// reads the encoding's kind this way to fit the kind of dictionary it needs.
+    const PEEKS: &'static [&'static str] = &[];
 
     /// Parameters, deserialised from the section (`#[serde(deny_unknown_fields,
     /// default)]` recommended).
@@ -172,6 +193,22 @@ pub trait Stage: Send + Sync + 'static {
     fn report(_value: &Self::Output, _ctx: &ReportCtx<'_>) -> CellReport {
         CellReport::default()
     }
+
+    /// Files summarising all cells' final values of one dataset together (final stages
+    /// only): e.g. per-class tables and PR curves over every cell. Names are relative
+    /// to the report folder.
+    fn summarize(_cells: &[SummaryCell<'_, Self::Output>]) -> Vec<(String, Vec<u8>)> {
+        Vec::new()
+    }
+}
+
+/// One cell's final value, for [`Stage::summarize`].
+pub struct SummaryCell<'a, T> {
+    pub cell: usize,
+    pub dataset: &'a DatasetInfo,
+    /// The cell's values on the experiment's axes (key path, value), in axis order.
+    pub axis_values: &'a [(String, serde_json::Value)],
+    pub value: &'a T,
 }
 
 /// What `Stage::report` knows about the cell.
@@ -193,6 +230,7 @@ pub trait DynStage: Send + Sync {
     fn claim(&self) -> Claim;
     fn inputs(&self) -> &'static [&'static str];
     fn uses_seed(&self) -> bool;
+    fn peeks(&self) -> &'static [&'static str];
     /// Deserialise and check the parameters; returns them with their canonical JSON.
     fn parse(
         &self,
@@ -202,6 +240,7 @@ pub trait DynStage: Send + Sync {
     fn encode(&self, value: &Value) -> Result<Vec<u8>, String>;
     fn decode(&self, bytes: &[u8]) -> Result<Value, String>;
     fn report(&self, value: &Value, ctx: &ReportCtx<'_>) -> CellReport;
+    fn summarize(&self, cells: &[SummaryCell<'_, Value>]) -> Vec<(String, Vec<u8>)>;
 }
 
 /// Why a stage's parameter table was rejected.
@@ -244,6 +283,9 @@ impl<S: Stage> DynStage for Erased<S> {
     fn uses_seed(&self) -> bool {
         S::USES_SEED
     }
+    fn peeks(&self) -> &'static [&'static str] {
+        S::PEEKS
+    }
     fn parse(
         &self,
         table: toml::Spanned<toml::de::DeValue<'static>>,
@@ -279,6 +321,20 @@ impl<S: Stage> DynStage for Erased<S> {
             Some(v) => S::report(v, ctx),
             None => CellReport::default(),
         }
+    }
+    fn summarize(&self, cells: &[SummaryCell<'_, Value>]) -> Vec<(String, Vec<u8>)> {
+        let typed: Vec<SummaryCell<'_, S::Output>> = cells
+            .iter()
+            .filter_map(|c| {
+                c.value.downcast_ref::<S::Output>().map(|v| SummaryCell {
+                    cell: c.cell,
+                    dataset: c.dataset,
+                    axis_values: c.axis_values,
+                    value: v,
+                })
+            })
+            .collect();
+        S::summarize(&typed)
     }
 }
 

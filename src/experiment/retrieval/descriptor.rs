@@ -1,0 +1,148 @@
+//! `descriptor` (per shape): a spectral signature per vertex (T × D), then the curvature
+//! shift (eq. 4.1) and optionally the log normalisation (7.3): `descriptor::DescriptorParams`.
+//!
+//! `[descriptor]`: `kind` (required) = `"shapedna"` | `"gps"` | `"hks"` | `"sihks"` |
+//! `"wks"` | `"iwks"`; the options of each kind in a table of its name (`iwks = {
+//! variance = 5.0 }`, `docs/descriptors.md`); `shift = { enabled, m, mean }` (default on,
+//! m = 0.3); `log_normalization = { enabled, ... }` (default off).
+
+use super::codec::{Reader, Writer};
+use super::operator::OperatorValue;
+use super::{options_json, tagged, untag};
+use crate::descriptor::Descriptor;
+use crate::descriptor::{
+    DescriptorKind, DescriptorParams, GpsParams, HksParams, IwksParams, LogNormParams,
+    ShapeDnaParams, ShiftParams, SiHksParams, WksParams,
+};
+use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use crate::spectrum::Spectrum;
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum DescriptorName {
+    Shapedna,
+    Gps,
+    Hks,
+    Sihks,
+    Wks,
+    Iwks,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DescriptorSection {
+    kind: DescriptorName,
+    #[serde(default)]
+    shapedna: Option<ShapeDnaParams>,
+    #[serde(default)]
+    gps: Option<GpsParams>,
+    #[serde(default)]
+    hks: Option<HksParams>,
+    #[serde(default)]
+    sihks: Option<SiHksParams>,
+    #[serde(default)]
+    wks: Option<WksParams>,
+    #[serde(default)]
+    iwks: Option<IwksParams>,
+    #[serde(default)]
+    shift: ShiftParams,
+    #[serde(default)]
+    log_normalization: LogNormParams,
+}
+
+/// The descriptor stage's parameters: the library's [`DescriptorParams`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DescriptorStageParams(pub DescriptorParams);
+
+impl Default for DescriptorStageParams {
+    fn default() -> Self {
+        DescriptorStageParams(DescriptorParams::new(DescriptorKind::Hks(
+            HksParams::default(),
+        )))
+    }
+}
+
+impl<'de> Deserialize<'de> for DescriptorStageParams {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = DescriptorSection::deserialize(d)?;
+        let (name, options) = match s.kind {
+            DescriptorName::Shapedna => ("shapedna", options_json(&s.shapedna)),
+            DescriptorName::Gps => ("gps", options_json(&s.gps)),
+            DescriptorName::Hks => ("hks", options_json(&s.hks)),
+            DescriptorName::Sihks => ("sihks", options_json(&s.sihks)),
+            DescriptorName::Wks => ("wks", options_json(&s.wks)),
+            DescriptorName::Iwks => ("iwks", options_json(&s.iwks)),
+        };
+        let signature: DescriptorKind = tagged(name, options).map_err(serde::de::Error::custom)?;
+        Ok(DescriptorStageParams(DescriptorParams {
+            signature,
+            shift: s.shift,
+            log_normalization: s.log_normalization,
+        }))
+    }
+}
+
+impl Serialize for DescriptorStageParams {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (kind, fields) = untag(&self.0.signature);
+        let mut m = serde_json::Map::new();
+        m.insert("kind".into(), serde_json::Value::String(kind.clone()));
+        m.insert(kind, fields);
+        m.insert(
+            "shift".into(),
+            serde_json::to_value(&self.0.shift).map_err(serde::ser::Error::custom)?,
+        );
+        m.insert(
+            "log_normalization".into(),
+            serde_json::to_value(&self.0.log_normalization).map_err(serde::ser::Error::custom)?,
+        );
+        serde_json::Value::Object(m).serialize(s)
+    }
+}
+
+pub struct DescriptorStage;
+
+impl Stage for DescriptorStage {
+    const NAME: &'static str = "descriptor";
+    const ALGORITHM_VERSION: u32 = 1;
+    const SCOPE: Scope = Scope::Item;
+    const SECTION: &'static str = "descriptor";
+    const CLAIM: Claim = Claim::Rest;
+    const INPUTS: &'static [&'static str] = &["spectrum", "operator"];
+    type Params = DescriptorStageParams;
+    type Output = Mat<f64>;
+
+    fn check(p: &DescriptorStageParams) -> Result<(), ParamError> {
+        p.0.signature
+            .validate()
+            .map_err(|e| ParamError::message(untag(&p.0.signature).0, e.to_string()))?;
+        p.0.shift
+            .validate()
+            .map_err(|e| ParamError::message("shift", e.to_string()))?;
+        p.0.log_normalization
+            .validate()
+            .map_err(|e| ParamError::message("log_normalization", e.to_string()))
+    }
+
+    fn compute(p: &DescriptorStageParams, ctx: &Ctx<'_>) -> Result<Mat<f64>, String> {
+        let spectrum = ctx.one::<Spectrum>(0)?;
+        let op = ctx.one::<OperatorValue>(1)?;
+        p.0.compute(spectrum, Some(&op.k1), &op.operator.mass)
+            .map_err(|e| e.to_string())
+    }
+
+    fn encode(v: &Mat<f64>) -> Vec<u8> {
+        let mut w = Writer::default();
+        w.mat(v);
+        w.finish()
+    }
+
+    fn decode(b: &[u8]) -> Result<Mat<f64>, String> {
+        let mut r = Reader::new(b);
+        let m = r.mat()?;
+        r.end()?;
+        Ok(m)
+    }
+}

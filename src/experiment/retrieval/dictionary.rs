@@ -1,0 +1,176 @@
+//! `dictionary` (per dataset and seed): a k-means codebook or a diagonal GMM fitted to
+//! the descriptors of the training models (thesis 4.2.2: K = 38 on the first 29 models).
+//!
+//! The kind follows the encoding (`vq`, `bof`, `llc` need k-means; `fisher`,
+//! `super-vector` a GMM): the stage reads `encoding.kind`. `[dictionary]`: `size` (K,
+//! default 38), `training = { models = 29 | [ids...], max_points_per_model }`, and the
+//! options of each kind: `gmm = { max_iter, tol, variance_floor, ... }`, `kmeans = {
+//! max_iter, tol, local_trials }`. The cell's seed drives the k-means++ initialisation
+//! and the subsampling.
+
+use super::{postcard_bytes, postcard_value};
+use crate::dictionary::{
+    DictionaryModel, DictionaryParams, GmmParams, KMeansParams, TrainingParams, select_training,
+};
+use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use faer::{Mat, MatRef};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct DictionarySection {
+    size: usize,
+    training: TrainingParams,
+    gmm: Option<GmmParams>,
+    kmeans: Option<KMeansParams>,
+    /// Copied from `[encoding] kind` (see `Stage::PEEKS`).
+    #[serde(rename = "encoding.kind")]
+    encoding_kind: Option<toml::Value>,
+}
+
+impl Default for DictionarySection {
+    fn default() -> Self {
+        DictionarySection {
+            size: 38,
+            training: TrainingParams::default(),
+            gmm: None,
+            kmeans: None,
+            encoding_kind: None,
+        }
+    }
+}
+
+/// The dictionary stage's parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DictionaryStageParams {
+    pub size: usize,
+    pub model: DictionaryParams,
+    pub training: TrainingParams,
+}
+
+impl Default for DictionaryStageParams {
+    fn default() -> Self {
+        DictionaryStageParams {
+            size: 38,
+            model: DictionaryParams::default(),
+            training: TrainingParams::default(),
+        }
+    }
+}
+
+/// The dictionary kind an encoding needs.
+pub fn kind_for_encoding(encoding: Option<&str>) -> &'static str {
+    match encoding {
+        Some("vq" | "bof" | "llc") => "kmeans",
+        _ => "gmm",
+    }
+}
+
+impl<'de> Deserialize<'de> for DictionaryStageParams {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let s = DictionarySection::deserialize(d)?;
+        let enc = s.encoding_kind.as_ref().and_then(|v| v.as_str());
+        let model = match kind_for_encoding(enc) {
+            "kmeans" => {
+                let mut p = s.kmeans.unwrap_or_default();
+                if p.k != KMeansParams::default().k && p.k != s.size {
+                    return Err(D::Error::custom(format!(
+                        "kmeans.k = {} conflicts with size = {}: set the number of codewords with `size`",
+                        p.k, s.size
+                    )));
+                }
+                p.k = s.size;
+                DictionaryParams::KMeans(p)
+            }
+            _ => {
+                let mut p = s.gmm.unwrap_or_default();
+                if p.components != GmmParams::default().components && p.components != s.size {
+                    return Err(D::Error::custom(format!(
+                        "gmm.components = {} conflicts with size = {}: set the number of components with `size`",
+                        p.components, s.size
+                    )));
+                }
+                p.components = s.size;
+                DictionaryParams::Gmm(p)
+            }
+        };
+        Ok(DictionaryStageParams {
+            size: s.size,
+            model,
+            training: s.training,
+        })
+    }
+}
+
+impl Serialize for DictionaryStageParams {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (kind, fields) = super::untag(&self.model);
+        let mut m = serde_json::Map::new();
+        m.insert("kind".into(), serde_json::Value::String(kind.clone()));
+        m.insert("size".into(), serde_json::Value::from(self.size));
+        m.insert(kind, fields);
+        m.insert(
+            "training".into(),
+            serde_json::to_value(&self.training).map_err(serde::ser::Error::custom)?,
+        );
+        serde_json::Value::Object(m).serialize(s)
+    }
+}
+
+pub struct DictionaryStage;
+
+impl Stage for DictionaryStage {
+    const NAME: &'static str = "dictionary";
+    const ALGORITHM_VERSION: u32 = 1;
+    const SCOPE: Scope = Scope::Dataset;
+    const SECTION: &'static str = "dictionary";
+    const CLAIM: Claim = Claim::Rest;
+    const INPUTS: &'static [&'static str] = &["descriptor"];
+    const USES_SEED: bool = true;
+    const PEEKS: &'static [&'static str] = &["encoding.kind"];
+    type Params = DictionaryStageParams;
+    type Output = DictionaryModel;
+
+    fn check(p: &DictionaryStageParams) -> Result<(), ParamError> {
+        if p.size == 0 {
+            return Err(ParamError::new("size", "at least 1 codeword / component"));
+        }
+        p.training
+            .validate()
+            .map_err(|e| ParamError::message("training", e.to_string()))?;
+        p.model
+            .validate()
+            .map_err(|e| ParamError::message(super::untag(&p.model).0, e.to_string()))
+    }
+
+    fn compute(p: &DictionaryStageParams, ctx: &Ctx<'_>) -> Result<DictionaryModel, String> {
+        let descriptors: Vec<&Mat<f64>> = ctx.all::<Mat<f64>>(0)?;
+        let views: Vec<MatRef<'_, f64>> = descriptors.iter().map(|m| m.as_ref()).collect();
+        let (data, weights) =
+            select_training(&views, None, &p.training, ctx.seed).map_err(|e| {
+                format!(
+                    "dictionary training set ({} shapes in the dataset): {e}",
+                    views.len()
+                )
+            })?;
+        if data.nrows() < p.size {
+            return Err(format!(
+                "dictionary.size = {} but the training set has only {} descriptors",
+                p.size,
+                data.nrows()
+            ));
+        }
+        p.model
+            .fit(data.as_ref(), weights.as_deref(), ctx.seed)
+            .map_err(|e| format!("dictionary fit: {e}"))
+    }
+
+    fn encode(v: &DictionaryModel) -> Vec<u8> {
+        postcard_bytes(v)
+    }
+
+    fn decode(b: &[u8]) -> Result<DictionaryModel, String> {
+        postcard_value(b)
+    }
+}

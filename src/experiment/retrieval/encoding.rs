@@ -1,0 +1,116 @@
+//! `encoding` (per shape): one vector per shape from its descriptors and the dataset's
+//! dictionary (thesis 2.3, 4.2): `encoding::EncodingParams`.
+//!
+//! `[encoding]`: `kind` = `"fisher"` (default) | `"super-vector"` | `"vq"` | `"bof"` |
+//! `"llc"`, and the options of each kind in a table of its name (`fisher = { normalise
+//! = { power = true, l2 = true } }`, `docs/encodings.md`). The kernel-codebook BoF is
+//! area-weighted (eq. 2.25–2.26: the vertex areas A weight each descriptor); the other
+//! encodings average over vertices as the thesis defines them.
+
+use super::operator::OperatorValue;
+use super::{options_json, tagged, untag};
+use crate::dictionary::DictionaryModel;
+use crate::encoding::{
+    BofParams, Encoding, EncodingParams, FisherParams, LlcParams, SuperVectorParams, VqParams,
+};
+use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage, codec};
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+enum EncodingName {
+    #[default]
+    Fisher,
+    SuperVector,
+    Vq,
+    Bof,
+    Llc,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct EncodingSection {
+    kind: EncodingName,
+    fisher: Option<FisherParams>,
+    #[serde(rename = "super-vector")]
+    super_vector: Option<SuperVectorParams>,
+    vq: Option<VqParams>,
+    bof: Option<BofParams>,
+    llc: Option<LlcParams>,
+}
+
+/// The encoding stage's parameters: the library's [`EncodingParams`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EncodingStageParams(pub EncodingParams);
+
+impl<'de> Deserialize<'de> for EncodingStageParams {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = EncodingSection::deserialize(d)?;
+        let (name, options) = match s.kind {
+            EncodingName::Fisher => ("fisher", options_json(&s.fisher)),
+            EncodingName::SuperVector => ("super-vector", options_json(&s.super_vector)),
+            EncodingName::Vq => ("vq", options_json(&s.vq)),
+            EncodingName::Bof => ("bof", options_json(&s.bof)),
+            EncodingName::Llc => ("llc", options_json(&s.llc)),
+        };
+        tagged(name, options)
+            .map(EncodingStageParams)
+            .map_err(serde::de::Error::custom)
+    }
+}
+
+impl Serialize for EncodingStageParams {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (kind, fields) = untag(&self.0);
+        let mut m = serde_json::Map::new();
+        m.insert("kind".into(), serde_json::Value::String(kind.clone()));
+        m.insert(kind, fields);
+        serde_json::Value::Object(m).serialize(s)
+    }
+}
+
+pub struct EncodingStage;
+
+impl Stage for EncodingStage {
+    const NAME: &'static str = "encoding";
+    const ALGORITHM_VERSION: u32 = 1;
+    const SCOPE: Scope = Scope::Item;
+    const SECTION: &'static str = "encoding";
+    const CLAIM: Claim = Claim::Rest;
+    const INPUTS: &'static [&'static str] = &["descriptor", "dictionary", "operator"];
+    type Params = EncodingStageParams;
+    type Output = Vec<f64>;
+
+    fn check(p: &EncodingStageParams) -> Result<(), ParamError> {
+        p.0.validate()
+            .map_err(|e| ParamError::message(untag(&p.0).0, e.to_string()))
+    }
+
+    fn compute(p: &EncodingStageParams, ctx: &Ctx<'_>) -> Result<Vec<f64>, String> {
+        let descriptors = ctx.one::<Mat<f64>>(0)?;
+        let model = ctx.one::<DictionaryModel>(1)?;
+        let op = ctx.one::<OperatorValue>(2)?;
+        if model.kind() != p.0.dictionary_kind() {
+            return Err(format!(
+                "internal: a {} dictionary for an encoding that needs {}",
+                model.kind(),
+                p.0.dictionary_kind()
+            ));
+        }
+        let weights = match &p.0 {
+            EncodingParams::Bof(_) if op.area.len() == descriptors.nrows() => Some(&op.area[..]),
+            _ => None,
+        };
+        p.0.encode(model, descriptors.as_ref(), weights)
+            .map_err(|e| e.to_string())
+    }
+
+    fn encode(v: &Vec<f64>) -> Vec<u8> {
+        codec::f64s_to_le(v)
+    }
+
+    fn decode(b: &[u8]) -> Result<Vec<f64>, String> {
+        codec::f64s_from_le(b)
+    }
+}

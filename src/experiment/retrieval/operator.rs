@@ -1,0 +1,258 @@
+//! `operator` (per shape): clean the mesh, orient it outward, scale it to unit surface
+//! area (default; `unit_area = false` keeps the file's scale), compute the principal
+//! curvature k₁ for the descriptors' curvature shift, and build W and M of the LBO
+//! (thesis 2.1) or the KLBO (chapter 5).
+//!
+//! Keys of `[operator]` (besides `k` and `solver`, which the spectrum stage reads):
+//! `kind` = `"lbo"` (default) | `"klbo"`, `unit_area` (default true), `mass` =
+//! `"mixed-voronoi"` (default) | `"barycentric"`, `max_cotangent` (1e5), `non_manifold`
+//! = `"keep"` (default) | `"refuse"`, and for the KLBO `klbo = { epsilon = 1e-8,
+//! normalize = true }`.
+
+use super::codec::{Reader, Writer, read_sparse, write_sparse};
+use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use crate::geometry::curvature::curvatures;
+use crate::geometry::mesh_check::{self, NonManifoldPolicy};
+use crate::operator::LaplaceOperator;
+use crate::operator::klbo::{KlboOptions, klbo};
+use crate::operator::lbo::{LboOptions, MassKind, lbo};
+use crate::shape::Mesh;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OperatorKind {
+    #[default]
+    Lbo,
+    Klbo,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum MassName {
+    #[default]
+    MixedVoronoi,
+    Barycentric,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum NonManifoldName {
+    #[default]
+    Keep,
+    Refuse,
+}
+
+/// KLBO options (`[operator] klbo = { ... }`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KlboSection {
+    /// The floor ε of C = max(ε, H) (thesis eq. 5.17).
+    pub epsilon: f64,
+    /// Scale C to area-weighted mean 1 (ours; the thesis leaves the scaling open).
+    pub normalize: bool,
+}
+
+impl Default for KlboSection {
+    fn default() -> Self {
+        let d = KlboOptions::default();
+        KlboSection {
+            epsilon: d.epsilon,
+            normalize: d.normalize,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct OperatorSection {
+    kind: OperatorKind,
+    unit_area: bool,
+    mass: MassName,
+    max_cotangent: f64,
+    non_manifold: NonManifoldName,
+    klbo: Option<KlboSection>,
+}
+
+impl Default for OperatorSection {
+    fn default() -> Self {
+        OperatorSection {
+            kind: OperatorKind::Lbo,
+            unit_area: true,
+            mass: MassName::MixedVoronoi,
+            max_cotangent: LboOptions::default().max_cotangent,
+            non_manifold: NonManifoldName::Keep,
+            klbo: None,
+        }
+    }
+}
+
+/// The operator stage's parameters (canonical form: the `klbo` table only for the KLBO,
+/// with its defaults written out).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OperatorParams {
+    pub kind: OperatorKind,
+    pub unit_area: bool,
+    pub mass: MassName,
+    pub max_cotangent: f64,
+    pub non_manifold: NonManifoldName,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub klbo: Option<KlboSection>,
+}
+
+impl Default for OperatorParams {
+    fn default() -> Self {
+        OperatorParams::from(OperatorSection::default())
+    }
+}
+
+impl From<OperatorSection> for OperatorParams {
+    fn from(s: OperatorSection) -> Self {
+        OperatorParams {
+            kind: s.kind,
+            unit_area: s.unit_area,
+            mass: s.mass,
+            max_cotangent: s.max_cotangent,
+            non_manifold: s.non_manifold,
+            klbo: match s.kind {
+                OperatorKind::Lbo => None,
+                OperatorKind::Klbo => Some(s.klbo.unwrap_or_default()),
+            },
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for OperatorParams {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        OperatorSection::deserialize(d).map(OperatorParams::from)
+    }
+}
+
+impl OperatorParams {
+    fn lbo_options(&self) -> LboOptions {
+        LboOptions {
+            mass: match self.mass {
+                MassName::MixedVoronoi => MassKind::MixedVoronoi,
+                MassName::Barycentric => MassKind::Barycentric,
+            },
+            max_cotangent: self.max_cotangent,
+            non_manifold: match self.non_manifold {
+                NonManifoldName::Keep => NonManifoldPolicy::Keep,
+                NonManifoldName::Refuse => NonManifoldPolicy::Refuse,
+            },
+        }
+    }
+}
+
+/// A shape's operator and the per-vertex fields the descriptors and encodings read.
+#[derive(Debug, Clone)]
+pub struct OperatorValue {
+    pub operator: LaplaceOperator,
+    /// Vertex areas A (the LBO's mass; for the KLBO, M = A·C).
+    pub area: Vec<f64>,
+    /// Maximum principal curvature k₁ per vertex (outward normals).
+    pub k1: Vec<f64>,
+}
+
+/// Build the operator of one mesh (pure).
+pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
+    let lbo_opts = p.lbo_options();
+    let clean = mesh_check::clean(mesh, lbo_opts.non_manifold).map_err(|e| e.to_string())?;
+    let (oriented, _, _) = mesh_check::orient_outward(&clean.mesh).map_err(|e| e.to_string())?;
+    let mesh = if p.unit_area {
+        mesh_check::normalize_to_unit_area(&oriented)
+            .map_err(|e| format!("scaling to unit area: {e}"))?
+            .0
+    } else {
+        oriented
+    };
+    let k1 = curvatures(&mesh).map_err(|e| format!("curvature: {e}"))?.k1;
+    let (operator, area) = match p.kind {
+        OperatorKind::Lbo => {
+            let (op, report) = lbo(&mesh, &lbo_opts).map_err(|e| e.to_string())?;
+            if report.vertices != mesh.vertices.len() {
+                return Err(format!(
+                    "internal: the LBO dropped {} vertices of a cleaned mesh",
+                    mesh.vertices.len() - report.vertices
+                ));
+            }
+            let area = op.mass.clone();
+            (op, area)
+        }
+        OperatorKind::Klbo => {
+            let ks = p.klbo.clone().unwrap_or_default();
+            let k = klbo(
+                &mesh,
+                &KlboOptions {
+                    epsilon: ks.epsilon,
+                    normalize: ks.normalize,
+                    orient: true,
+                    lbo: lbo_opts,
+                },
+            )
+            .map_err(|e| e.to_string())?;
+            (k.operator, k.area_mass)
+        }
+    };
+    if k1.len() != operator.mass.len() {
+        return Err(format!(
+            "internal: {} curvature values for an operator of {} rows",
+            k1.len(),
+            operator.mass.len()
+        ));
+    }
+    Ok(OperatorValue { operator, area, k1 })
+}
+
+pub struct Operator;
+
+impl Stage for Operator {
+    const NAME: &'static str = "operator";
+    const ALGORITHM_VERSION: u32 = 1;
+    const SCOPE: Scope = Scope::Item;
+    const SECTION: &'static str = "operator";
+    const CLAIM: Claim = Claim::Rest;
+    const INPUTS: &'static [&'static str] = &["load"];
+    type Params = OperatorParams;
+    type Output = OperatorValue;
+
+    fn check(p: &OperatorParams) -> Result<(), ParamError> {
+        if !(p.max_cotangent.is_finite() && p.max_cotangent > 0.0) {
+            return Err(ParamError::new("max_cotangent", "a finite number > 0"));
+        }
+        if let Some(k) = &p.klbo
+            && !(k.epsilon.is_finite() && k.epsilon > 0.0)
+        {
+            return Err(ParamError::new("klbo.epsilon", "a finite number > 0"));
+        }
+        Ok(())
+    }
+
+    fn compute(p: &OperatorParams, ctx: &Ctx<'_>) -> Result<OperatorValue, String> {
+        build(ctx.one::<Mesh>(0)?, p)
+    }
+
+    fn encode(v: &OperatorValue) -> Vec<u8> {
+        let mut w = Writer::default();
+        write_sparse(&mut w, &v.operator.stiffness);
+        w.f64s(&v.operator.mass).f64s(&v.area).f64s(&v.k1);
+        w.finish()
+    }
+
+    fn decode(b: &[u8]) -> Result<OperatorValue, String> {
+        let mut r = Reader::new(b);
+        let stiffness = read_sparse(&mut r)?;
+        let mass = r.f64s()?;
+        let area = r.f64s()?;
+        let k1 = r.f64s()?;
+        r.end()?;
+        if mass.len() != stiffness.nrows() || area.len() != mass.len() || k1.len() != mass.len() {
+            return Err("operator value with inconsistent lengths".into());
+        }
+        Ok(OperatorValue {
+            operator: LaplaceOperator { stiffness, mass },
+            area,
+            k1,
+        })
+    }
+}

@@ -1,0 +1,123 @@
+//! `spectrum` (per shape): the smallest `k` eigenpairs of W φ = λ M φ (thesis: k = 300
+//! on meshes). Keys of `[operator]`: `k`, and `solver = { seed, tol, block_size,
+//! dense_below, slices }` (the eigensolver's options, `docs/eigensolver.md`).
+
+use super::codec::{Reader, Writer};
+use super::operator::OperatorValue;
+use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use crate::spectrum::{EigenOptions, Spectrum, smallest_eigenpairs};
+use serde::{Deserialize, Serialize};
+
+/// Eigensolver options (`[operator] solver = { ... }`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSection {
+    /// Seed of the random starting blocks (not the cell's seed: spectra are shared
+    /// across a seed axis).
+    pub seed: u64,
+    pub tol: f64,
+    pub block_size: usize,
+    pub dense_below: usize,
+    pub slices: Option<usize>,
+}
+
+impl Default for SolverSection {
+    fn default() -> Self {
+        let d = EigenOptions::default();
+        SolverSection {
+            seed: d.seed,
+            tol: d.tol,
+            block_size: d.block_size,
+            dense_below: d.dense_below,
+            slices: d.slices,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpectrumParams {
+    /// Number of eigenpairs.
+    pub k: usize,
+    pub solver: SolverSection,
+}
+
+impl Default for SpectrumParams {
+    fn default() -> Self {
+        SpectrumParams {
+            k: 300,
+            solver: SolverSection::default(),
+        }
+    }
+}
+
+pub struct SpectrumStage;
+
+impl Stage for SpectrumStage {
+    const NAME: &'static str = "spectrum";
+    const ALGORITHM_VERSION: u32 = 1;
+    const SCOPE: Scope = Scope::Item;
+    const SECTION: &'static str = "operator";
+    const CLAIM: Claim = Claim::Keys(&["k", "solver"]);
+    const INPUTS: &'static [&'static str] = &["operator"];
+    type Params = SpectrumParams;
+    type Output = Spectrum;
+
+    fn check(p: &SpectrumParams) -> Result<(), ParamError> {
+        if p.k < 2 {
+            return Err(ParamError::new(
+                "k",
+                "at least 2 eigenpairs (descriptors need λ₂)",
+            ));
+        }
+        if !(p.solver.tol.is_finite() && p.solver.tol > 0.0 && p.solver.tol < 1e-2) {
+            return Err(ParamError::new("solver.tol", "a number in (0, 0.01)"));
+        }
+        if p.solver.block_size == 0 {
+            return Err(ParamError::new("solver.block_size", "at least 1"));
+        }
+        if p.solver.slices == Some(0) {
+            return Err(ParamError::new("solver.slices", "at least 1"));
+        }
+        Ok(())
+    }
+
+    fn compute(p: &SpectrumParams, ctx: &Ctx<'_>) -> Result<Spectrum, String> {
+        let op = &ctx.one::<OperatorValue>(0)?.operator;
+        let n = op.mass.len();
+        if p.k > n {
+            return Err(format!(
+                "operator.k = {} eigenpairs, but the mesh has only {n} vertices",
+                p.k
+            ));
+        }
+        let options = EigenOptions {
+            seed: p.solver.seed,
+            tol: p.solver.tol,
+            block_size: p.solver.block_size,
+            dense_below: p.solver.dense_below,
+            slices: p.solver.slices,
+            ..EigenOptions::default()
+        };
+        smallest_eigenpairs(&op.stiffness, &op.mass, p.k, &options)
+            .map(|(s, _)| s)
+            .map_err(|e| format!("eigensolver: {e}"))
+    }
+
+    fn encode(v: &Spectrum) -> Vec<u8> {
+        let mut w = Writer::default();
+        w.f64s(&v.values).mat(&v.vectors);
+        w.finish()
+    }
+
+    fn decode(b: &[u8]) -> Result<Spectrum, String> {
+        let mut r = Reader::new(b);
+        let values = r.f64s()?;
+        let vectors = r.mat()?;
+        r.end()?;
+        if vectors.ncols() != values.len() {
+            return Err("spectrum with inconsistent sizes".into());
+        }
+        Ok(Spectrum { values, vectors })
+    }
+}

@@ -1,0 +1,232 @@
+//! The `retrieval` pipeline end to end on a generated dataset: three classes of
+//! primitive shapes (ellipsoids, tori, capped cylinders) of varying proportions.
+
+use shapeprint::eval::matrix::{Format, read_matrix};
+use shapeprint::eval::metrics::{self, Average};
+use shapeprint::experiment::{self, LoadOptions, RunOptions, RunOutcome};
+use shapeprint::geometry::primitives::{cylinder, icosphere, torus};
+use shapeprint::shape::Mesh;
+use shapeprint::shape::classes::{Order, read_cla};
+use shapeprint::shape::off::write_mesh_off;
+use std::path::{Path, PathBuf};
+
+fn stretch(m: &Mesh, s: [f64; 3]) -> Mesh {
+    Mesh {
+        vertices: m
+            .vertices
+            .iter()
+            .map(|p| [p[0] * s[0], p[1] * s[1], p[2] * s[2]])
+            .collect(),
+        faces: m.faces.clone(),
+    }
+}
+
+/// 12 shapes, model ids 0..11: 0–3 ellipsoids, 4–7 tori, 8–11 cylinders.
+fn dataset(dir: &Path) {
+    let shapes = dir.join("shapes");
+    std::fs::create_dir_all(&shapes).unwrap();
+    let sphere = icosphere(2, 1.0).unwrap();
+    for i in 0..4 {
+        let f = i as f64;
+        let meshes = [
+            stretch(&sphere, [1.0, 1.0 + 0.08 * f, 1.0 - 0.05 * f]),
+            torus(1.0, 0.3 + 0.03 * f, 20, 10).unwrap(),
+            cylinder(0.4, 2.0 + 0.25 * f, 12, 10, true).unwrap(),
+        ];
+        for (c, m) in meshes.iter().enumerate() {
+            let id = c * 4 + i;
+            std::fs::write(shapes.join(format!("s{id}.off")), write_mesh_off(m)).unwrap();
+        }
+    }
+    let mut cla = String::from("PSB 1\n3 12\n\n");
+    for (c, name) in ["ellipsoid", "torus", "cylinder"].iter().enumerate() {
+        cla.push_str(&format!("{name} 0 4\n"));
+        for i in 0..4 {
+            cla.push_str(&format!("{}\n", c * 4 + i));
+        }
+        cla.push('\n');
+    }
+    std::fs::write(shapes.join("classes.cla"), cla).unwrap();
+}
+
+struct Fx {
+    dir: tempfile::TempDir,
+}
+
+impl Fx {
+    fn new() -> Fx {
+        let dir = tempfile::tempdir().unwrap();
+        dataset(dir.path());
+        Fx { dir }
+    }
+    fn path(&self, p: &str) -> PathBuf {
+        self.dir.path().join(p)
+    }
+    fn exp(&self, body: &str) -> experiment::Experiment {
+        let text = format!(
+            "[experiment]\nname = \"prim\"\n\n[dataset]\npath = \"shapes\"\nclasses = \"classes.cla\"\n\n{body}"
+        );
+        let f = self.path("exp.toml");
+        std::fs::write(&f, text).unwrap();
+        match experiment::load(&f, &LoadOptions::default()) {
+            Ok(e) => e,
+            Err(errs) => panic!(
+                "{}",
+                errs.iter()
+                    .map(|e| e.to_string())
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            ),
+        }
+    }
+    fn run(&self, e: &experiment::Experiment, out: &str) -> RunOutcome {
+        let opts = RunOptions {
+            jobs: Some(2),
+            fail_fast: false,
+            cache_dir: self.path("cache"),
+            out_dir: Some(self.path(out)),
+            shard: None,
+            progress: false,
+        };
+        let o = experiment::run(e, &opts).unwrap();
+        assert!(o.failures.is_empty(), "{:?}", o.failures);
+        o
+    }
+}
+
+const BASE: &str = r#"
+[operator]
+k = 20
+
+[descriptor]
+kind = "hks"
+
+[dictionary]
+size = 4
+training = { models = [[0, 1, 4, 5, 8, 9]] }
+
+[encoding]
+kind = "ENC"
+
+[distance]
+kind = "euclidean"
+
+[evaluation]
+resamples = 50
+flips = 100
+"#;
+
+fn computed(o: &RunOutcome, stage: &str) -> usize {
+    o.stage(stage).map_or(0, |s| s.computed)
+}
+
+fn column(csv: &str, name: &str) -> Vec<String> {
+    let mut r = csv::Reader::from_reader(csv.as_bytes());
+    let i = r.headers().unwrap().iter().position(|h| h == name).unwrap();
+    r.records().map(|rec| rec.unwrap()[i].to_string()).collect()
+}
+
+#[test]
+fn retrieval_runs_caches_and_agrees_with_the_scorer() {
+    let fx = Fx::new();
+    let e = fx.exp(&BASE.replace("ENC", "fisher"));
+    let o = fx.run(&e, "a");
+    for (stage, n) in [
+        ("load", 12),
+        ("operator", 12),
+        ("spectrum", 12),
+        ("descriptor", 12),
+        ("dictionary", 1),
+        ("encoding", 12),
+        ("distance", 1),
+        ("score", 1),
+    ] {
+        assert_eq!(computed(&o, stage), n, "{stage}");
+    }
+    // The classes differ in topology and proportions far more than within: every
+    // nearest neighbour is of the query's class.
+    let csv = std::fs::read_to_string(fx.path("a/scores.csv")).unwrap();
+    let nn: f64 = column(&csv, "NN")[0].parse().unwrap();
+    assert_eq!(nn, 1.0, "{csv}");
+
+    // The matrix written beside the report, scored independently, gives the row's values.
+    let m = read_matrix(&fx.path("a/matrices/cell-0.txt"), Format::Auto, 12).unwrap();
+    let cla = read_cla(&fx.path("shapes/classes.cla")).unwrap();
+    let a = cla.assign(Some(Order::Id), "classes.cla").unwrap();
+    let ms = metrics::score_matrix(&m, &a);
+    let v = metrics::average(&ms, &a, Average::Psb);
+    for (k, name) in metrics::SCORE_NAMES.iter().enumerate() {
+        let got: f64 = column(&csv, name)[0].parse().unwrap();
+        assert!((got - v[k]).abs() < 1e-4, "{name}: {got} vs {}", v[k]);
+    }
+    for f in [
+        "per-class.csv",
+        "pr-curve.csv",
+        "pr-curves.svg",
+        "manifest.json",
+        "summary.md",
+    ] {
+        assert!(fx.path("a").join(f).is_file(), "{f}");
+    }
+
+    // Unchanged: nothing computed, same bytes.
+    let o2 = fx.run(&e, "b");
+    assert_eq!(o2.computed_total(), 0);
+    assert_eq!(
+        std::fs::read(fx.path("a/scores.csv")).unwrap(),
+        std::fs::read(fx.path("b/scores.csv")).unwrap()
+    );
+
+    // Only the encoding changes (and with it the dictionary kind): no operator, spectrum
+    // or descriptor is recomputed.
+    let e3 = fx.exp(&BASE.replace("ENC", "vq"));
+    let o3 = fx.run(&e3, "c");
+    for stage in ["load", "operator", "spectrum", "descriptor"] {
+        assert_eq!(computed(&o3, stage), 0, "{stage}");
+    }
+    assert_eq!(computed(&o3, "dictionary"), 1);
+    assert_eq!(computed(&o3, "encoding"), 12);
+}
+
+#[test]
+fn retrieval_errors_name_the_key() {
+    let fx = Fx::new();
+    let f = fx.path("bad.toml");
+    let cases = [
+        ("[descriptor]\nkind = \"hkz\"\n", "descriptor.kind"),
+        (
+            "[descriptor]\nkind = \"iwks\"\niwks = { variance = \"5\" }\n",
+            "descriptor.iwks.variance",
+        ),
+        (
+            "[descriptor]\nkind = \"hks\"\n[operator]\nk = 1\n",
+            "operator.k",
+        ),
+        (
+            "[descriptor]\nkind = \"hks\"\n[encoding]\nkind = \"fisher\"\nfisher = { bogus = 1 }\n",
+            "encoding.fisher",
+        ),
+        (
+            "[descriptor]\nkind = \"hks\"\n[distance]\nkind = \"emr\"\nemr = { alpha = 2.0 }\n",
+            "distance",
+        ),
+        (
+            "[descriptor]\nkind = \"hks\"\n[dictionary]\nsize = 0\n",
+            "dictionary.size",
+        ),
+    ];
+    for (body, key) in cases {
+        let text = format!(
+            "[experiment]\nname = \"x\"\n[dataset]\npath = \"shapes\"\nclasses = \"classes.cla\"\n{body}"
+        );
+        std::fs::write(&f, text).unwrap();
+        let errs = experiment::load(&f, &LoadOptions::default()).unwrap_err();
+        let msg = errs
+            .iter()
+            .map(|e| e.to_string())
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert!(msg.contains("bad.toml:"), "{msg}");
+        assert!(msg.contains(key), "expected {key} in: {msg}");
+    }
+}
