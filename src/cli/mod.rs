@@ -1,6 +1,7 @@
 //! Command-line glue: one file per subcommand, each parsing its arguments (clap) and
 //! calling the library. Errors get `anyhow` context here and are printed once.
 
+pub mod describe;
 pub mod score;
 pub mod spectrum;
 
@@ -32,6 +33,8 @@ pub enum Command {
     Score(score::ScoreArgs),
     /// Smallest eigenpairs of one shape's Laplace operator (LBO or KLBO).
     Spectrum(spectrum::SpectrumArgs),
+    /// One shape's per-vertex spectral descriptor (HKS, SI-HKS, WKS, IWKS, ...) as CSV or .npy.
+    Describe(describe::DescribeArgs),
     /// Check experiment files without computing (exit 0 valid, 1 invalid, 3 dataset absent).
     Validate(validate::ValidateArgs),
     /// Show an experiment's grid and what a run would compute (--explain: and why).
@@ -51,6 +54,7 @@ pub fn main() -> ExitCode {
         }
         Command::Score(args) => score::run(args),
         Command::Spectrum(args) => spectrum::run(args),
+        Command::Describe(args) => describe::run(args),
         Command::Validate(a) => validate::run(a),
         Command::Plan(a) => plan::run(a),
         Command::Run(a) => run::run(a),

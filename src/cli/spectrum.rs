@@ -41,9 +41,10 @@ pub struct SpectrumArgs {
     /// Number of eigenpairs (the thesis uses 300 on meshes).
     #[arg(long, default_value_t = 300)]
     pub k: usize,
-    /// Scale the mesh to unit surface area first (eigenvalues scale by the area).
+    /// Keep the file's scale. By default the mesh is scaled to unit surface area first
+    /// (as the retrieval pipeline does): eigenvalues scale inversely with the area.
     #[arg(long)]
-    pub unit_area: bool,
+    pub no_unit_area: bool,
     /// Seed of the eigensolver's random starting blocks.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -66,7 +67,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             args.operator
         ),
     };
-    let mesh = if args.unit_area {
+    let mesh = if !args.no_unit_area {
         normalize_to_unit_area(&mesh)
             .with_context(|| format!("{}: scaling to unit area", args.shape.display()))?
             .0

@@ -30,7 +30,7 @@ use serde::de::DeserializeOwned;
 
 /// The library's internally tagged enum (`{ kind = "...", fields }`) from a kind and
 /// the (serialised) options of that kind.
-pub(crate) fn tagged<T: DeserializeOwned>(
+pub fn tagged<T: DeserializeOwned>(
     kind: &str,
     options: Option<serde_json::Value>,
 ) -> Result<T, String> {
