@@ -83,7 +83,7 @@ pub fn run(a: CacheArgs) -> anyhow::Result<ExitCode> {
     match a.command {
         CacheCommand::Ls => {
             for e in cache.list()? {
-                println!("{}\t{}\t{}", e.stage, e.key, e.size);
+                outln!("{}\t{}\t{}", e.stage, e.key, e.size);
             }
         }
         CacheCommand::Du => {
@@ -95,11 +95,11 @@ pub fn run(a: CacheArgs) -> anyhow::Result<ExitCode> {
             }
             let (mut n, mut b) = (0, 0);
             for (s, (k, sz)) in &per {
-                println!("{s:<14} {k:>8} entries {:>12}", human(*sz));
+                outln!("{s:<14} {k:>8} entries {:>12}", human(*sz));
                 n += k;
                 b += sz;
             }
-            println!("{:<14} {n:>8} entries {:>12}", "total", human(b));
+            outln!("{:<14} {n:>8} entries {:>12}", "total", human(b));
         }
         CacheCommand::Verify { remove } => {
             let list = cache.list()?;
@@ -107,7 +107,7 @@ pub fn run(a: CacheArgs) -> anyhow::Result<ExitCode> {
             for e in &list {
                 if let Err(c) = cache.verify(e) {
                     bad += 1;
-                    println!("corrupt: {}: {c}", e.path.display());
+                    outln!("corrupt: {}: {c}", e.path.display());
                     if remove {
                         std::fs::remove_file(&e.path)
                             .with_context(|| format!("removing {}", e.path.display()))?;
@@ -115,7 +115,7 @@ pub fn run(a: CacheArgs) -> anyhow::Result<ExitCode> {
                 }
             }
             let tmp = cache.temporaries().len();
-            println!(
+            outln!(
                 "{} entries checked, {bad} corrupt{}",
                 list.len(),
                 if tmp > 0 {
@@ -150,7 +150,7 @@ pub fn run(a: CacheArgs) -> anyhow::Result<ExitCode> {
                 keep.extend(r);
             }
             let (n, b) = cache.gc(&keep, max_size)?;
-            println!("deleted {n} entries, {}", human(b));
+            outln!("deleted {n} entries, {}", human(b));
         }
     }
     Ok(ExitCode::SUCCESS)

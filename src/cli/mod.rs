@@ -1,6 +1,19 @@
 //! Command-line glue: one file per subcommand, each parsing its arguments (clap) and
 //! calling the library. Errors get `anyhow` context here and are printed once.
 
+/// `println!` that ends the process quietly when stdout is a closed pipe (`| head`)
+/// instead of panicking.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($t)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+        }
+    }};
+}
+
 pub mod describe;
 pub mod score;
 pub mod spectrum;
@@ -49,7 +62,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<ExitCode> = match cli.command {
         Command::Version => {
-            println!("shapeprint {}", env!("CARGO_PKG_VERSION"));
+            outln!("shapeprint {}", env!("CARGO_PKG_VERSION"));
             Ok(ExitCode::SUCCESS)
         }
         Command::Score(args) => score::run(args),

@@ -33,7 +33,7 @@ pub fn run(a: PlanArgs) -> anyhow::Result<ExitCode> {
     let cache = super::common::cache_dir(a.cache);
     let (plan, status) = shapeprint::experiment::exec::explain(&exp, &cache, a.explain)
         .with_context(|| format!("planning {}", a.file.display()))?;
-    println!(
+    outln!(
         "experiment `{}` ({} pipeline): {} cell(s)",
         exp.name,
         exp.pipeline.name,
@@ -50,7 +50,7 @@ pub fn run(a: PlanArgs) -> anyhow::Result<ExitCode> {
                 )
             })
             .collect();
-        println!(
+        outln!(
             "  cell {i}: {}",
             if vals.is_empty() {
                 "(no axis)".into()
@@ -65,7 +65,7 @@ pub fn run(a: PlanArgs) -> anyhow::Result<ExitCode> {
             .iter()
             .filter(|&&id| status[id] == Status::Cached)
             .count();
-        println!(
+        outln!(
             "stage {:<12} v{}: {} entr{}, {} cached, {} to compute",
             st.name(),
             st.version(),
@@ -82,8 +82,8 @@ pub fn run(a: PlanArgs) -> anyhow::Result<ExitCode> {
                     None => format!("cell {}", n.cell),
                 };
                 match &status[id] {
-                    Status::Cached => println!("    cached   {} {what}", n.key),
-                    Status::Miss(r) => println!("    compute  {} {what}: {r}", n.key),
+                    Status::Cached => outln!("    cached   {} {what}", n.key),
+                    Status::Miss(r) => outln!("    compute  {} {what}: {r}", n.key),
                 }
             }
         }

@@ -156,11 +156,11 @@ pub fn run(a: ScoreArgs) -> Result<ExitCode> {
     for f in &files {
         write_atomic(&a.out.join(&f.name), &f.bytes)?;
     }
-    println!("{}", markdown::score_table(&report.psb, false));
+    outln!("{}", markdown::score_table(&report.psb, false));
     for note in &report.notes {
         eprintln!("note: {note}");
     }
-    println!(
+    outln!(
         "{} methods scored; {} files written to {}",
         methods.len(),
         files.len(),

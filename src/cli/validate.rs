@@ -39,7 +39,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<ExitCode> {
                     eprintln!("missing dataset: {m}");
                     missing = true;
                 }
-                println!(
+                outln!(
                     "{}: ok: experiment `{}`, {} cell(s), axes: {}{}",
                     f.display(),
                     e.name,
