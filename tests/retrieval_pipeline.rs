@@ -230,3 +230,38 @@ fn retrieval_errors_name_the_key() {
         assert!(msg.contains(key), "expected {key} in: {msg}");
     }
 }
+
+#[test]
+fn variants_add_axes_and_other_kinds_options_do_not_split_cells() {
+    let fx = Fx::new();
+    let e = fx.exp(
+        "[descriptor]\nkind = [\"hks\", \"iwks\"]\niwks = { variance = [2.5, 5.0] }\n\
+         [[variant]]\ndistance = { kind = \"euclidean\" }\n",
+    );
+    // hks, iwks×2 with the default EMR, and the same three with Euclidean: hks does not
+    // read iwks.variance, so its two cells are one.
+    assert_eq!(e.cells.len(), 6, "{:?}", e.axes);
+    assert_eq!(
+        e.axes,
+        [
+            "descriptor.iwks.variance",
+            "descriptor.kind",
+            "distance.kind"
+        ]
+    );
+    let hks: Vec<_> = e
+        .cells
+        .iter()
+        .filter(|c| c.axis_values[1].1 == "hks")
+        .collect();
+    assert_eq!(hks.len(), 2);
+    for c in hks {
+        assert_eq!(c.axis_values[0].1, serde_json::Value::Null);
+    }
+    let kinds: Vec<String> = e
+        .cells
+        .iter()
+        .map(|c| c.axis_values[2].1.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(kinds.iter().filter(|k| *k == "euclidean").count(), 3);
+}

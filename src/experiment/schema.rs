@@ -249,6 +249,53 @@ fn merge(base: &mut DeTable<'static>, over: &DeTable<'static>) {
 }
 
 /// The axes of a table: (key path relative to the table, the array's elements).
+/// Dotted paths of the non-table values in `t`, prefixed.
+fn leaf_paths(t: &DeTable<'static>, prefix: &str, out: &mut Vec<String>) {
+    let mut keys: Vec<&Key> = t.keys().collect();
+    keys.sort_by(|a, b| a.get_ref().cmp(b.get_ref()));
+    for k in keys {
+        let path = join(prefix, k.get_ref());
+        match t.get(k.get_ref().as_ref()).map(|v| v.get_ref()) {
+            Some(DeValue::Table(inner)) => leaf_paths(inner, &path, out),
+            Some(_) => {
+                if !out.contains(&path) {
+                    out.push(path)
+                }
+            }
+            None => {}
+        }
+    }
+}
+
+/// The value at `section.path` in the canonical parameters of the stages of that section.
+fn canonical_value(
+    pipeline: &Pipeline,
+    params: &[(DynParams, serde_json::Value)],
+    axis: &str,
+) -> Option<serde_json::Value> {
+    let (sec, rest) = axis.split_once('.')?;
+    for (st, (_, json)) in pipeline.stages.iter().zip(params) {
+        if st.section() != sec {
+            continue;
+        }
+        let mut v = json;
+        let mut found = true;
+        for part in rest.split('.') {
+            match v.get(part) {
+                Some(x) => v = x,
+                None => {
+                    found = false;
+                    break;
+                }
+            }
+        }
+        if found {
+            return Some(v.clone());
+        }
+    }
+    None
+}
+
 fn collect_axes(t: &DeTable<'static>, prefix: &str, out: &mut Vec<(String, Vec<Raw>)>) {
     let mut keys: Vec<&Key> = t.keys().collect();
     keys.sort_by(|a, b| a.get_ref().cmp(b.get_ref()));
@@ -734,6 +781,7 @@ fn parse_all(
     if dataset_is_axis {
         axes_seen.push("dataset".into());
     }
+    let mut variant_axes: Vec<String> = Vec::new();
     for (di, (ds_stage, ov, ds_span)) in ds_tables.iter().enumerate() {
         let mut with_ov = base.clone();
         with_ov.insert("dataset", (ds_stage.clone(), ds_span.clone()));
@@ -800,7 +848,11 @@ fn parse_all(
                     continue;
                 }
                 match (set.get_mut(k.get_ref().as_ref()), as_table(val)) {
-                    (Some((bt, _)), Some(t)) => merge(bt, t),
+                    (Some((bt, _)), Some(t)) => {
+                        merge(bt, t);
+                        // What a variant sets distinguishes its cells: an axis.
+                        leaf_paths(t, k.get_ref(), &mut variant_axes);
+                    }
                     (Some(_), None) => cx.key_error(val.span(), &key, "expected a table"),
                     (None, _) => cx.key_error(
                         k.span(),
@@ -876,6 +928,11 @@ fn parse_all(
                     });
                 }
             }
+        }
+    }
+    for a in variant_axes {
+        if !axes_seen.contains(&a) {
+            axes_seen.push(a);
         }
     }
     if seed_is_axis {
@@ -1095,7 +1152,9 @@ fn parse_all(
                 let v = match a.as_str() {
                     "dataset" => serde_json::Value::String(datasets[rc.dataset].name.clone()),
                     "experiment.seed" => serde_json::Value::from(rc.seed),
-                    p => cell_value(rc, p).unwrap_or(serde_json::Value::Null),
+                    // The value the cell's stages actually use (canonical parameters):
+                    // an axis of another kind's options is blank for this kind.
+                    p => canonical_value(&pipeline, &params, p).unwrap_or(serde_json::Value::Null),
                 };
                 (a.clone(), v)
             })
