@@ -7,6 +7,8 @@ pub mod spectrum;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod dataset;
+
 /// Reproducible spectral non-rigid 3D shape retrieval.
 ///
 /// shapeprint computes Laplace spectra, spectral descriptors, encodings and
@@ -26,6 +28,9 @@ pub enum Command {
     Score(score::ScoreArgs),
     /// Smallest eigenpairs of one shape's Laplace operator (LBO or KLBO).
     Spectrum(spectrum::SpectrumArgs),
+    /// Write a dataset to disk (e.g. the built-in creatures).
+    #[command(subcommand)]
+    Dataset(dataset::DatasetCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -37,6 +42,7 @@ pub fn main() -> ExitCode {
         }
         Command::Score(args) => score::run(args),
         Command::Spectrum(args) => spectrum::run(args),
+        Command::Dataset(cmd) => dataset::run(cmd),
     };
     match result {
         Ok(code) => code,

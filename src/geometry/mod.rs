@@ -1,5 +1,6 @@
 //! See ARCHITECTURE.md for what this module holds.
 
+pub mod builtin;
 pub mod curvature;
 pub mod mesh_check;
 pub mod primitives;

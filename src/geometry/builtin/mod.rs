@@ -1,0 +1,472 @@
+//! A deterministic generator of articulated "creatures": a dataset for non-rigid
+//! retrieval that needs no download (see `docs/builtin-dataset.md`).
+//!
+//! Each class is a skeleton (a tree of joints with radii, [`skeleton`]); an instance
+//! perturbs the class's proportions (seeded); a pose rotates the joints (shared by the
+//! instances of a class, plus a small per-instance perturbation), which moves the bones
+//! rigidly, so the poses of one instance are near-isometric. The surface is the zero set
+//! of a smooth union of tapered capsules along the posed bones ([`implicit`]),
+//! polygonised by marching tetrahedra ([`polygonise`]) into a closed, outward-oriented
+//! 2-manifold, then improved by edge collapses, Delaunay flips and tangential relaxation
+//! ([`remesh`]). Every shape is checked to be closed, oriented and of genus 0.
+//!
+//! Pure: no I/O; the output depends only on the parameters (not on thread count).
+
+pub(crate) mod implicit;
+pub(crate) mod polygonise;
+pub(crate) mod remesh;
+pub(crate) mod skeleton;
+
+use crate::rng::Rng;
+use crate::shape::Mesh;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The creature classes. Names (kebab-case) are the class labels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Creature {
+    /// Four long legs, neck and head, tail.
+    Quadruped,
+    /// The same skeleton as `quadruped` with legs 0.62 times as long.
+    QuadrupedShort,
+    /// Upright: two legs, two arms, head.
+    Biped,
+    /// Eight legs around a cephalothorax, and an abdomen (not in the default set: some
+    /// poses make a rear leg touch the abdomen, which the genus check rejects).
+    Spider,
+    /// Palm, four fingers of three phalanges and a thumb, forearm stub.
+    Hand,
+    /// A tapered tube of twelve segments.
+    Snake,
+    /// A round body on three legs, with a stalk.
+    Tripod,
+}
+
+impl Creature {
+    /// Every class, in a fixed order.
+    pub const ALL: [Creature; 7] = [
+        Creature::Quadruped,
+        Creature::QuadrupedShort,
+        Creature::Biped,
+        Creature::Spider,
+        Creature::Hand,
+        Creature::Snake,
+        Creature::Tripod,
+    ];
+
+    /// The class label.
+    pub fn name(self) -> &'static str {
+        match self {
+            Creature::Quadruped => "quadruped",
+            Creature::QuadrupedShort => "quadruped-short",
+            Creature::Biped => "biped",
+            Creature::Spider => "spider",
+            Creature::Hand => "hand",
+            Creature::Snake => "snake",
+            Creature::Tripod => "tripod",
+        }
+    }
+
+    /// A stable number used to derive random streams, independent of the order of the
+    /// class list.
+    fn stream_id(self) -> u64 {
+        match self {
+            Creature::Quadruped => 1,
+            Creature::QuadrupedShort => 2,
+            Creature::Biped => 3,
+            Creature::Spider => 4,
+            Creature::Hand => 5,
+            Creature::Snake => 6,
+            Creature::Tripod => 7,
+        }
+    }
+}
+
+/// Parameters of the built-in dataset. `Default` is the quickstart set (not from the
+/// thesis: the thesis uses downloaded benchmarks; this set is this crate's own).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BuiltinParams {
+    /// The classes, in output order (no repeats).
+    pub classes: Vec<Creature>,
+    /// Instances (proportion variants) per class.
+    pub instances_per_class: usize,
+    /// Poses per instance; pose 0 is the rest pose.
+    pub poses_per_instance: usize,
+    /// Grid cells per unit length for polygonisation (a creature's body is about one
+    /// unit long); the vertex count grows with its square.
+    pub resolution: usize,
+    /// Multiplier of every bone radius.
+    pub thickness: f64,
+    /// Blend radius of the smooth union, relative to the radius of each bone.
+    pub blend: f64,
+    /// Iterations of flips + tangential relaxation after polygonisation.
+    pub smoothing_iterations: usize,
+    /// Seed of every random choice (proportions and poses).
+    pub seed: u64,
+}
+
+impl Default for BuiltinParams {
+    fn default() -> Self {
+        BuiltinParams {
+            classes: vec![
+                Creature::Quadruped,
+                Creature::QuadrupedShort,
+                Creature::Biped,
+                Creature::Hand,
+                Creature::Snake,
+                Creature::Tripod,
+            ],
+            instances_per_class: 2,
+            poses_per_instance: 4,
+            resolution: 24,
+            thickness: 1.0,
+            blend: 0.4,
+            smoothing_iterations: 6,
+            seed: 1,
+        }
+    }
+}
+
+impl BuiltinParams {
+    /// The small set for fast tests: 12 shapes of a few hundred vertices in 3 classes,
+    /// two of which share a skeleton and differ only in leg length.
+    pub fn small() -> Self {
+        BuiltinParams {
+            classes: vec![
+                Creature::Quadruped,
+                Creature::QuadrupedShort,
+                Creature::Biped,
+            ],
+            instances_per_class: 2,
+            poses_per_instance: 2,
+            resolution: 9,
+            thickness: 1.7,
+            ..BuiltinParams::default()
+        }
+    }
+
+    /// Checks every parameter; the error names the key.
+    pub fn validate(&self) -> Result<(), BuiltinError> {
+        let bad =
+            |key: &'static str, message: String| Err(BuiltinError::InvalidParam { key, message });
+        if self.classes.is_empty() {
+            return bad("classes", "at least one class is required".into());
+        }
+        for (i, c) in self.classes.iter().enumerate() {
+            if self.classes[..i].contains(c) {
+                return bad("classes", format!("class `{}` is listed twice", c.name()));
+            }
+        }
+        if self.instances_per_class == 0 || self.instances_per_class > 1000 {
+            return bad(
+                "instances_per_class",
+                format!("must be in 1..=1000, got {}", self.instances_per_class),
+            );
+        }
+        if self.poses_per_instance == 0 || self.poses_per_instance > 1000 {
+            return bad(
+                "poses_per_instance",
+                format!("must be in 1..=1000, got {}", self.poses_per_instance),
+            );
+        }
+        if !(4..=200).contains(&self.resolution) {
+            return bad(
+                "resolution",
+                format!(
+                    "must be in 4..=200 grid cells per unit, got {}",
+                    self.resolution
+                ),
+            );
+        }
+        if !(self.thickness.is_finite() && (0.5..=3.0).contains(&self.thickness)) {
+            return bad(
+                "thickness",
+                format!("must be in [0.5, 3], got {}", self.thickness),
+            );
+        }
+        if !(self.blend.is_finite() && (0.0..=1.0).contains(&self.blend)) {
+            return bad("blend", format!("must be in [0, 1], got {}", self.blend));
+        }
+        if self.smoothing_iterations > 100 {
+            return bad(
+                "smoothing_iterations",
+                format!("must be at most 100, got {}", self.smoothing_iterations),
+            );
+        }
+        Ok(())
+    }
+
+    /// Number of shapes: classes × instances × poses.
+    pub fn len(&self) -> usize {
+        self.classes.len() * self.instances_per_class * self.poses_per_instance
+    }
+
+    /// Whether the set is empty (never, for valid parameters).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// One generated shape. Shapes are ordered class-major, then instance, then pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuiltinShape {
+    /// `<class>-i<instance>-<pose>`, e.g. `biped-i1-pose2`.
+    pub name: String,
+    /// The class label (a [`Creature::name`]).
+    pub class: String,
+    /// The pose label: `rest` for pose 0, else `pose<k>` (pose k of every instance of a
+    /// class uses the same joint angles up to a small per-instance perturbation).
+    pub pose: String,
+    pub mesh: Mesh,
+}
+
+/// Errors of the generator.
+#[derive(Debug, thiserror::Error)]
+pub enum BuiltinError {
+    #[error("builtin dataset parameter `{key}`: {message}")]
+    InvalidParam { key: &'static str, message: String },
+    #[error("builtin shape index {index} is out of range (the dataset has {count} shapes)")]
+    IndexOutOfRange { index: usize, count: usize },
+    #[error("builtin shape {name}: {detail} (try another resolution, thickness or seed)")]
+    Topology { name: String, detail: String },
+}
+
+/// Bit layout of the random stream index: class id, instance, pose.
+fn stream_index(kind: Creature, instance: u64, pose: u64) -> u64 {
+    (kind.stream_id() << 48) | ((instance & 0xFF_FFFF) << 24) | (pose & 0xFF_FFFF)
+}
+const ALL_POSES: u64 = 0xFF_FFFF;
+const ALL_INSTANCES: u64 = 0xFF_FFFF;
+
+/// Per-instance perturbation of the joint angles (radians), not from the thesis.
+const POSE_JITTER: f64 = 0.05;
+
+/// Generates every shape (in parallel over shapes; the result does not depend on the
+/// number of threads).
+pub fn generate(params: &BuiltinParams) -> Result<Vec<BuiltinShape>, BuiltinError> {
+    params.validate()?;
+    (0..params.len())
+        .into_par_iter()
+        .map(|i| generate_one(params, i))
+        .collect()
+}
+
+/// Generates shape `index` (class-major, then instance, then pose) on its own.
+pub fn generate_one(params: &BuiltinParams, index: usize) -> Result<BuiltinShape, BuiltinError> {
+    params.validate()?;
+    let count = params.len();
+    if index >= count {
+        return Err(BuiltinError::IndexOutOfRange { index, count });
+    }
+    let pose = index % params.poses_per_instance;
+    let instance = (index / params.poses_per_instance) % params.instances_per_class;
+    let kind = params.classes[index / (params.poses_per_instance * params.instances_per_class)];
+    let pose_label = if pose == 0 {
+        "rest".to_string()
+    } else {
+        format!("pose{pose}")
+    };
+    let name = format!("{}-i{instance}-{pose_label}", kind.name());
+
+    let (inst, p) = (instance as u64, pose as u64);
+    let mut shape_rng = Rng::stream(params.seed, stream_index(kind, inst, ALL_POSES));
+    let skel = skeleton::build(kind, &mut shape_rng, params.thickness);
+    let angles = if pose == 0 {
+        skeleton::rest_pose(&skel)
+    } else {
+        let mut class_rng = Rng::stream(params.seed, stream_index(kind, ALL_INSTANCES, p));
+        let mut jitter_rng = Rng::stream(params.seed, stream_index(kind, inst, p));
+        skeleton::sample_pose(kind, &skel, &mut class_rng, &mut jitter_rng, POSE_JITTER)
+    };
+    let bones = skeleton::pose_bones(&skel, &angles);
+    let field = implicit::Field::new(bones, params.blend);
+    let mesh = polygonise_field(&field, params.resolution, params.smoothing_iterations);
+    check_closed_genus_zero(&mesh).map_err(|detail| BuiltinError::Topology {
+        name: name.clone(),
+        detail,
+    })?;
+    Ok(BuiltinShape {
+        name,
+        class: kind.name().to_string(),
+        pose: pose_label,
+        mesh,
+    })
+}
+
+/// Marching tetrahedra on a grid of `resolution` cells per unit, then remeshing.
+fn polygonise_field(field: &implicit::Field, resolution: usize, iterations: usize) -> Mesh {
+    let h = 1.0 / resolution as f64;
+    let (lo, hi) = field.bounds();
+    let pad = 2.0 * h;
+    let origin = [lo[0] - pad, lo[1] - pad, lo[2] - pad];
+    let n = [0, 1, 2].map(|i| ((hi[i] - lo[i] + 2.0 * pad) / h).ceil() as usize + 1);
+    let grid = polygonise::Grid::sample(origin, h, n, |p| field.eval(p));
+    let raw = polygonise::marching_tetrahedra(&grid);
+    let eps = 1e-3 * h;
+    let mut r = remesh::Remesher::new(raw, field, eps);
+    r.collapse_short(0.3 * h, 4);
+    for _ in 0..iterations {
+        r.flip_pass();
+        r.smooth_pass(0.5);
+    }
+    for _ in 0..3 {
+        r.collapse_slivers(8f64.to_radians());
+        r.flip_pass();
+    }
+    r.finish()
+}
+
+/// Closed (every edge in exactly two faces, once in each direction), connected and of
+/// Euler characteristic 2.
+fn check_closed_genus_zero(m: &Mesh) -> Result<(), String> {
+    use std::collections::HashMap;
+    let mut directed: HashMap<(usize, usize), usize> = HashMap::new();
+    for t in &m.faces {
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+            return Err("degenerate face".into());
+        }
+        for s in 0..3 {
+            *directed.entry((t[s], t[(s + 1) % 3])).or_default() += 1;
+        }
+    }
+    for (&(a, b), &c) in &directed {
+        if c != 1 || directed.get(&(b, a)) != Some(&1) {
+            return Err(format!(
+                "edge ({a}, {b}) is not shared by exactly two consistently oriented faces"
+            ));
+        }
+    }
+    // Connectivity by union-find over the edges.
+    let mut parent: Vec<usize> = (0..m.vertices.len()).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
+        }
+        x
+    }
+    for &(a, b) in directed.keys() {
+        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+        parent[ra.max(rb)] = ra.min(rb);
+    }
+    let components = (0..m.vertices.len())
+        .filter(|&v| find(&mut parent, v) == v)
+        .count();
+    if components != 1 {
+        return Err(format!("{components} connected components"));
+    }
+    let chi = m.vertices.len() as i64 - (directed.len() / 2) as i64 + m.faces.len() as i64;
+    if chi != 2 {
+        return Err(format!(
+            "Euler characteristic {chi}, not 2 (genus {})",
+            (2 - chi) / 2
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validate_names_the_key() {
+        let d = BuiltinParams::default;
+        let p = BuiltinParams {
+            resolution: 1,
+            ..d()
+        };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("`resolution`"), "{e}");
+        let p = BuiltinParams {
+            classes: vec![Creature::Snake, Creature::Snake],
+            ..d()
+        };
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("listed twice")
+        );
+        let p = BuiltinParams {
+            thickness: f64::NAN,
+            ..d()
+        };
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("`thickness`")
+        );
+        let p = BuiltinParams {
+            poses_per_instance: 0,
+            ..d()
+        };
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("`poses_per_instance`")
+        );
+        assert!(BuiltinParams::default().validate().is_ok());
+        assert!(BuiltinParams::small().validate().is_ok());
+    }
+
+    #[test]
+    fn index_out_of_range_is_an_error() {
+        let p = BuiltinParams::small();
+        let e = generate_one(&p, 12).unwrap_err();
+        assert!(matches!(
+            e,
+            BuiltinError::IndexOutOfRange {
+                index: 12,
+                count: 12
+            }
+        ));
+    }
+
+    #[test]
+    fn serde_rejects_unknown_keys_and_fills_defaults() {
+        let p: BuiltinParams =
+            toml::from_str("seed = 7\nclasses = [\"snake\", \"quadruped-short\"]").unwrap();
+        assert_eq!(p.seed, 7);
+        assert_eq!(p.classes, vec![Creature::Snake, Creature::QuadrupedShort]);
+        assert_eq!(p.resolution, BuiltinParams::default().resolution);
+        assert!(toml::from_str::<BuiltinParams>("sede = 7").is_err());
+        assert!(toml::from_str::<BuiltinParams>("classes = [\"dragon\"]").is_err());
+    }
+
+    #[test]
+    fn topology_check_rejects_open_and_two_component_meshes() {
+        // A tetrahedron (outward) passes; without one face it is open; two copies are
+        // two components.
+        let tet = Mesh {
+            vertices: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ],
+            faces: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        };
+        assert!(check_closed_genus_zero(&tet).is_ok());
+        let mut open = tet.clone();
+        open.faces.pop();
+        assert!(check_closed_genus_zero(&open).is_err());
+        let mut two = tet.clone();
+        two.vertices
+            .extend(tet.vertices.iter().map(|p| [p[0] + 5.0, p[1], p[2]]));
+        two.faces
+            .extend(tet.faces.iter().map(|f| [f[0] + 4, f[1] + 4, f[2] + 4]));
+        assert!(
+            check_closed_genus_zero(&two)
+                .unwrap_err()
+                .contains("2 connected")
+        );
+        let mut flipped = tet.clone();
+        flipped.faces[0] = [0, 1, 2];
+        assert!(check_closed_genus_zero(&flipped).is_err());
+    }
+}

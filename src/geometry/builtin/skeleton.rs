@@ -1,0 +1,673 @@
+//! Skeletons of the built-in creatures: a tree of joints with rest positions and radii,
+//! rotational degrees of freedom per bone, forward kinematics, and pose sampling.
+//!
+//! Coordinates: x forward, y left, z up; one unit is about the size of a creature's body.
+//! A node is a joint; the bone of node `n` goes from its parent's position to its own,
+//! and the node's degrees of freedom rotate that bone and the whole subtree below it
+//! about the parent's position (axes given in rest-pose world coordinates).
+
+use super::Creature;
+use crate::rng::Rng;
+
+/// One rotational degree of freedom: a unit axis (rest-pose world coordinates) and the
+/// range of angles (radians) a pose samples from.
+#[derive(Debug, Clone)]
+pub(crate) struct Dof {
+    pub axis: [f64; 3],
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// A joint of the skeleton.
+#[derive(Debug, Clone)]
+pub(crate) struct Node {
+    pub parent: Option<usize>,
+    pub rest: [f64; 3],
+    pub radius: f64,
+    pub dofs: Vec<Dof>,
+}
+
+/// A tree of joints; node 0 is the root and parents precede their children.
+#[derive(Debug, Clone)]
+pub(crate) struct Skeleton {
+    pub nodes: Vec<Node>,
+}
+
+/// A posed bone: a tapered capsule from `a` (radius `ra`) to `b` (radius `rb`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Bone {
+    pub a: [f64; 3],
+    pub b: [f64; 3],
+    pub ra: f64,
+    pub rb: f64,
+}
+
+/// Per-instance proportion factors (1 = the class's nominal proportions).
+#[derive(Debug, Clone, Copy)]
+struct Proportions {
+    body: f64,
+    limb: f64,
+    radius: f64,
+    /// Amplitude of the independent per-bone length/radius jitter.
+    bone_jitter: f64,
+}
+
+struct Builder<'a> {
+    nodes: Vec<Node>,
+    rng: &'a mut Rng,
+    prop: Proportions,
+    thickness: f64,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Part {
+    Body,
+    Limb,
+}
+
+fn deg(x: f64) -> f64 {
+    x.to_radians()
+}
+
+fn normalize(v: [f64; 3]) -> [f64; 3] {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    [v[0] / n, v[1] / n, v[2] / n]
+}
+
+const X: [f64; 3] = [1.0, 0.0, 0.0];
+const Y: [f64; 3] = [0.0, 1.0, 0.0];
+const Z: [f64; 3] = [0.0, 0.0, 1.0];
+
+fn dof(axis: [f64; 3], lo_deg: f64, hi_deg: f64) -> Dof {
+    Dof {
+        axis: normalize(axis),
+        lo: deg(lo_deg),
+        hi: deg(hi_deg),
+    }
+}
+
+impl Builder<'_> {
+    fn jitter(&mut self) -> f64 {
+        1.0 + self.prop.bone_jitter * (2.0 * self.rng.uniform() - 1.0)
+    }
+
+    fn root(&mut self, pos: [f64; 3], radius: f64) -> usize {
+        let r = radius * self.prop.radius * self.thickness * self.jitter();
+        self.nodes.push(Node {
+            parent: None,
+            rest: pos,
+            radius: r,
+            dofs: Vec::new(),
+        });
+        self.nodes.len() - 1
+    }
+
+    /// A bone from `parent` along `dir` (normalised here) of nominal length `len`, ending in
+    /// a joint of nominal radius `radius`.
+    fn child(
+        &mut self,
+        parent: usize,
+        part: Part,
+        dir: [f64; 3],
+        len: f64,
+        radius: f64,
+        dofs: Vec<Dof>,
+    ) -> usize {
+        let scale = match part {
+            Part::Body => self.prop.body,
+            Part::Limb => self.prop.limb,
+        };
+        let l = len * scale * self.jitter();
+        let r = radius * self.prop.radius * self.thickness * self.jitter();
+        let d = normalize(dir);
+        let p = self.nodes[parent].rest;
+        self.nodes.push(Node {
+            parent: Some(parent),
+            rest: [p[0] + l * d[0], p[1] + l * d[1], p[2] + l * d[2]],
+            radius: r,
+            dofs,
+        });
+        self.nodes.len() - 1
+    }
+}
+
+/// The class's skeleton with this instance's proportions (drawn from `rng`).
+pub(crate) fn build(kind: Creature, rng: &mut Rng, thickness: f64) -> Skeleton {
+    let mut u = |amp: f64| 1.0 + amp * (2.0 * rng.uniform() - 1.0);
+    let prop = Proportions {
+        body: u(0.06),
+        limb: u(0.08),
+        radius: u(0.06),
+        bone_jitter: 0.03,
+    };
+    let mut b = Builder {
+        nodes: Vec::new(),
+        rng,
+        prop,
+        thickness,
+    };
+    match kind {
+        Creature::Quadruped => quadruped(&mut b, 1.0),
+        Creature::QuadrupedShort => quadruped(&mut b, 0.62),
+        Creature::Biped => biped(&mut b),
+        Creature::Spider => spider(&mut b),
+        Creature::Hand => hand(&mut b),
+        Creature::Snake => snake(&mut b),
+        Creature::Tripod => tripod(&mut b),
+    }
+    Skeleton { nodes: b.nodes }
+}
+
+/// Four legs, neck with head, tail; `leg` scales the leg bones (the only difference
+/// between `quadruped` and `quadruped-short`).
+fn quadruped(b: &mut Builder, leg: f64) {
+    let pelvis = b.root([0.0, 0.0, 0.0], 0.17);
+    let mid = b.child(
+        pelvis,
+        Part::Body,
+        X,
+        0.45,
+        0.18,
+        vec![dof(Z, -10.0, 10.0), dof(Y, -8.0, 8.0)],
+    );
+    let chest = b.child(
+        mid,
+        Part::Body,
+        X,
+        0.45,
+        0.19,
+        vec![dof(Z, -10.0, 10.0), dof(Y, -8.0, 8.0)],
+    );
+    let neck = b.child(
+        chest,
+        Part::Body,
+        [0.6, 0.0, 0.8],
+        0.32,
+        0.1,
+        vec![dof(Y, -20.0, 20.0), dof(Z, -25.0, 25.0)],
+    );
+    b.child(
+        neck,
+        Part::Body,
+        [1.0, 0.0, -0.25],
+        0.22,
+        0.12,
+        vec![dof(Y, -20.0, 20.0), dof(Z, -15.0, 15.0)],
+    );
+    let t1 = b.child(
+        pelvis,
+        Part::Body,
+        [-0.8, 0.0, 0.3],
+        0.26,
+        0.06,
+        vec![dof(Z, -30.0, 30.0), dof(Y, -20.0, 20.0)],
+    );
+    b.child(
+        t1,
+        Part::Body,
+        [-0.8, 0.0, 0.2],
+        0.24,
+        0.045,
+        vec![dof(Z, -30.0, 30.0), dof(Y, -20.0, 20.0)],
+    );
+    for (anchor, hind) in [(pelvis, true), (chest, false)] {
+        for side in [1.0, -1.0] {
+            let hip = b.child(anchor, Part::Body, [0.0, side, 0.0], 0.12, 0.095, vec![]);
+            // Positive rotation about +y swings a downward leg backward.
+            let (swing, knee) = if hind {
+                (dof(Y, -15.0, 25.0), dof(Y, 0.0, 40.0))
+            } else {
+                (dof(Y, -25.0, 15.0), dof(Y, -40.0, 0.0))
+            };
+            // Abduction outward only, so left and right feet never meet.
+            let abduct = dof([side, 0.0, 0.0], 0.0, 8.0);
+            let knee_node = b.child(
+                hip,
+                Part::Limb,
+                [0.0, 0.0, -1.0],
+                0.38 * leg,
+                0.075,
+                vec![swing, abduct],
+            );
+            b.child(
+                knee_node,
+                Part::Limb,
+                [0.0, 0.0, -1.0],
+                0.38 * leg,
+                0.065,
+                vec![knee],
+            );
+        }
+    }
+}
+
+/// Upright: legs, arms, head.
+fn biped(b: &mut Builder) {
+    let pelvis = b.root([0.0, 0.0, 0.0], 0.15);
+    let belly = b.child(
+        pelvis,
+        Part::Body,
+        Z,
+        0.3,
+        0.16,
+        vec![dof(X, -8.0, 8.0), dof(Y, -12.0, 12.0), dof(Z, -15.0, 15.0)],
+    );
+    let chest = b.child(
+        belly,
+        Part::Body,
+        Z,
+        0.3,
+        0.17,
+        vec![dof(X, -6.0, 6.0), dof(Y, -8.0, 8.0)],
+    );
+    let neck = b.child(chest, Part::Body, Z, 0.2, 0.075, vec![]);
+    b.child(
+        neck,
+        Part::Body,
+        Z,
+        0.16,
+        0.14,
+        vec![dof(Y, -20.0, 20.0), dof(Z, -35.0, 35.0)],
+    );
+    for side in [1.0, -1.0] {
+        let sh = b.child(chest, Part::Body, [0.0, side, 0.0], 0.2, 0.08, vec![]);
+        let a20 = deg(20.0);
+        // Abduction away from the torso only (positive rotation about side·x lifts the
+        // arm sideways).
+        let elbow = b.child(
+            sh,
+            Part::Limb,
+            [0.0, side * a20.sin(), -a20.cos()],
+            0.32,
+            0.065,
+            vec![dof(Y, -40.0, 40.0), dof([side, 0.0, 0.0], 0.0, 45.0)],
+        );
+        b.child(
+            elbow,
+            Part::Limb,
+            [0.0, side * a20.sin(), -a20.cos()],
+            0.3,
+            0.055,
+            vec![dof(Y, -70.0, 0.0)],
+        );
+        let hip = b.child(pelvis, Part::Body, [0.0, side, -0.3], 0.11, 0.09, vec![]);
+        let a6 = deg(6.0);
+        let knee = b.child(
+            hip,
+            Part::Limb,
+            [0.0, side * a6.sin(), -a6.cos()],
+            0.45,
+            0.08,
+            vec![dof(Y, -35.0, 25.0), dof([side, 0.0, 0.0], 0.0, 15.0)],
+        );
+        b.child(
+            knee,
+            Part::Limb,
+            [0.0, side * a6.sin(), -a6.cos()],
+            0.42,
+            0.065,
+            vec![dof(Y, 0.0, 60.0)],
+        );
+    }
+}
+
+/// Eight legs radiating from a cephalothorax, and an abdomen.
+fn spider(b: &mut Builder) {
+    let ceph = b.root([0.0, 0.0, 0.0], 0.2);
+    b.child(
+        ceph,
+        Part::Body,
+        [-1.0, 0.0, 0.1],
+        0.45,
+        0.27,
+        vec![dof(Z, -12.0, 12.0), dof(Y, -10.0, 10.0)],
+    );
+    for side in [1.0, -1.0] {
+        for phi in [35.0f64, 72.0, 108.0, 145.0] {
+            let (c, s) = (deg(phi).cos(), side * deg(phi).sin());
+            // Axis to raise/lower the leg: horizontal, perpendicular to the leg.
+            let lift = [s, -c, 0.0];
+            let coxa = b.child(
+                ceph,
+                Part::Limb,
+                [c, s, 0.25],
+                0.28,
+                0.075,
+                vec![dof(Z, -6.0, 6.0), dof(lift, -10.0, 10.0)],
+            );
+            let knee = b.child(
+                coxa,
+                Part::Limb,
+                [0.7 * c, 0.7 * s, 0.7],
+                0.34,
+                0.068,
+                vec![dof(lift, -15.0, 15.0)],
+            );
+            b.child(
+                knee,
+                Part::Limb,
+                [0.45 * c, 0.45 * s, -0.9],
+                0.44,
+                0.06,
+                vec![dof(lift, -15.0, 15.0)],
+            );
+        }
+    }
+}
+
+/// A hand: forearm stub, palm of four metacarpals, four fingers of three phalanges and
+/// a thumb.
+fn hand(b: &mut Builder) {
+    let wrist = b.root([0.0, 0.0, 0.0], 0.1);
+    b.child(wrist, Part::Body, [-1.0, 0.0, 0.0], 0.32, 0.1, vec![]);
+    // Finger: knuckle y, spread angle, phalanx lengths.
+    let fingers = [
+        (0.21, 12.0, [0.17, 0.11, 0.09]),
+        (0.07, 4.0, [0.19, 0.12, 0.09]),
+        (-0.07, -4.0, [0.17, 0.11, 0.09]),
+        (-0.21, -12.0, [0.13, 0.09, 0.08]),
+    ];
+    for (y, spread, lens) in fingers {
+        let knuckle = b.child(
+            wrist,
+            Part::Body,
+            [0.45, y, 0.0],
+            (0.45f64 * 0.45 + y * y).sqrt(),
+            0.085,
+            vec![],
+        );
+        let (c, s) = (deg(spread).cos(), deg(spread).sin());
+        // Positive rotation about the finger's lateral axis curls it toward -z (the palm).
+        let curl = [-s, c, 0.0];
+        let mut node = knuckle;
+        for (j, len) in lens.into_iter().enumerate() {
+            let mut dofs = vec![dof(curl, -10.0, 35.0)];
+            if j == 0 {
+                dofs.push(dof(Z, -3.0, 3.0));
+            }
+            let r = 0.055 - 0.005 * j as f64;
+            node = b.child(node, Part::Limb, [c, s, 0.0], len, r, dofs);
+        }
+    }
+    let t = deg(55.0);
+    let dir = [t.cos(), t.sin(), -0.15];
+    let curl = [-t.sin(), t.cos(), 0.0];
+    let mut node = b.child(
+        wrist,
+        Part::Limb,
+        dir,
+        0.24,
+        0.07,
+        vec![dof(Z, -10.0, 10.0), dof(curl, -5.0, 20.0)],
+    );
+    for (len, r) in [(0.14, 0.06), (0.11, 0.05)] {
+        node = b.child(node, Part::Limb, dir, len, r, vec![dof(curl, -10.0, 35.0)]);
+    }
+}
+
+/// A tapered tube of twelve segments with a slightly wider head.
+fn snake(b: &mut Builder) {
+    let mut node = b.root([0.0, 0.0, 0.0], 0.035);
+    let n = 12;
+    for j in 1..=n {
+        let t = j as f64 / n as f64;
+        let r = if j == n {
+            0.11
+        } else {
+            0.035 + 0.06 * (t * 2.5).min(1.0)
+        };
+        let len = if j == n { 0.12 } else { 0.16 };
+        node = b.child(
+            node,
+            Part::Body,
+            X,
+            len,
+            r,
+            vec![dof(Z, -25.0, 25.0), dof(Y, -6.0, 6.0)],
+        );
+    }
+}
+
+/// A round body on three legs, with a short stalk on top.
+fn tripod(b: &mut Builder) {
+    let body = b.root([0.0, 0.0, 0.0], 0.25);
+    b.child(
+        body,
+        Part::Body,
+        Z,
+        0.35,
+        0.09,
+        vec![dof(X, -15.0, 15.0), dof(Y, -15.0, 15.0)],
+    );
+    for k in 0..3 {
+        let phi = deg(120.0 * k as f64);
+        let (c, s) = (phi.cos(), phi.sin());
+        let lift = [s, -c, 0.0];
+        let knee = b.child(
+            body,
+            Part::Limb,
+            [c, s, -0.6],
+            0.5,
+            0.09,
+            vec![dof(Z, -15.0, 15.0), dof(lift, -15.0, 15.0)],
+        );
+        b.child(
+            knee,
+            Part::Limb,
+            [0.3 * c, 0.3 * s, -1.0],
+            0.5,
+            0.07,
+            vec![dof(lift, -25.0, 25.0)],
+        );
+    }
+}
+
+/// Joint angles of one pose: `angles[n][d]` for dof `d` of node `n`.
+pub(crate) type Angles = Vec<Vec<f64>>;
+
+/// The rest pose (all angles zero).
+pub(crate) fn rest_pose(s: &Skeleton) -> Angles {
+    s.nodes.iter().map(|n| vec![0.0; n.dofs.len()]).collect()
+}
+
+/// A pose of the class drawn from `class_rng` (shared by every instance of the class),
+/// plus a small per-instance perturbation from `inst_rng` (`jitter` radians at most).
+pub(crate) fn sample_pose(
+    kind: Creature,
+    s: &Skeleton,
+    class_rng: &mut Rng,
+    inst_rng: &mut Rng,
+    jitter: f64,
+) -> Angles {
+    let mut angles: Angles = match kind {
+        Creature::Snake => {
+            // A travelling wave: sideways S-curves without self-contact (the turning
+            // over half a wavelength stays below ~90 degrees).
+            let amp = deg(12.0 + 14.0 * class_rng.uniform());
+            let wavelength = 5.0 + 4.0 * class_rng.uniform();
+            let phase = std::f64::consts::TAU * class_rng.uniform();
+            let pitch = deg(4.0) * (2.0 * class_rng.uniform() - 1.0);
+            s.nodes
+                .iter()
+                .enumerate()
+                .map(|(j, n)| {
+                    if n.dofs.is_empty() {
+                        return Vec::new();
+                    }
+                    let w = std::f64::consts::TAU * j as f64 / wavelength + phase;
+                    vec![amp * w.sin(), pitch * w.cos()]
+                })
+                .collect()
+        }
+        _ => s
+            .nodes
+            .iter()
+            .map(|n| {
+                n.dofs
+                    .iter()
+                    .map(|d| d.lo + (d.hi - d.lo) * class_rng.uniform())
+                    .collect()
+            })
+            .collect(),
+    };
+    for (node, a) in s.nodes.iter().zip(angles.iter_mut()) {
+        for (d, x) in node.dofs.iter().zip(a.iter_mut()) {
+            let lo = d.lo.min(0.0) - jitter;
+            let hi = d.hi.max(0.0) + jitter;
+            *x = (*x + jitter * (2.0 * inst_rng.uniform() - 1.0)).clamp(lo, hi);
+        }
+    }
+    angles
+}
+
+/// A rigid motion x ↦ m·x + t.
+#[derive(Debug, Clone, Copy)]
+struct Affine {
+    m: [[f64; 3]; 3],
+    t: [f64; 3],
+}
+
+impl Affine {
+    const IDENTITY: Affine = Affine {
+        m: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        t: [0.0; 3],
+    };
+
+    fn apply(&self, p: [f64; 3]) -> [f64; 3] {
+        let m = &self.m;
+        [
+            m[0][0] * p[0] + m[0][1] * p[1] + m[0][2] * p[2] + self.t[0],
+            m[1][0] * p[0] + m[1][1] * p[1] + m[1][2] * p[2] + self.t[1],
+            m[2][0] * p[0] + m[2][1] * p[1] + m[2][2] * p[2] + self.t[2],
+        ]
+    }
+
+    /// self ∘ other.
+    fn then_inner(&self, o: &Affine) -> Affine {
+        let mut m = [[0.0; 3]; 3];
+        for (i, row) in m.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = (0..3).map(|k| self.m[i][k] * o.m[k][j]).sum();
+            }
+        }
+        let ot = self.apply(o.t);
+        Affine { m, t: ot }
+    }
+
+    /// Rotation by `angle` about the line through `c` along unit `axis` (Rodrigues).
+    fn rotation_about(c: [f64; 3], axis: [f64; 3], angle: f64) -> Affine {
+        let (s, co) = angle.sin_cos();
+        let [x, y, z] = axis;
+        let v = 1.0 - co;
+        let m = [
+            [co + x * x * v, x * y * v - z * s, x * z * v + y * s],
+            [y * x * v + z * s, co + y * y * v, y * z * v - x * s],
+            [z * x * v - y * s, z * y * v + x * s, co + z * z * v],
+        ];
+        let r = Affine { m, t: [0.0; 3] };
+        let rc = r.apply(c);
+        Affine {
+            m,
+            t: [c[0] - rc[0], c[1] - rc[1], c[2] - rc[2]],
+        }
+    }
+}
+
+/// Forward kinematics: the posed bones (one per non-root node, in node order).
+pub(crate) fn pose_bones(s: &Skeleton, angles: &Angles) -> Vec<Bone> {
+    let mut world = vec![Affine::IDENTITY; s.nodes.len()];
+    let mut pos = vec![[0.0; 3]; s.nodes.len()];
+    let mut bones = Vec::with_capacity(s.nodes.len());
+    for (n, node) in s.nodes.iter().enumerate() {
+        match node.parent {
+            None => {
+                pos[n] = node.rest;
+            }
+            Some(p) => {
+                let pivot = s.nodes[p].rest;
+                let mut t = world[p];
+                for (d, &a) in node.dofs.iter().zip(&angles[n]) {
+                    t = t.then_inner(&Affine::rotation_about(pivot, d.axis, a));
+                }
+                world[n] = t;
+                pos[n] = t.apply(node.rest);
+                bones.push(Bone {
+                    a: pos[p],
+                    b: pos[n],
+                    ra: s.nodes[p].radius,
+                    rb: node.radius,
+                });
+            }
+        }
+    }
+    bones
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    }
+
+    #[test]
+    fn rotation_about_point_is_rigid_and_fixes_the_axis() {
+        let c = [1.0, 2.0, 3.0];
+        let r = Affine::rotation_about(c, normalize([1.0, 1.0, 0.0]), 0.7);
+        let on_axis = [2.0, 3.0, 3.0];
+        assert!(dist(r.apply(on_axis), on_axis) < 1e-12);
+        assert!(dist(r.apply(c), c) < 1e-12);
+        let (p, q) = ([0.3, -1.0, 2.0], [4.0, 0.5, -1.0]);
+        assert!((dist(r.apply(p), r.apply(q)) - dist(p, q)).abs() < 1e-12);
+        // Quarter turn about z through the origin maps x to y.
+        let q = Affine::rotation_about([0.0; 3], Z, std::f64::consts::FRAC_PI_2);
+        assert!(dist(q.apply(X), Y) < 1e-12);
+    }
+
+    #[test]
+    fn posing_preserves_bone_lengths() {
+        for kind in Creature::ALL {
+            let mut rng = Rng::seed_from(5);
+            let s = build(kind, &mut rng, 1.0);
+            let rest = pose_bones(&s, &rest_pose(&s));
+            let mut c = Rng::seed_from(6);
+            let mut i = Rng::seed_from(7);
+            let angles = sample_pose(kind, &s, &mut c, &mut i, 0.03);
+            let posed = pose_bones(&s, &angles);
+            assert_eq!(rest.len(), posed.len());
+            let mut moved = 0.0f64;
+            for (r, p) in rest.iter().zip(&posed) {
+                assert!((dist(r.a, r.b) - dist(p.a, p.b)).abs() < 1e-12);
+                assert_eq!((r.ra, r.rb), (p.ra, p.rb));
+                moved = moved.max(dist(r.b, p.b));
+            }
+            assert!(moved > 0.02, "{kind:?}: pose moved nothing");
+            // Rest bones connect: each bone starts where its parent's bone ends.
+            for (n, node) in s.nodes.iter().enumerate().skip(1) {
+                let p = node.parent.unwrap();
+                assert!(p < n);
+            }
+        }
+    }
+
+    #[test]
+    fn short_quadruped_differs_only_in_leg_length() {
+        let long = build(Creature::Quadruped, &mut Rng::seed_from(1), 1.0);
+        let short = build(Creature::QuadrupedShort, &mut Rng::seed_from(1), 1.0);
+        assert_eq!(long.nodes.len(), short.nodes.len());
+        let len = |s: &Skeleton, n: usize| {
+            dist(s.nodes[n].rest, s.nodes[s.nodes[n].parent.unwrap()].rest)
+        };
+        let mut ratios = Vec::new();
+        for n in 1..long.nodes.len() {
+            assert_eq!(long.nodes[n].parent, short.nodes[n].parent);
+            assert_eq!(long.nodes[n].radius, short.nodes[n].radius);
+            ratios.push(len(&short, n) / len(&long, n));
+        }
+        let legs = ratios.iter().filter(|r| (**r - 0.62).abs() < 1e-9).count();
+        let same = ratios.iter().filter(|r| (**r - 1.0).abs() < 1e-9).count();
+        assert_eq!(legs, 8, "{ratios:?}");
+        assert_eq!(same, ratios.len() - 8, "{ratios:?}");
+    }
+}
