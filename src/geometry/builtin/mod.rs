@@ -130,18 +130,15 @@ impl Default for BuiltinParams {
 }
 
 impl BuiltinParams {
-    /// The small set for fast tests: 12 shapes of a few hundred vertices in 3 classes,
-    /// two of which share a skeleton and differ only in leg length.
+    /// The small set for fast tests: 12 shapes of several hundred vertices in 3 classes
+    /// (thick limbs, so they stay resolved on the coarse grid; the long-legged quadruped
+    /// is left out because its thick legs can touch at this thickness).
     pub fn small() -> Self {
         BuiltinParams {
-            classes: vec![
-                Creature::Quadruped,
-                Creature::QuadrupedShort,
-                Creature::Biped,
-            ],
+            classes: vec![Creature::QuadrupedShort, Creature::Biped, Creature::Tripod],
             instances_per_class: 2,
             poses_per_instance: 2,
-            resolution: 9,
+            resolution: 10,
             thickness: 1.7,
             ..BuiltinParams::default()
         }
