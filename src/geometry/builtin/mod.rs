@@ -101,6 +101,9 @@ pub struct BuiltinParams {
     pub thickness: f64,
     /// Blend radius of the smooth union, relative to the radius of each bone.
     pub blend: f64,
+    /// Edges shorter than this many grid cells are collapsed after polygonisation
+    /// (larger: fewer, larger triangles).
+    pub min_edge: f64,
     /// Iterations of flips + tangential relaxation after polygonisation.
     pub smoothing_iterations: usize,
     /// Seed of every random choice (proportions and poses).
@@ -123,6 +126,7 @@ impl Default for BuiltinParams {
             resolution: 24,
             thickness: 1.0,
             blend: 0.4,
+            min_edge: 0.3,
             smoothing_iterations: 6,
             seed: 1,
         }
@@ -140,6 +144,7 @@ impl BuiltinParams {
             poses_per_instance: 2,
             resolution: 10,
             thickness: 1.7,
+            min_edge: 0.7,
             ..BuiltinParams::default()
         }
     }
@@ -186,6 +191,12 @@ impl BuiltinParams {
         if !(self.blend.is_finite() && (0.0..=1.0).contains(&self.blend)) {
             return bad("blend", format!("must be in [0, 1], got {}", self.blend));
         }
+        if !(self.min_edge.is_finite() && (0.0..=1.0).contains(&self.min_edge)) {
+            return bad(
+                "min_edge",
+                format!("must be in [0, 1] grid cells, got {}", self.min_edge),
+            );
+        }
         if self.smoothing_iterations > 100 {
             return bad(
                 "smoothing_iterations",
@@ -230,15 +241,32 @@ pub enum BuiltinError {
     Topology { name: String, detail: String },
 }
 
-/// Bit layout of the random stream index: class id, instance, pose.
-fn stream_index(kind: Creature, instance: u64, pose: u64) -> u64 {
-    (kind.stream_id() << 48) | ((instance & 0xFF_FFFF) << 24) | (pose & 0xFF_FFFF)
+/// Bit layout of the random stream index: class id (8 bits), pose attempt (8 bits),
+/// instance (24 bits), pose (24 bits).
+fn stream_index(kind: Creature, attempt: u64, instance: u64, pose: u64) -> u64 {
+    (kind.stream_id() << 56)
+        | ((attempt & 0xFF) << 48)
+        | ((instance & 0xFF_FFFF) << 24)
+        | (pose & 0xFF_FFFF)
 }
 const ALL_POSES: u64 = 0xFF_FFFF;
 const ALL_INSTANCES: u64 = 0xFF_FFFF;
 
 /// Per-instance perturbation of the joint angles (radians), not from the thesis.
 const POSE_JITTER: f64 = 0.05;
+
+/// Poses drawn for one class pose before giving up (each draw is checked for clearance
+/// on every instance of the class).
+const MAX_POSE_ATTEMPTS: u64 = 64;
+
+/// Clearance required between bones that share no joint, in grid cells (on top of the
+/// blend's reach): a tetrahedron's longest edge is √3 cells, so closer surfaces could
+/// merge in the piecewise-linear polygonisation.
+const CLEARANCE_CELLS: f64 = 1.75;
+
+/// Longest slot (in grid cells along a bone) narrower than the clearance allowed where
+/// two bones part from a joint region (see `skeleton::worst_contact`).
+const SLOT_CELLS: f64 = 3.0;
 
 /// Generates every shape (in parallel over shapes; the result does not depend on the
 /// number of threads).
@@ -248,6 +276,110 @@ pub fn generate(params: &BuiltinParams) -> Result<Vec<BuiltinShape>, BuiltinErro
         .into_par_iter()
         .map(|i| generate_one(params, i))
         .collect()
+}
+
+/// The skeleton of one instance of a class.
+fn instance_skeleton(
+    params: &BuiltinParams,
+    kind: Creature,
+    instance: usize,
+) -> skeleton::Skeleton {
+    let mut rng = Rng::stream(
+        params.seed,
+        stream_index(kind, 0, instance as u64, ALL_POSES),
+    );
+    skeleton::build(kind, &mut rng, params.thickness)
+}
+
+/// The clearance margin between two bones, `later` being the one folded into the field
+/// after the other: the smooth union lowers the field by up to k/4 where two distances
+/// are within k of each other (k of the bone being folded in), which joins two surfaces
+/// closer than k/2; the grid adds [`CLEARANCE_CELLS`] cells.
+fn clearance_margin(params: &BuiltinParams, later: &skeleton::Bone) -> f64 {
+    let k = params.blend * later.ra.min(later.rb);
+    0.5 * k + CLEARANCE_CELLS / params.resolution as f64
+}
+
+/// Clearance test of a posed skeleton at these parameters.
+fn contact(
+    params: &BuiltinParams,
+    skel: &skeleton::Skeleton,
+    bones: &[skeleton::Bone],
+) -> Option<skeleton::Contact> {
+    skeleton::worst_contact(
+        skel,
+        bones,
+        |_, later| clearance_margin(params, later),
+        SLOT_CELLS / params.resolution as f64,
+    )
+}
+
+/// The joint angles of pose `pose` of `instance`: the rest pose, or the first class
+/// pose drawn (attempt 0, 1, ...) that keeps every instance of the class clear of
+/// self-contact.
+fn pose_angles(
+    params: &BuiltinParams,
+    kind: Creature,
+    instance: usize,
+    pose: usize,
+    name: &str,
+) -> Result<skeleton::Angles, BuiltinError> {
+    if pose == 0 {
+        let skel = instance_skeleton(params, kind, instance);
+        let angles = skeleton::rest_pose(&skel);
+        let bones = skeleton::pose_bones(&skel, &angles);
+        if let Some(c) = contact(params, &skel, &bones) {
+            return Err(BuiltinError::Topology {
+                name: name.to_string(),
+                detail: format!(
+                    "rest pose: bones {} and {} come within {:.4} of each other",
+                    c.a, c.b, c.gap
+                ),
+            });
+        }
+        return Ok(angles);
+    }
+    let skeletons: Vec<skeleton::Skeleton> = (0..params.instances_per_class)
+        .map(|i| instance_skeleton(params, kind, i))
+        .collect();
+    let p = pose as u64;
+    let mut last = None;
+    for attempt in 0..MAX_POSE_ATTEMPTS {
+        let mut mine = None;
+        let mut clear = true;
+        for (i, skel) in skeletons.iter().enumerate() {
+            let mut class_rng =
+                Rng::stream(params.seed, stream_index(kind, attempt, ALL_INSTANCES, p));
+            let mut jitter_rng = Rng::stream(params.seed, stream_index(kind, 0, i as u64, p));
+            let angles =
+                skeleton::sample_pose(kind, skel, &mut class_rng, &mut jitter_rng, POSE_JITTER);
+            let bones = skeleton::pose_bones(skel, &angles);
+            if let Some(c) = contact(params, skel, &bones) {
+                last = Some((i, c));
+                clear = false;
+                break;
+            }
+            if i == instance {
+                mine = Some(angles);
+            }
+        }
+        if clear {
+            if let Some(a) = mine {
+                return Ok(a);
+            }
+        }
+    }
+    let detail = match last {
+        Some((i, c)) => format!(
+            "no clear pose in {MAX_POSE_ATTEMPTS} draws (last: instance {i}, bones {} and {} within {:.4})",
+            c.a, c.b, c.gap
+        ),
+        None => format!("no clear pose in {MAX_POSE_ATTEMPTS} draws"),
+    };
+    Err(BuiltinError::Topology {
+        name: name.to_string(),
+        detail,
+    })
 }
 
 /// Generates shape `index` (class-major, then instance, then pose) on its own.
@@ -267,19 +399,11 @@ pub fn generate_one(params: &BuiltinParams, index: usize) -> Result<BuiltinShape
     };
     let name = format!("{}-i{instance}-{pose_label}", kind.name());
 
-    let (inst, p) = (instance as u64, pose as u64);
-    let mut shape_rng = Rng::stream(params.seed, stream_index(kind, inst, ALL_POSES));
-    let skel = skeleton::build(kind, &mut shape_rng, params.thickness);
-    let angles = if pose == 0 {
-        skeleton::rest_pose(&skel)
-    } else {
-        let mut class_rng = Rng::stream(params.seed, stream_index(kind, ALL_INSTANCES, p));
-        let mut jitter_rng = Rng::stream(params.seed, stream_index(kind, inst, p));
-        skeleton::sample_pose(kind, &skel, &mut class_rng, &mut jitter_rng, POSE_JITTER)
-    };
+    let angles = pose_angles(params, kind, instance, pose, &name)?;
+    let skel = instance_skeleton(params, kind, instance);
     let bones = skeleton::pose_bones(&skel, &angles);
     let field = implicit::Field::new(bones, params.blend);
-    let mesh = polygonise_field(&field, params.resolution, params.smoothing_iterations);
+    let mesh = polygonise_field(&field, params);
     check_closed_genus_zero(&mesh).map_err(|detail| BuiltinError::Topology {
         name: name.clone(),
         detail,
@@ -293,8 +417,8 @@ pub fn generate_one(params: &BuiltinParams, index: usize) -> Result<BuiltinShape
 }
 
 /// Marching tetrahedra on a grid of `resolution` cells per unit, then remeshing.
-fn polygonise_field(field: &implicit::Field, resolution: usize, iterations: usize) -> Mesh {
-    let h = 1.0 / resolution as f64;
+fn polygonise_field(field: &implicit::Field, params: &BuiltinParams) -> Mesh {
+    let h = 1.0 / params.resolution as f64;
     let (lo, hi) = field.bounds();
     let pad = 2.0 * h;
     let origin = [lo[0] - pad, lo[1] - pad, lo[2] - pad];
@@ -303,8 +427,8 @@ fn polygonise_field(field: &implicit::Field, resolution: usize, iterations: usiz
     let raw = polygonise::marching_tetrahedra(&grid);
     let eps = 1e-3 * h;
     let mut r = remesh::Remesher::new(raw, field, eps);
-    r.collapse_short(0.3 * h, 4);
-    for _ in 0..iterations {
+    r.collapse_short(params.min_edge * h, 4);
+    for _ in 0..params.smoothing_iterations {
         r.flip_pass();
         r.smooth_pass(0.5);
     }

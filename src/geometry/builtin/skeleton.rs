@@ -61,8 +61,13 @@ struct Builder<'a> {
 
 #[derive(Clone, Copy, PartialEq)]
 enum Part {
+    /// Trunk, neck, head, tail: scaled by the instance's body factor.
     Body,
+    /// Limb bones: scaled by the instance's limb factor.
     Limb,
+    /// Hip and shoulder offsets: scaled by the body factor and by the thickness (when
+    /// above 1), so thicker limbs keep their clearance from each other.
+    Girdle,
 }
 
 fn deg(x: f64) -> f64 {
@@ -116,6 +121,7 @@ impl Builder<'_> {
         let scale = match part {
             Part::Body => self.prop.body,
             Part::Limb => self.prop.limb,
+            Part::Girdle => self.prop.body * self.thickness.max(1.0),
         };
         let l = len * scale * self.jitter();
         let r = radius * self.prop.radius * self.thickness * self.jitter();
@@ -212,7 +218,7 @@ fn quadruped(b: &mut Builder, leg: f64) {
     );
     for (anchor, hind) in [(pelvis, true), (chest, false)] {
         for side in [1.0, -1.0] {
-            let hip = b.child(anchor, Part::Body, [0.0, side, 0.0], 0.12, 0.095, vec![]);
+            let hip = b.child(anchor, Part::Girdle, [0.0, side, 0.0], 0.18, 0.1, vec![]);
             // Positive rotation about +y swings a downward leg backward.
             let (swing, knee) = if hind {
                 (dof(Y, -15.0, 25.0), dof(Y, 0.0, 40.0))
@@ -270,40 +276,40 @@ fn biped(b: &mut Builder) {
         vec![dof(Y, -20.0, 20.0), dof(Z, -35.0, 35.0)],
     );
     for side in [1.0, -1.0] {
-        let sh = b.child(chest, Part::Body, [0.0, side, 0.0], 0.2, 0.08, vec![]);
-        let a20 = deg(20.0);
-        // Abduction away from the torso only (positive rotation about side·x lifts the
-        // arm sideways).
+        let sh = b.child(chest, Part::Girdle, [0.0, side, 0.0], 0.24, 0.085, vec![]);
+        // Arms held 45 degrees out from the trunk ("A pose"); abduction away from the
+        // trunk only (positive rotation about side·x lifts the arm sideways).
+        let a45 = deg(45.0);
         let elbow = b.child(
             sh,
             Part::Limb,
-            [0.0, side * a20.sin(), -a20.cos()],
+            [0.0, side * a45.sin(), -a45.cos()],
             0.32,
             0.065,
-            vec![dof(Y, -40.0, 40.0), dof([side, 0.0, 0.0], 0.0, 45.0)],
+            vec![dof(Y, -40.0, 40.0), dof([side, 0.0, 0.0], 0.0, 30.0)],
         );
         b.child(
             elbow,
             Part::Limb,
-            [0.0, side * a20.sin(), -a20.cos()],
+            [0.0, side * a45.sin(), -a45.cos()],
             0.3,
             0.055,
             vec![dof(Y, -70.0, 0.0)],
         );
-        let hip = b.child(pelvis, Part::Body, [0.0, side, -0.3], 0.11, 0.09, vec![]);
-        let a6 = deg(6.0);
+        let hip = b.child(pelvis, Part::Girdle, [0.0, side, -0.3], 0.16, 0.09, vec![]);
+        let a8 = deg(8.0);
         let knee = b.child(
             hip,
             Part::Limb,
-            [0.0, side * a6.sin(), -a6.cos()],
+            [0.0, side * a8.sin(), -a8.cos()],
             0.45,
             0.08,
-            vec![dof(Y, -35.0, 25.0), dof([side, 0.0, 0.0], 0.0, 15.0)],
+            vec![dof(Y, -35.0, 25.0), dof([side, 0.0, 0.0], 0.0, 12.0)],
         );
         b.child(
             knee,
             Part::Limb,
-            [0.0, side * a6.sin(), -a6.cos()],
+            [0.0, side * a8.sin(), -a8.cos()],
             0.42,
             0.065,
             vec![dof(Y, 0.0, 60.0)],
@@ -355,27 +361,28 @@ fn spider(b: &mut Builder) {
     }
 }
 
-/// A hand: forearm stub, palm of four metacarpals, four fingers of three phalanges and
-/// a thumb.
+/// A hand: forearm stub, palm, a knuckle bar across the palm's end, four fingers of
+/// three phalanges fanning out 24 degrees apart, and a thumb.
 fn hand(b: &mut Builder) {
     let wrist = b.root([0.0, 0.0, 0.0], 0.1);
     b.child(wrist, Part::Body, [-1.0, 0.0, 0.0], 0.32, 0.1, vec![]);
-    // Finger: knuckle y, spread angle, phalanx lengths.
+    let palm = b.child(wrist, Part::Body, X, 0.36, 0.1, vec![]);
+    // Knuckles along the bar, outward from the palm's end: (side, inner, outer).
+    let mut knuckles = Vec::new();
+    for side in [1.0, -1.0] {
+        let inner = b.child(palm, Part::Girdle, [0.0, side, 0.0], 0.09, 0.07, vec![]);
+        let outer = b.child(inner, Part::Girdle, [0.0, side, 0.0], 0.19, 0.065, vec![]);
+        knuckles.push((side, inner, outer));
+    }
+    // (knuckle, spread in degrees, phalanx lengths).
+    let (l, r) = (knuckles[0], knuckles[1]);
     let fingers = [
-        (0.21, 12.0, [0.17, 0.11, 0.09]),
-        (0.07, 4.0, [0.19, 0.12, 0.09]),
-        (-0.07, -4.0, [0.17, 0.11, 0.09]),
-        (-0.21, -12.0, [0.13, 0.09, 0.08]),
+        (l.2, 36.0, [0.15, 0.1, 0.08]),
+        (l.1, 12.0, [0.19, 0.12, 0.09]),
+        (r.1, -12.0, [0.18, 0.11, 0.09]),
+        (r.2, -36.0, [0.13, 0.09, 0.07]),
     ];
-    for (y, spread, lens) in fingers {
-        let knuckle = b.child(
-            wrist,
-            Part::Body,
-            [0.45, y, 0.0],
-            (0.45f64 * 0.45 + y * y).sqrt(),
-            0.085,
-            vec![],
-        );
+    for (knuckle, spread, lens) in fingers {
         let (c, s) = (deg(spread).cos(), deg(spread).sin());
         // Positive rotation about the finger's lateral axis curls it toward -z (the palm).
         let curl = [-s, c, 0.0];
@@ -385,11 +392,12 @@ fn hand(b: &mut Builder) {
             if j == 0 {
                 dofs.push(dof(Z, -3.0, 3.0));
             }
-            let r = 0.055 - 0.005 * j as f64;
+            let r = 0.05 - 0.005 * j as f64;
             node = b.child(node, Part::Limb, [c, s, 0.0], len, r, dofs);
         }
     }
-    let t = deg(55.0);
+    // The thumb leaves the wrist at 75 degrees, below the palm's plane.
+    let t = deg(75.0);
     let dir = [t.cos(), t.sin(), -0.15];
     let curl = [-t.sin(), t.cos(), 0.0];
     let mut node = b.child(
@@ -398,7 +406,7 @@ fn hand(b: &mut Builder) {
         dir,
         0.24,
         0.07,
-        vec![dof(Z, -10.0, 10.0), dof(curl, -5.0, 20.0)],
+        vec![dof(Z, -8.0, 8.0), dof(curl, -5.0, 20.0)],
     );
     for (len, r) in [(0.14, 0.06), (0.11, 0.05)] {
         node = b.child(node, Part::Limb, dir, len, r, vec![dof(curl, -10.0, 35.0)]);
@@ -601,6 +609,213 @@ pub(crate) fn pose_bones(s: &Skeleton, angles: &Angles) -> Vec<Bone> {
         }
     }
     bones
+}
+
+/// A place where two bones come too close.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Contact {
+    /// Bone indices (bone `i` ends at node `i + 1`), `a < b`.
+    pub a: usize,
+    pub b: usize,
+    /// Distance between the two capsules' surfaces there (negative: they overlap).
+    pub gap: f64,
+    /// Midpoint of the two closest surface points.
+    pub point: [f64; 3],
+}
+
+fn lerp(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
+    [
+        a[0] + t * (b[0] - a[0]),
+        a[1] + t * (b[1] - a[1]),
+        a[2] + t * (b[2] - a[2]),
+    ]
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Signed distance of `p` to a tapered capsule, the closest point of its axis and the
+/// radius there (the same approximation as the implicit field's: exact for equal radii).
+pub(crate) fn capsule_distance(bone: &Bone, p: [f64; 3]) -> (f64, [f64; 3], f64) {
+    let ab = [
+        bone.b[0] - bone.a[0],
+        bone.b[1] - bone.a[1],
+        bone.b[2] - bone.a[2],
+    ];
+    let ap = [p[0] - bone.a[0], p[1] - bone.a[1], p[2] - bone.a[2]];
+    let l2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+    let t = if l2 > 0.0 {
+        ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = lerp(bone.a, bone.b, t);
+    let r = bone.ra + t * (bone.rb - bone.ra);
+    (distance(p, q) - r, q, r)
+}
+
+/// Samples per bone in [`worst_contact`].
+const SAMPLES: usize = 48;
+
+/// Surface gap between capsule `y` and the cross-section of capsule `x` at axis
+/// parameter `t` (negative where they overlap), and the midpoint of the two closest
+/// surface points.
+fn section_gap(x: &Bone, y: &Bone, t: f64) -> (f64, [f64; 3]) {
+    let c = lerp(x.a, x.b, t);
+    let (d, q, ry) = capsule_distance(y, c);
+    let rx = x.ra + t * (x.rb - x.ra);
+    let axis = distance(c, q);
+    if axis <= 0.0 {
+        return (d - rx, c);
+    }
+    // Surface points: from each axis point toward the other by its radius.
+    let px = lerp(c, q, rx / axis);
+    let py = lerp(q, c, ry / axis);
+    (d - rx, lerp(px, py, 0.5))
+}
+
+/// How two bones are related in the tree.
+#[derive(Debug, Clone, PartialEq)]
+enum Relation {
+    /// One ends where the other starts.
+    Chain,
+    /// Both start at this node.
+    Siblings(usize),
+    /// The bones of the tree path between them (at least one).
+    Apart(Vec<usize>),
+}
+
+/// The relation of bones `a` and `b` (bone `i` is the edge from `parent(i + 1)` to node
+/// `i + 1`).
+fn relation(s: &Skeleton, a: usize, b: usize) -> Relation {
+    let ancestors = |mut n: usize| {
+        let mut v = vec![n];
+        while let Some(p) = s.nodes[n].parent {
+            v.push(p);
+            n = p;
+        }
+        v
+    };
+    let (na, nb) = (a + 1, b + 1);
+    if s.nodes[na].parent == Some(nb) || s.nodes[nb].parent == Some(na) {
+        return Relation::Chain;
+    }
+    if s.nodes[na].parent == s.nodes[nb].parent {
+        return Relation::Siblings(s.nodes[na].parent.unwrap_or(0));
+    }
+    let up_a = ancestors(na);
+    let up_b = ancestors(nb);
+    let lca = *up_a.iter().find(|n| up_b.contains(n)).unwrap_or(&0);
+    // The bones ending at each node strictly below the lowest common ancestor, on
+    // either side, except `a` and `b` themselves.
+    let mut between: Vec<usize> = up_a
+        .iter()
+        .take_while(|&&n| n != lca)
+        .chain(up_b.iter().take_while(|&&n| n != lca))
+        .map(|&n| n - 1)
+        .filter(|&e| e != a && e != b)
+        .collect();
+    between.sort_unstable();
+    Relation::Apart(between)
+}
+
+/// The worst contact between two bones, or `None` if the pose is clear. Pairs of bones
+/// one of which continues the other are not tested (their joint's bend is limited by
+/// the joint ranges). Sampled along the axis of each bone `x` of any other pair, a
+/// cross-section is *close* to the other bone `y` when their surfaces come within
+/// `margin_of(first, second)` of each other (or overlap; `first` is the pair's bone of
+/// lower index), and *filled* when the midpoint of the
+/// two closest surface points lies inside what joins them: for two bones leaving one
+/// joint, that joint's ball; otherwise a bone of the tree path between them (as where a
+/// thigh leaves the trunk next to the hip, inside the hip's bone). The pose is clear
+/// when, for every such pair:
+///
+/// - every run of consecutive close cross-sections contains a filled one: elsewhere
+///   the two bones would close a loop in the surface (a handle, genus > 0);
+/// - the close cross-sections that are neither filled nor overlapping (a slot between
+///   two surfaces narrower than the margin, which the polygonisation may bridge in
+///   patches) span at most `slot` along the axis: the bones part steeply.
+///
+/// The contact returned is the violating cross-section with the smallest gap.
+pub(crate) fn worst_contact(
+    s: &Skeleton,
+    bones: &[Bone],
+    margin_of: impl Fn(&Bone, &Bone) -> f64,
+    slot: f64,
+) -> Option<Contact> {
+    let mut worst: Option<Contact> = None;
+    let mut report = |c: Contact| {
+        if worst.is_none_or(|w| c.gap < w.gap) {
+            worst = Some(c);
+        }
+    };
+    let mut samples: Vec<(f64, [f64; 3], bool)> = Vec::with_capacity(SAMPLES + 1);
+    for a in 0..bones.len() {
+        for b in a + 1..bones.len() {
+            let relation = relation(s, a, b);
+            let joint = match &relation {
+                Relation::Chain => continue,
+                Relation::Siblings(n) => Some(Bone {
+                    a: bones[a].a,
+                    b: bones[a].a,
+                    ra: s.nodes[*n].radius,
+                    rb: s.nodes[*n].radius,
+                }),
+                Relation::Apart(_) => None,
+            };
+            let fillers: &[Bone] = match (&relation, &joint) {
+                (_, Some(j)) => std::slice::from_ref(j),
+                _ => &[],
+            };
+            let between: &[usize] = match &relation {
+                Relation::Apart(v) => v,
+                _ => &[],
+            };
+            let inside = |p: [f64; 3]| {
+                fillers.iter().any(|f| capsule_distance(f, p).0 < 0.0)
+                    || between
+                        .iter()
+                        .any(|&c| capsule_distance(&bones[c], p).0 < 0.0)
+            };
+            let margin = margin_of(&bones[a], &bones[b]);
+            for (x, y) in [(&bones[a], &bones[b]), (&bones[b], &bones[a])] {
+                samples.clear();
+                for k in 0..=SAMPLES {
+                    let (gap, point) = section_gap(x, y, k as f64 / SAMPLES as f64);
+                    samples.push((gap, point, gap < margin && inside(point)));
+                }
+                let step = distance(x.a, x.b) / SAMPLES as f64;
+                let mut k = 0;
+                while k <= SAMPLES {
+                    if samples[k].0 >= margin {
+                        k += 1;
+                        continue;
+                    }
+                    // A run of close cross-sections k..end.
+                    let mut end = k;
+                    while end <= SAMPLES && samples[end].0 < margin {
+                        end += 1;
+                    }
+                    let run = &samples[k..end];
+                    let worst_in_run = run
+                        .iter()
+                        .filter(|r| !r.2)
+                        .min_by(|p, q| p.0.total_cmp(&q.0));
+                    if let Some(&(gap, point, _)) = worst_in_run {
+                        let anchored = run.iter().any(|r| r.2);
+                        let slot_len =
+                            run.iter().filter(|r| !r.2 && r.0 >= 0.0).count() as f64 * step;
+                        if !anchored || slot_len > slot {
+                            report(Contact { a, b, gap, point });
+                        }
+                    }
+                    k = end;
+                }
+            }
+        }
+    }
+    worst
 }
 
 #[cfg(test)]
