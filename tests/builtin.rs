@@ -8,10 +8,14 @@
 //! `cargo test --release --test builtin -- --ignored --nocapture`).
 
 use shapeprint::geometry::builtin::{
-    BuiltinParams, BuiltinShape, Creature, generate, generate_one,
+    self, BuiltinParams, BuiltinShape, Creature, generate, generate_one,
 };
+use shapeprint::geometry::mesh_check;
 use shapeprint::shape::Mesh;
+use shapeprint::shape::classes::{Order, parse_cla};
+use shapeprint::shape::poses::parse_pose_labels;
 use std::collections::{BTreeMap, HashMap, HashSet};
+use std::path::Path;
 
 type P = [f64; 3];
 
@@ -156,16 +160,31 @@ fn assert_closed_manifold_sphere(name: &str, m: &Mesh) {
     );
 }
 
+/// The same properties by the crate's mesh diagnostics (`geometry::mesh_check`).
+fn assert_mesh_check_agrees(name: &str, m: &Mesh) {
+    let r = mesh_check::check(m).unwrap();
+    assert!(r.is_clean_closed_manifold(), "{name}: {r:?}");
+    assert_eq!(r.components, 1, "{name}");
+    assert_eq!(r.boundary_loops, 0, "{name}");
+    assert!(r.signed_volume > 0.0, "{name}");
+    assert!((r.area - area(m)).abs() <= 1e-12 * r.area, "{name}");
+    // Already outward: orienting changes nothing.
+    let (o, flipped, bad) = mesh_check::orient_outward(m).unwrap();
+    assert_eq!((flipped, bad), (0, 0), "{name}");
+    assert_eq!(&o, m, "{name}");
+}
+
 fn check_set(shapes: &[BuiltinShape], min_angle_bound: f64) -> Vec<f64> {
     let mut all = Vec::new();
     for s in shapes {
-        assert_closed_manifold_sphere(&s.name, &s.mesh);
+        let name = &s.label.name;
+        assert_closed_manifold_sphere(name, &s.mesh);
+        assert_mesh_check_agrees(name, &s.mesh);
         let angles = min_angles_deg(&s.mesh);
         let worst = angles.iter().copied().fold(f64::INFINITY, f64::min);
         assert!(
             worst > min_angle_bound,
-            "{}: smallest angle {worst:.2}°",
-            s.name
+            "{name}: smallest angle {worst:.2}°"
         );
         all.extend(angles);
     }
@@ -202,7 +221,7 @@ fn print_stats(label: &str, shapes: &[BuiltinShape], angles: &[f64]) {
     let mut per_class: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
     for s in shapes {
         per_class
-            .entry(&s.class)
+            .entry(&s.label.class)
             .or_default()
             .push(s.mesh.vertices.len());
     }
@@ -215,7 +234,7 @@ fn print_stats(label: &str, shapes: &[BuiltinShape], angles: &[f64]) {
 fn max_area_spread(shapes: &[BuiltinShape]) -> f64 {
     let mut by_instance: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     for s in shapes {
-        let inst = s.name.rsplit_once('-').unwrap().0.to_string();
+        let inst = s.label.name.rsplit_once('-').unwrap().0.to_string();
         by_instance.entry(inst).or_default().push(area(&s.mesh));
     }
     by_instance
@@ -231,13 +250,19 @@ fn max_area_spread(shapes: &[BuiltinShape]) -> f64 {
 #[test]
 fn small_set_is_closed_oriented_genus_zero_and_well_shaped() {
     let p = BuiltinParams::small();
+    let t = std::time::Instant::now();
     let shapes = generate(&p).unwrap();
+    println!(
+        "small: generated in {:.3} s with {} threads",
+        t.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
+    );
     assert_eq!(shapes.len(), 12);
     let angles = check_set(&shapes, 3.0);
     print_stats("small", &shapes, &angles);
     for s in &shapes {
         let n = s.mesh.vertices.len();
-        assert!((100..=1500).contains(&n), "{}: {n} vertices", s.name);
+        assert!((150..=800).contains(&n), "{}: {n} vertices", s.label.name);
     }
     let spread = max_area_spread(&shapes);
     println!(
@@ -253,7 +278,7 @@ fn small_set_is_closed_oriented_genus_zero_and_well_shaped() {
 fn names_classes_and_poses_are_as_documented() {
     let p = BuiltinParams::small();
     let shapes = generate(&p).unwrap();
-    let names: Vec<&str> = shapes.iter().map(|s| s.name.as_str()).collect();
+    let names: Vec<&str> = shapes.iter().map(|s| s.label.name.as_str()).collect();
     assert_eq!(
         names,
         [
@@ -271,15 +296,86 @@ fn names_classes_and_poses_are_as_documented() {
             "tripod-i1-pose1",
         ]
     );
-    let classes: Vec<&str> = shapes.iter().map(|s| s.class.as_str()).collect();
+    for (k, s) in shapes.iter().enumerate() {
+        let l = &s.label;
+        assert_eq!(l.index, k);
+        assert_eq!(l.class_index, k / 4);
+        assert_eq!(l.class, p.classes[k / 4].name());
+        assert_eq!(l.instance, (k / 2) % 2);
+        assert_eq!(l.pose_index, k % 2);
+        assert_eq!(l.pose, if k % 2 == 0 { "rest" } else { "pose1" });
+    }
+    // The cheap labels are the generated shapes' labels.
+    let labels = builtin::labels(&p).unwrap();
     assert_eq!(
-        classes.iter().filter(|c| **c == "quadruped-short").count(),
-        4
+        labels,
+        shapes.iter().map(|s| s.label.clone()).collect::<Vec<_>>()
     );
-    let poses: Vec<&str> = shapes.iter().map(|s| s.pose.as_str()).collect();
-    assert_eq!(poses.iter().filter(|c| **c == "rest").count(), 6);
     let distinct: HashSet<&str> = names.iter().copied().collect();
     assert_eq!(distinct.len(), 12);
+    // Named sets.
+    assert_eq!(BuiltinParams::by_name("creatures-small"), Some(p));
+    assert_eq!(
+        BuiltinParams::by_name("creatures"),
+        Some(BuiltinParams::default())
+    );
+    assert_eq!(BuiltinParams::by_name("dragons"), None);
+    for n in builtin::DATASET_NAMES {
+        assert!(BuiltinParams::by_name(n).is_some(), "{n}");
+    }
+}
+
+#[test]
+fn class_and_pose_files_round_trip_through_the_readers() {
+    let p = BuiltinParams {
+        instances_per_class: 3,
+        poses_per_instance: 4,
+        ..BuiltinParams::default()
+    };
+    let labels = builtin::labels(&p).unwrap();
+    assert_eq!(labels.len(), 6 * 12);
+    let text = builtin::cla_text(&labels);
+    let parsed = parse_cla(&text, Path::new("classes.cla")).unwrap();
+    assert_eq!(parsed, builtin::class_file(&labels));
+    assert_eq!(parsed.n_models, 72);
+    assert_eq!(parsed.classes.len(), 6);
+    for (c, class) in parsed.classes.iter().enumerate() {
+        assert_eq!(class.name, p.classes[c].name());
+        assert_eq!(class.parent, "0");
+        let expect: Vec<u64> = (c as u64 * 12..(c as u64 + 1) * 12).collect();
+        assert_eq!(class.models, expect);
+    }
+    // Listing order is id order, so both row conventions agree and nothing is ambiguous.
+    for order in [None, Some(Order::Cla), Some(Order::Id)] {
+        let a = parsed.assign(order, "classes.cla").unwrap();
+        assert_eq!(a.len(), 72);
+        for (row, l) in labels.iter().enumerate() {
+            assert_eq!(a.class_names[a.row_class[row]], l.class);
+            assert_eq!(a.row_model[row], row as u64);
+        }
+    }
+    let poses = parse_pose_labels(
+        &builtin::poses_text(&labels),
+        Path::new("poses.txt"),
+        labels.len(),
+    )
+    .unwrap();
+    assert_eq!(poses, builtin::poses(&labels));
+    assert_eq!(poses.names, ["rest", "pose1", "pose2", "pose3"]);
+    for (row, l) in labels.iter().enumerate() {
+        assert_eq!(poses.row_pose[row], l.pose_index);
+    }
+    let names = builtin::names_text(&labels);
+    assert_eq!(names.lines().count(), 72);
+    assert_eq!(names.lines().nth(13), Some("quadruped-short-i0-pose1"));
+    // File names sort like the indices.
+    let files: Vec<String> = (0..72).map(|i| builtin::off_file_name(i, 72)).collect();
+    assert_eq!(files[7], "07.off");
+    let mut sorted = files.clone();
+    sorted.sort();
+    assert_eq!(sorted, files);
+    assert_eq!(builtin::off_file_name(7, 1200), "0007.off");
+    assert_eq!(builtin::off_file_name(0, 1), "0.off");
 }
 
 fn bytes(m: &Mesh) -> Vec<u8> {
@@ -300,24 +396,34 @@ fn bytes(m: &Mesh) -> Vec<u8> {
 #[test]
 fn deterministic_and_independent_of_threads_and_of_class_order() {
     let p = BuiltinParams::small();
-    let a = generate(&p).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
-    let b = pool.install(|| generate(&p).unwrap());
-    for (x, y) in a.iter().zip(&b) {
-        assert_eq!(bytes(&x.mesh), bytes(&y.mesh), "{}", x.name);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| generate(&p).unwrap())
+    };
+    let a = run(1);
+    for threads in [2, 3] {
+        let b = run(threads);
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.label, y.label);
+            assert_eq!(bytes(&x.mesh), bytes(&y.mesh), "{}", x.label.name);
+        }
     }
     // generate_one agrees with generate.
-    let one = generate_one(&p, 5).unwrap();
-    assert_eq!(bytes(&one.mesh), bytes(&a[5].mesh));
+    for k in [0, 5, 11] {
+        let one = generate_one(&p, k).unwrap();
+        assert_eq!(one.label, a[k].label);
+        assert_eq!(bytes(&one.mesh), bytes(&a[k].mesh));
+    }
     // A class's shapes do not depend on which other classes are listed, or in what order.
     let mut q = p.clone();
     q.classes = vec![Creature::Biped];
     let c = generate(&q).unwrap();
     for (x, y) in c.iter().zip(&a[4..8]) {
-        assert_eq!(x.name, y.name);
+        assert_eq!(x.label.name, y.label.name);
         assert_eq!(bytes(&x.mesh), bytes(&y.mesh));
     }
 }
@@ -330,8 +436,8 @@ fn other_seed_other_instances_and_poses_differ() {
     let a = generate(&p).unwrap();
     let b = generate(&q).unwrap();
     for (x, y) in a.iter().zip(&b) {
-        assert_eq!(x.name, y.name);
-        assert_ne!(bytes(&x.mesh), bytes(&y.mesh), "{}", x.name);
+        assert_eq!(x.label, y.label);
+        assert_ne!(bytes(&x.mesh), bytes(&y.mesh), "{}", x.label.name);
     }
     // Two instances of one class differ in their rest pose (proportions), and two poses
     // of one instance differ.

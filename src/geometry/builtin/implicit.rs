@@ -8,7 +8,7 @@
 //! negative inside. An implicit surface cannot self-intersect; the blend only fills the
 //! creases where bones meet.
 
-use super::skeleton::Bone;
+use super::skeleton::{Bone, capsule_distance};
 
 /// The field of a posed skeleton.
 #[derive(Debug, Clone)]
@@ -28,20 +28,7 @@ pub(crate) fn smin(a: f64, b: f64, k: f64) -> f64 {
 }
 
 fn bone_distance(bone: &Bone, p: [f64; 3]) -> f64 {
-    let ab = [
-        bone.b[0] - bone.a[0],
-        bone.b[1] - bone.a[1],
-        bone.b[2] - bone.a[2],
-    ];
-    let ap = [p[0] - bone.a[0], p[1] - bone.a[1], p[2] - bone.a[2]];
-    let l2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-    let t = if l2 > 0.0 {
-        ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let d = [ap[0] - t * ab[0], ap[1] - t * ab[1], ap[2] - t * ab[2]];
-    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() - (bone.ra + t * (bone.rb - bone.ra))
+    capsule_distance(bone, p).0
 }
 
 impl Field {

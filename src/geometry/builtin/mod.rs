@@ -17,10 +17,21 @@ pub(crate) mod polygonise;
 pub(crate) mod remesh;
 pub(crate) mod skeleton;
 
+use crate::geometry::mesh_check;
 use crate::rng::Rng;
 use crate::shape::Mesh;
+use crate::shape::classes::{Class, ClassFile};
+use crate::shape::poses::Poses;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// Version of the generator: bumped whenever a change alters any generated mesh, so a
+/// cache keyed on it and on the parameters stays valid.
+pub const ALGORITHM_VERSION: u32 = 2;
+
+/// Names of the built-in datasets, for [`BuiltinParams::by_name`]: `creatures` (the
+/// default set) and `creatures-small` ([`BuiltinParams::small`]).
+pub const DATASET_NAMES: &[&str] = &["creatures", "creatures-small"];
 
 /// The creature classes. Names (kebab-case) are the class labels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -149,6 +160,15 @@ impl BuiltinParams {
         }
     }
 
+    /// The parameters of a named built-in dataset (see [`DATASET_NAMES`]).
+    pub fn by_name(name: &str) -> Option<Self> {
+        match name {
+            "creatures" => Some(BuiltinParams::default()),
+            "creatures-small" => Some(BuiltinParams::small()),
+            _ => None,
+        }
+    }
+
     /// Checks every parameter; the error names the key.
     pub fn validate(&self) -> Result<(), BuiltinError> {
         let bad =
@@ -217,16 +237,32 @@ impl BuiltinParams {
     }
 }
 
-/// One generated shape. Shapes are ordered class-major, then instance, then pose.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BuiltinShape {
+/// What identifies one shape of the set, without its geometry. Shapes are ordered
+/// class-major, then instance, then pose.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ShapeLabel {
+    /// Position in the set: the model id in the class file, the row of a dissimilarity
+    /// matrix, and the file [`off_file_name`] written by `shapeprint dataset builtin`.
+    pub index: usize,
     /// `<class>-i<instance>-<pose>`, e.g. `biped-i1-pose2`.
     pub name: String,
     /// The class label (a [`Creature::name`]).
     pub class: String,
+    /// Index of the class in [`BuiltinParams::classes`].
+    pub class_index: usize,
+    /// Instance (proportion variant) within the class, from 0.
+    pub instance: usize,
+    /// Pose index within the instance, from 0 (the rest pose).
+    pub pose_index: usize,
     /// The pose label: `rest` for pose 0, else `pose<k>` (pose k of every instance of a
     /// class uses the same joint angles up to a small per-instance perturbation).
     pub pose: String,
+}
+
+/// One generated shape: its label and its closed, outward-oriented genus-0 mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuiltinShape {
+    pub label: ShapeLabel,
     pub mesh: Mesh,
 }
 
@@ -382,38 +418,109 @@ fn pose_angles(
     })
 }
 
-/// Generates shape `index` (class-major, then instance, then pose) on its own.
-pub fn generate_one(params: &BuiltinParams, index: usize) -> Result<BuiltinShape, BuiltinError> {
+/// The label of shape `index` (cheap: no geometry is generated).
+pub fn label(params: &BuiltinParams, index: usize) -> Result<ShapeLabel, BuiltinError> {
     params.validate()?;
     let count = params.len();
     if index >= count {
         return Err(BuiltinError::IndexOutOfRange { index, count });
     }
-    let pose = index % params.poses_per_instance;
+    let pose_index = index % params.poses_per_instance;
     let instance = (index / params.poses_per_instance) % params.instances_per_class;
-    let kind = params.classes[index / (params.poses_per_instance * params.instances_per_class)];
-    let pose_label = if pose == 0 {
+    let class_index = index / (params.poses_per_instance * params.instances_per_class);
+    let class = params.classes[class_index].name().to_string();
+    let pose = if pose_index == 0 {
         "rest".to_string()
     } else {
-        format!("pose{pose}")
+        format!("pose{pose_index}")
     };
-    let name = format!("{}-i{instance}-{pose_label}", kind.name());
+    Ok(ShapeLabel {
+        index,
+        name: format!("{class}-i{instance}-{pose}"),
+        class,
+        class_index,
+        instance,
+        pose_index,
+        pose,
+    })
+}
 
-    let angles = pose_angles(params, kind, instance, pose, &name)?;
-    let skel = instance_skeleton(params, kind, instance);
+/// The labels of every shape, in order (cheap: no geometry is generated).
+pub fn labels(params: &BuiltinParams) -> Result<Vec<ShapeLabel>, BuiltinError> {
+    (0..params.len()).map(|i| label(params, i)).collect()
+}
+
+/// Generates shape `index` (class-major, then instance, then pose) on its own; the
+/// same mesh as `generate(params)[index]`.
+pub fn generate_one(params: &BuiltinParams, index: usize) -> Result<BuiltinShape, BuiltinError> {
+    let label = label(params, index)?;
+    let kind = params.classes[label.class_index];
+    let angles = pose_angles(params, kind, label.instance, label.pose_index, &label.name)?;
+    let skel = instance_skeleton(params, kind, label.instance);
     let bones = skeleton::pose_bones(&skel, &angles);
     let field = implicit::Field::new(bones, params.blend);
     let mesh = polygonise_field(&field, params);
     check_closed_genus_zero(&mesh).map_err(|detail| BuiltinError::Topology {
-        name: name.clone(),
+        name: label.name.clone(),
         detail,
     })?;
-    Ok(BuiltinShape {
-        name,
-        class: kind.name().to_string(),
-        pose: pose_label,
-        mesh,
-    })
+    Ok(BuiltinShape { label, mesh })
+}
+
+/// The PSB class file of the set (model id = [`ShapeLabel::index`], classes in the
+/// order of [`BuiltinParams::classes`], parent class `0`).
+pub fn class_file(labels: &[ShapeLabel]) -> ClassFile {
+    let mut classes: Vec<Class> = Vec::new();
+    for l in labels {
+        match classes.iter_mut().find(|c| c.name == l.class) {
+            Some(c) => c.models.push(l.index as u64),
+            None => classes.push(Class {
+                name: l.class.clone(),
+                parent: "0".to_string(),
+                models: vec![l.index as u64],
+            }),
+        }
+    }
+    ClassFile {
+        classes,
+        n_models: labels.len(),
+    }
+}
+
+/// [`class_file`] as `.cla` text (PSB 1), as [`crate::shape::classes::parse_cla`] reads it.
+pub fn cla_text(labels: &[ShapeLabel]) -> String {
+    let cf = class_file(labels);
+    let mut out = format!("PSB 1\n{} {}\n", cf.classes.len(), cf.n_models);
+    for c in &cf.classes {
+        out.push_str(&format!("\n{} {} {}\n", c.name, c.parent, c.models.len()));
+        for id in &c.models {
+            out.push_str(&format!("{id}\n"));
+        }
+    }
+    out
+}
+
+/// The pose labels of the set, one per shape in order.
+pub fn poses(labels: &[ShapeLabel]) -> Poses {
+    Poses::from_labels(&labels.iter().map(|l| l.pose.as_str()).collect::<Vec<_>>())
+}
+
+/// [`poses`] as a pose file (one label per line), as
+/// [`crate::shape::poses::parse_pose_labels`] reads it.
+pub fn poses_text(labels: &[ShapeLabel]) -> String {
+    labels.iter().map(|l| format!("{}\n", l.pose)).collect()
+}
+
+/// The file name of shape `index` in a folder of `count` shapes: the index, zero-padded
+/// so that sorting the names sorts the shapes (`07.off` of 48, `0007.off` of 1200).
+pub fn off_file_name(index: usize, count: usize) -> String {
+    let width = count.saturating_sub(1).max(1).to_string().len();
+    format!("{index:0width$}.off")
+}
+
+/// The shape names, one per line in order.
+pub fn names_text(labels: &[ShapeLabel]) -> String {
+    labels.iter().map(|l| format!("{}\n", l.name)).collect()
 }
 
 /// Marching tetrahedra on a grid of `resolution` cells per unit, then remeshing.
@@ -439,50 +546,39 @@ fn polygonise_field(field: &implicit::Field, params: &BuiltinParams) -> Mesh {
     r.finish()
 }
 
-/// Closed (every edge in exactly two faces, once in each direction), connected and of
-/// Euler characteristic 2.
+/// Closed, consistently oriented 2-manifold (edges and vertices) without degenerate
+/// faces, connected, of Euler characteristic 2 (genus 0), with positive signed volume
+/// (normals outward): the checks of [`mesh_check::check`].
 fn check_closed_genus_zero(m: &Mesh) -> Result<(), String> {
-    use std::collections::HashMap;
-    let mut directed: HashMap<(usize, usize), usize> = HashMap::new();
-    for t in &m.faces {
-        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
-            return Err("degenerate face".into());
-        }
-        for s in 0..3 {
-            *directed.entry((t[s], t[(s + 1) % 3])).or_default() += 1;
-        }
+    let r = mesh_check::check(m).map_err(|e| e.to_string())?;
+    if !r.is_clean_closed_manifold() {
+        return Err(format!(
+            "not a clean closed manifold ({} boundary edges, {} non-manifold edges, {} \
+             non-manifold vertices, {} inconsistently oriented edges, {} degenerate faces, \
+             {} unreferenced vertices)",
+            r.boundary_edges,
+            r.non_manifold_edges.len(),
+            r.non_manifold_vertices.len(),
+            r.inconsistent_orientation_edges,
+            r.repeated_index_faces.len() + r.zero_area_faces.len() + r.duplicate_faces.len(),
+            r.unreferenced_vertices.len()
+        ));
     }
-    for (&(a, b), &c) in &directed {
-        if c != 1 || directed.get(&(b, a)) != Some(&1) {
-            return Err(format!(
-                "edge ({a}, {b}) is not shared by exactly two consistently oriented faces"
-            ));
-        }
+    if r.components != 1 {
+        return Err(format!("{} connected components", r.components));
     }
-    // Connectivity by union-find over the edges.
-    let mut parent: Vec<usize> = (0..m.vertices.len()).collect();
-    fn find(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
-    for &(a, b) in directed.keys() {
-        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-        parent[ra.max(rb)] = ra.min(rb);
-    }
-    let components = (0..m.vertices.len())
-        .filter(|&v| find(&mut parent, v) == v)
-        .count();
-    if components != 1 {
-        return Err(format!("{components} connected components"));
-    }
-    let chi = m.vertices.len() as i64 - (directed.len() / 2) as i64 + m.faces.len() as i64;
+    // Closed 2-manifold: every edge in exactly two faces, so E = 3F/2.
+    let chi = r.n_vertices as i64 - (3 * r.n_faces / 2) as i64 + r.n_faces as i64;
     if chi != 2 {
         return Err(format!(
             "Euler characteristic {chi}, not 2 (genus {})",
             (2 - chi) / 2
+        ));
+    }
+    if r.signed_volume <= 0.0 {
+        return Err(format!(
+            "signed volume {} is not positive (normals point inward)",
+            r.signed_volume
         ));
     }
     Ok(())
@@ -589,5 +685,41 @@ mod tests {
         let mut flipped = tet.clone();
         flipped.faces[0] = [0, 1, 2];
         assert!(check_closed_genus_zero(&flipped).is_err());
+        let mut inward = tet.clone();
+        for f in &mut inward.faces {
+            f.swap(1, 2);
+        }
+        assert!(
+            check_closed_genus_zero(&inward)
+                .unwrap_err()
+                .contains("inward")
+        );
+    }
+
+    #[test]
+    fn topology_check_rejects_a_torus() {
+        // An 8 x 6 quad grid on a torus (R = 2, r = 0.5), outward: genus 1.
+        let (n, m) = (8usize, 6usize);
+        let mut t = Mesh::default();
+        for i in 0..n {
+            for j in 0..m {
+                let (u, v) = (
+                    std::f64::consts::TAU * i as f64 / n as f64,
+                    std::f64::consts::TAU * j as f64 / m as f64,
+                );
+                let rr = 2.0 + 0.5 * v.cos();
+                t.vertices.push([rr * u.cos(), rr * u.sin(), 0.5 * v.sin()]);
+            }
+        }
+        let id = |i: usize, j: usize| (i % n) * m + (j % m);
+        for i in 0..n {
+            for j in 0..m {
+                let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+                t.faces.push([a, b, c]);
+                t.faces.push([a, c, d]);
+            }
+        }
+        let e = check_closed_genus_zero(&t).unwrap_err();
+        assert!(e.contains("Euler characteristic 0"), "{e}");
     }
 }

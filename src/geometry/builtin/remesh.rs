@@ -14,26 +14,11 @@
 //! pass visits faces in index order, so the result is deterministic.
 
 use super::implicit::Field;
+use crate::geometry::mesh_check::{cross, dot, norm, sub};
 use crate::shape::Mesh;
 
 type P = [f64; 3];
 
-fn sub(a: P, b: P) -> P {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: P, b: P) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: P, b: P) -> P {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn norm(a: P) -> f64 {
-    dot(a, a).sqrt()
-}
 fn unit(a: P) -> P {
     let n = norm(a);
     if n > 0.0 {
