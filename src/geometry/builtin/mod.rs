@@ -627,6 +627,11 @@ mod tests {
                 .to_string()
                 .contains("`poses_per_instance`")
         );
+        let p = BuiltinParams {
+            min_edge: 1.5,
+            ..d()
+        };
+        assert!(p.validate().unwrap_err().to_string().contains("`min_edge`"));
         assert!(BuiltinParams::default().validate().is_ok());
         assert!(BuiltinParams::small().validate().is_ok());
     }
@@ -694,6 +699,103 @@ mod tests {
                 .unwrap_err()
                 .contains("inward")
         );
+    }
+
+    #[test]
+    fn class_pose_and_name_texts() {
+        let p = BuiltinParams {
+            classes: vec![Creature::Snake, Creature::Tripod],
+            instances_per_class: 1,
+            poses_per_instance: 2,
+            ..BuiltinParams::default()
+        };
+        let l = labels(&p).unwrap();
+        assert_eq!(
+            cla_text(&l),
+            "PSB 1\n2 4\n\nsnake 0 2\n0\n1\n\ntripod 0 2\n2\n3\n"
+        );
+        assert_eq!(poses_text(&l), "rest\npose1\nrest\npose1\n");
+        assert_eq!(
+            names_text(&l),
+            "snake-i0-rest\nsnake-i0-pose1\ntripod-i0-rest\ntripod-i0-pose1\n"
+        );
+        assert!(matches!(
+            label(&p, 4),
+            Err(BuiltinError::IndexOutOfRange { index: 4, count: 4 })
+        ));
+    }
+
+    #[test]
+    fn an_unclear_rest_pose_is_an_error_naming_the_shape() {
+        // Thick fingers on a coarse grid touch each other at rest.
+        let p = BuiltinParams {
+            classes: vec![Creature::Hand],
+            thickness: 3.0,
+            resolution: 6,
+            ..BuiltinParams::default()
+        };
+        let e = generate_one(&p, 0).unwrap_err().to_string();
+        assert!(e.contains("hand-i0-rest") && e.contains("rest pose"), "{e}");
+        let e = generate(&p).unwrap_err().to_string();
+        assert!(e.contains("builtin shape hand-i"), "{e}");
+    }
+
+    #[test]
+    fn every_sampled_pose_is_clear_and_moves_the_joints() {
+        // The class poses chosen for the default set clear every instance, and differ
+        // from the rest pose.
+        let p = BuiltinParams::default();
+        for &kind in &p.classes {
+            for inst in 0..p.instances_per_class {
+                let skel = instance_skeleton(&p, kind, inst);
+                let rest = skeleton::pose_bones(&skel, &skeleton::rest_pose(&skel));
+                for pose in 1..p.poses_per_instance {
+                    let a = pose_angles(&p, kind, inst, pose, "x").unwrap();
+                    let bones = skeleton::pose_bones(&skel, &a);
+                    assert_eq!(contact(&p, &skel, &bones), None);
+                    let moved = rest
+                        .iter()
+                        .zip(&bones)
+                        .map(|(r, b)| (0..3).map(|i| (r.b[i] - b.b[i]).abs()).sum::<f64>())
+                        .fold(0.0, f64::max);
+                    assert!(moved > 0.02, "{kind:?} {inst} {pose}: {moved}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_contact_the_clearance_test_rejects_is_a_handle_in_the_mesh() {
+        // A trunk and a tail curled back under it (the clearance unit test's skeleton):
+        // touching, the polygonised surface has genus 1; curled less, genus 0.
+        let params = BuiltinParams::default();
+        let node = |parent, rest, radius| skeleton::Node {
+            parent,
+            rest,
+            radius,
+            dofs: Vec::new(),
+        };
+        for (end_z, genus_zero) in [(-0.25, false), (-0.9, true)] {
+            let skel = skeleton::Skeleton {
+                nodes: vec![
+                    node(None, [0.0; 3], 0.2),
+                    node(Some(0), [1.5, 0.0, 0.0], 0.2),
+                    node(Some(0), [-0.6, 0.0, 0.0], 0.1),
+                    node(Some(2), [-0.6, 0.0, -0.6], 0.1),
+                    node(Some(3), [0.8, 0.0, end_z], 0.1),
+                ],
+            };
+            let bones = skeleton::pose_bones(&skel, &skeleton::rest_pose(&skel));
+            assert_eq!(contact(&params, &skel, &bones).is_none(), genus_zero);
+            let mesh = polygonise_field(&implicit::Field::new(bones, params.blend), &params);
+            let r = check_closed_genus_zero(&mesh);
+            if genus_zero {
+                assert_eq!(r, Ok(()));
+            } else {
+                let e = r.unwrap_err();
+                assert!(e.contains("Euler characteristic 0"), "{e}");
+            }
+        }
     }
 
     #[test]

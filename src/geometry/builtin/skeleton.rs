@@ -866,6 +866,81 @@ mod tests {
         }
     }
 
+    fn node(parent: Option<usize>, rest: [f64; 3], radius: f64) -> Node {
+        Node {
+            parent,
+            rest,
+            radius,
+            dofs: Vec::new(),
+        }
+    }
+
+    fn contact_of(nodes: Vec<Node>) -> Option<Contact> {
+        let s = Skeleton { nodes };
+        let bones = pose_bones(&s, &rest_pose(&s));
+        worst_contact(&s, &bones, |_, _| 0.05, 0.1)
+    }
+
+    #[test]
+    fn relations_of_bones() {
+        // 0 -> 1 -> 2, 0 -> 3 -> 4; bone i ends at node i + 1.
+        let s = Skeleton {
+            nodes: vec![
+                node(None, [0.0; 3], 0.1),
+                node(Some(0), X, 0.1),
+                node(Some(1), [2.0, 0.0, 0.0], 0.1),
+                node(Some(0), Y, 0.1),
+                node(Some(3), [0.0, 2.0, 0.0], 0.1),
+            ],
+        };
+        assert_eq!(relation(&s, 0, 1), Relation::Chain);
+        assert_eq!(relation(&s, 0, 2), Relation::Siblings(0));
+        assert_eq!(relation(&s, 0, 3), Relation::Apart(vec![2]));
+        assert_eq!(relation(&s, 1, 3), Relation::Apart(vec![0, 2]));
+        assert_eq!(relation(&s, 1, 2), Relation::Apart(vec![0]));
+    }
+
+    #[test]
+    fn clearance_accepts_parting_bones_and_rejects_loops_and_slots() {
+        // A trunk along x and two legs hanging 0.8 apart: clear.
+        let legs = |half_width: f64| {
+            vec![
+                node(None, [0.0; 3], 0.2),
+                node(Some(0), [1.0, 0.0, 0.0], 0.2),
+                node(Some(0), [0.0, half_width, 0.0], 0.1),
+                node(Some(2), [0.0, half_width, -1.0], 0.1),
+                node(Some(0), [0.0, -half_width, 0.0], 0.1),
+                node(Some(4), [0.0, -half_width, -1.0], 0.1),
+            ]
+        };
+        assert_eq!(contact_of(legs(0.4)), None);
+        // Legs 0.24 apart with radius 0.1: a parallel slot of width 0.04 < 0.05 along
+        // their whole length (bones 2 and 4: the two legs).
+        let c = contact_of(legs(0.12)).expect("slot between the legs");
+        assert_eq!((c.a, c.b), (2, 4));
+        assert!((c.gap - 0.04).abs() < 1e-9, "{c:?}");
+        // A tail that curls back under the trunk, far from the root: a loop.
+        let curl = vec![
+            node(None, [0.0; 3], 0.2),
+            node(Some(0), [1.5, 0.0, 0.0], 0.2),
+            node(Some(0), [-0.6, 0.0, 0.0], 0.1),
+            node(Some(2), [-0.6, 0.0, -0.6], 0.1),
+            node(Some(3), [0.8, 0.0, -0.25], 0.1),
+        ];
+        let c = contact_of(curl).expect("the tail touches the trunk");
+        assert_eq!((c.a, c.b), (0, 3));
+        assert!(c.gap < 0.0, "{c:?}");
+        // The same tail, curled less: clear of the trunk.
+        let clear = vec![
+            node(None, [0.0; 3], 0.2),
+            node(Some(0), [1.5, 0.0, 0.0], 0.2),
+            node(Some(0), [-0.6, 0.0, 0.0], 0.1),
+            node(Some(2), [-0.6, 0.0, -0.6], 0.1),
+            node(Some(3), [0.8, 0.0, -0.9], 0.1),
+        ];
+        assert_eq!(contact_of(clear), None);
+    }
+
     #[test]
     fn short_quadruped_differs_only_in_leg_length() {
         let long = build(Creature::Quadruped, &mut Rng::seed_from(1), 1.0);
