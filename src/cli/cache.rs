@@ -145,7 +145,7 @@ pub fn run(a: CacheArgs) -> anyhow::Result<ExitCode> {
                 let Some(exp) = super::common::load(f, data_root.clone()) else {
                     return Ok(ExitCode::from(1));
                 };
-                let r = shapeprint::experiment::exec::reachable(&exp)
+                let r = shapeprint::experiment::exec::reachable(&exp, &dir)
                     .with_context(|| format!("planning {}", f.display()))?;
                 keep.extend(r);
             }

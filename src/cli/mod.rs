@@ -23,6 +23,7 @@ use std::process::ExitCode;
 
 mod cache;
 mod common;
+mod dataset;
 mod plan;
 mod run;
 mod validate;
@@ -56,6 +57,9 @@ pub enum Command {
     Run(run::RunArgs),
     /// Inspect and prune the stage cache: ls, du, verify, gc.
     Cache(cache::CacheArgs),
+    /// Write a dataset to disk (e.g. the built-in creatures).
+    #[command(subcommand)]
+    Dataset(dataset::DatasetCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -72,6 +76,7 @@ pub fn main() -> ExitCode {
         Command::Plan(a) => plan::run(a),
         Command::Run(a) => run::run(a),
         Command::Cache(a) => cache::run(a),
+        Command::Dataset(cmd) => dataset::run(cmd),
     };
     match result {
         Ok(code) => code,

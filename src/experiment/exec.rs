@@ -287,8 +287,8 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
     {
         return Err(RunError::BadShard(i, n));
     }
-    let plan = plan::build(exp)?;
     let cache = Cache::open(&opts.cache_dir)?;
+    let plan = plan::build(exp, &opts.cache_dir)?;
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(j) = opts.jobs {
         pool = pool.num_threads(j.max(1));
@@ -478,7 +478,7 @@ pub fn explain(
     cache_dir: &Path,
     verify: bool,
 ) -> Result<(Plan, Vec<plan::Status>), RunError> {
-    let plan = plan::build(exp)?;
+    let plan = plan::build(exp, cache_dir)?;
     let cache = Cache::existing(cache_dir);
     let st = (0..plan.nodes.len())
         .map(|id| plan::status(exp, &plan, &cache, id, verify))
@@ -487,8 +487,11 @@ pub fn explain(
 }
 
 /// Every (stage, key) an experiment reaches (for `cache gc`).
-pub fn reachable(exp: &Experiment) -> Result<Vec<(String, super::cache::Key)>, RunError> {
-    let plan = plan::build(exp)?;
+pub fn reachable(
+    exp: &Experiment,
+    cache_dir: &Path,
+) -> Result<Vec<(String, super::cache::Key)>, RunError> {
+    let plan = plan::build(exp, cache_dir)?;
     Ok(plan
         .nodes
         .iter()

@@ -11,6 +11,7 @@
 //!
 //! User documentation: `docs/experiments.md`.
 
+pub mod builtin;
 pub mod cache;
 pub mod exec;
 pub mod pipelines;

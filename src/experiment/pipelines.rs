@@ -9,7 +9,7 @@ use super::synthetic;
 pub const NAMES: &[&str] = &["retrieval", "synthetic-test"];
 
 /// Built-in dataset generators available to `[dataset] builtin = "..."`.
-pub const BUILTIN_DATASETS: &[&str] = &[];
+pub const BUILTIN_DATASETS: &[&str] = super::builtin::NAMES;
 
 /// The pipeline of that name.
 pub fn by_name(name: &str) -> Option<Pipeline> {

@@ -6,7 +6,7 @@ use super::cache::{Cache, Corruption, Key, KeyBuilder, Lookup};
 use super::schema::Experiment;
 use super::stage::{DATASET, DatasetInfo, ItemSource, SOURCE, Scope};
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Errors building the plan (reading the dataset).
 #[derive(Debug, thiserror::Error)]
@@ -23,6 +23,12 @@ pub enum PlanError {
     },
     #[error("dataset `{dataset}`: built-in dataset `{builtin}` is not available in this build")]
     NoBuiltin { dataset: String, builtin: String },
+    #[error("dataset `{dataset}`: generating built-in dataset `{builtin}`: {reason}")]
+    Builtin {
+        dataset: String,
+        builtin: String,
+        reason: String,
+    },
 }
 
 /// A node's inputs (stage inputs only; pseudo-inputs are in the key).
@@ -123,8 +129,23 @@ pub fn model_id(path: &std::path::Path) -> Option<u64> {
 }
 
 /// List and hash a dataset's items.
-pub fn dataset_info(exp: &Experiment, index: usize) -> Result<DatasetInfo, PlanError> {
-    let spec = &exp.datasets[index];
+pub fn dataset_info(
+    exp: &Experiment,
+    index: usize,
+    cache_dir: &Path,
+) -> Result<DatasetInfo, PlanError> {
+    let mut spec = exp.datasets[index].clone();
+    if let Some(b) = &spec.builtin {
+        let m = super::builtin::materialize(b, cache_dir).map_err(|reason| PlanError::Builtin {
+            dataset: spec.name.clone(),
+            builtin: b.clone(),
+            reason,
+        })?;
+        spec.folder = Some(m.folder);
+        spec.classes = Some(m.classes);
+        spec.poses = m.poses;
+    }
+    let spec = &spec;
     let Some(folder) = &spec.folder else {
         return Err(PlanError::NoBuiltin {
             dataset: spec.name.clone(),
@@ -201,9 +222,9 @@ pub fn dataset_info(exp: &Experiment, index: usize) -> Result<DatasetInfo, PlanE
 }
 
 /// Build the graph.
-pub fn build(exp: &Experiment) -> Result<Plan, PlanError> {
+pub fn build(exp: &Experiment, cache_dir: &Path) -> Result<Plan, PlanError> {
     let datasets: Vec<DatasetInfo> = (0..exp.datasets.len())
-        .map(|i| dataset_info(exp, i))
+        .map(|i| dataset_info(exp, i, cache_dir))
         .collect::<Result<_, _>>()?;
     let stages = &exp.pipeline.stages;
     let ns = stages.len();

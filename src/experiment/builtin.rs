@@ -1,0 +1,89 @@
+//! Built-in datasets (`[dataset] builtin = "creatures"`): generated on first use into the
+//! cache directory, `<cache>/builtin/<name>-v<version>-<params hash>/`, as ordinary shape
+//! files plus `classes.cla` and `poses.txt`, then read like any dataset folder (so their
+//! items are keyed by content like downloaded ones).
+//!
+//! The folder is written under a temporary name and renamed into place when complete, so
+//! concurrent runs (or hosts sharing the cache) either find a complete folder or build
+//! their own; a run killed mid-way leaves only a temporary folder that is never read.
+
+use crate::geometry::builtin::{
+    self, ALGORITHM_VERSION, BuiltinParams, cla_text, generate, off_file_name, poses_text,
+};
+use crate::io_util::{create_dir_all, write_atomic};
+use crate::shape::off::write_mesh_off;
+use std::path::{Path, PathBuf};
+
+/// Names accepted by `[dataset] builtin`.
+pub const NAMES: &[&str] = builtin::DATASET_NAMES;
+
+/// Where a built-in dataset's files are.
+#[derive(Debug, Clone)]
+pub struct Materialized {
+    pub folder: PathBuf,
+    pub classes: PathBuf,
+    pub poses: Option<PathBuf>,
+}
+
+/// Generate the named dataset into the cache unless it is there already.
+pub fn materialize(name: &str, cache_dir: &Path) -> Result<Materialized, String> {
+    let params =
+        BuiltinParams::by_name(name).ok_or_else(|| format!("unknown built-in dataset `{name}`"))?;
+    let fingerprint = blake3::hash(format!("{params:?}").as_bytes()).to_hex();
+    let folder = cache_dir.join("builtin").join(format!(
+        "{name}-v{ALGORITHM_VERSION}-{}",
+        &fingerprint[..16]
+    ));
+    let done = Materialized {
+        classes: folder.join("classes.cla"),
+        poses: Some(folder.join("poses.txt")),
+        folder: folder.clone(),
+    };
+    if folder.join(".complete").is_file() {
+        return Ok(done);
+    }
+    let parent = folder.parent().ok_or("cache folder has no parent")?;
+    create_dir_all(parent).map_err(|e| e.to_string())?;
+    let tmp = parent.join(format!(
+        ".tmp-{name}-{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0)
+    ));
+    create_dir_all(&tmp).map_err(|e| e.to_string())?;
+    let result = (|| -> Result<(), String> {
+        let shapes = generate(&params).map_err(|e| e.to_string())?;
+        let labels: Vec<_> = shapes.iter().map(|s| s.label.clone()).collect();
+        for (i, s) in shapes.iter().enumerate() {
+            write_atomic(
+                &tmp.join(off_file_name(i, shapes.len())),
+                write_mesh_off(&s.mesh).as_bytes(),
+            )
+            .map_err(|e| e.to_string())?;
+        }
+        write_atomic(&tmp.join("classes.cla"), cla_text(&labels).as_bytes())
+            .map_err(|e| e.to_string())?;
+        write_atomic(&tmp.join("poses.txt"), poses_text(&labels).as_bytes())
+            .map_err(|e| e.to_string())?;
+        write_atomic(&tmp.join(".complete"), b"").map_err(|e| e.to_string())?;
+        Ok(())
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(e);
+    }
+    match std::fs::rename(&tmp, &folder) {
+        Ok(()) => Ok(done),
+        // Another run published it first: use theirs (the same bytes).
+        Err(_) if folder.join(".complete").is_file() => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            Ok(done)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            Err(format!("publishing {}: {e}", folder.display()))
+        }
+    }
+}
