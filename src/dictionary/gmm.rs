@@ -231,7 +231,11 @@ pub fn sufficient_statistics(
                 }
                 let mut sum = 0.0;
                 for a in 0..k {
-                    let v = (col[a] - mx).exp();
+                    // Below −700 the exponential is subnormal or zero: libm's slow
+                    // underflow path dominated EM on high-dimensional descriptors, and
+                    // such a term cannot change a sum whose largest term is 1.
+                    let t = col[a] - mx;
+                    let v = if t < -700.0 { 0.0 } else { t.exp() };
                     col[a] = v;
                     sum += v;
                 }
