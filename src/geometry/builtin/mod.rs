@@ -459,12 +459,56 @@ pub fn generate_one(params: &BuiltinParams, index: usize) -> Result<BuiltinShape
     let skel = instance_skeleton(params, kind, label.instance);
     let bones = skeleton::pose_bones(&skel, &angles);
     let field = implicit::Field::new(bones, params.blend);
-    let mesh = polygonise_field(&field, params);
-    check_closed_genus_zero(&mesh).map_err(|detail| BuiltinError::Topology {
+    let mesh = polygonise_checked(&field, params).map_err(|detail| BuiltinError::Topology {
         name: label.name.clone(),
         detail,
     })?;
     Ok(BuiltinShape { label, mesh })
+}
+
+/// Grid placements tried by [`polygonise_checked`].
+const GRID_PHASES: usize = 4;
+
+/// Smallest triangle angle (degrees) below which another grid placement is tried.
+const MIN_ANGLE_DEG: f64 = 3.0;
+
+/// Polygonises on the grid placed at phase 0, 1, ... (shifted by a quarter cell per
+/// phase along every axis) until the mesh passes [`check_closed_genus_zero`] and its
+/// smallest angle is at least [`MIN_ANGLE_DEG`]. A narrow crease can alias into a
+/// handle on one placement of the grid (rare: about 1 shape in 500) or leave a sliver
+/// the clean-up cannot remove; another placement does not. Returns the first mesh that
+/// passes both, else the first that passes the topology check, else the first error.
+fn polygonise_checked(field: &implicit::Field, params: &BuiltinParams) -> Result<Mesh, String> {
+    let mut first_ok: Option<Mesh> = None;
+    let mut first_err: Option<String> = None;
+    for phase in 0..GRID_PHASES {
+        let mesh = polygonise_field(field, params, phase as f64 / GRID_PHASES as f64);
+        match check_closed_genus_zero(&mesh) {
+            Ok(()) if smallest_angle_deg(&mesh) >= MIN_ANGLE_DEG => return Ok(mesh),
+            Ok(()) => {
+                first_ok.get_or_insert(mesh);
+            }
+            Err(e) => {
+                first_err.get_or_insert(format!("{e} (grid phase {phase})"));
+            }
+        }
+    }
+    first_ok.ok_or_else(|| first_err.unwrap_or_default())
+}
+
+/// Smallest interior angle of any triangle, in degrees.
+fn smallest_angle_deg(m: &Mesh) -> f64 {
+    use mesh_check::{cross, dot, norm, sub};
+    let mut smallest = f64::INFINITY;
+    for f in &m.faces {
+        for s in 0..3 {
+            let a = m.vertices[f[s]];
+            let u = sub(m.vertices[f[(s + 1) % 3]], a);
+            let v = sub(m.vertices[f[(s + 2) % 3]], a);
+            smallest = smallest.min(norm(cross(u, v)).atan2(dot(u, v)).to_degrees());
+        }
+    }
+    smallest
 }
 
 /// The PSB class file of the set (model id = [`ShapeLabel::index`], classes in the
@@ -524,12 +568,18 @@ pub fn names_text(labels: &[ShapeLabel]) -> String {
 }
 
 /// Marching tetrahedra on a grid of `resolution` cells per unit, then remeshing.
-fn polygonise_field(field: &implicit::Field, params: &BuiltinParams) -> Mesh {
+/// `phase` in [0, 1) shifts the grid by that fraction of a cell along every axis.
+fn polygonise_field(field: &implicit::Field, params: &BuiltinParams, phase: f64) -> Mesh {
     let h = 1.0 / params.resolution as f64;
     let (lo, hi) = field.bounds();
     let pad = 2.0 * h;
-    let origin = [lo[0] - pad, lo[1] - pad, lo[2] - pad];
-    let n = [0, 1, 2].map(|i| ((hi[i] - lo[i] + 2.0 * pad) / h).ceil() as usize + 1);
+    let shift = phase * h;
+    let origin = [
+        lo[0] - pad - shift,
+        lo[1] - pad - shift,
+        lo[2] - pad - shift,
+    ];
+    let n = [0, 1, 2].map(|i| ((hi[i] - lo[i] + 2.0 * pad + shift) / h).ceil() as usize + 1);
     let grid = polygonise::Grid::sample(origin, h, n, |p| field.eval(p));
     let raw = polygonise::marching_tetrahedra(&grid);
     let eps = 1e-3 * h;
@@ -787,7 +837,7 @@ mod tests {
             };
             let bones = skeleton::pose_bones(&skel, &skeleton::rest_pose(&skel));
             assert_eq!(contact(&params, &skel, &bones).is_none(), genus_zero);
-            let mesh = polygonise_field(&implicit::Field::new(bones, params.blend), &params);
+            let mesh = polygonise_field(&implicit::Field::new(bones, params.blend), &params, 0.0);
             let r = check_closed_genus_zero(&mesh);
             if genus_zero {
                 assert_eq!(r, Ok(()));

@@ -276,7 +276,7 @@ fn biped(b: &mut Builder) {
         vec![dof(Y, -20.0, 20.0), dof(Z, -35.0, 35.0)],
     );
     for side in [1.0, -1.0] {
-        let sh = b.child(chest, Part::Girdle, [0.0, side, 0.0], 0.24, 0.085, vec![]);
+        let sh = b.child(chest, Part::Girdle, [0.0, side, 0.0], 0.26, 0.085, vec![]);
         // Arms held 45 degrees out from the trunk ("A pose"); abduction away from the
         // trunk only (positive rotation about side·x lifts the arm sideways).
         let a45 = deg(45.0);
