@@ -399,10 +399,8 @@ fn pose_angles(
                 mine = Some(angles);
             }
         }
-        if clear {
-            if let Some(a) = mine {
-                return Ok(a);
-            }
+        if let (true, Some(a)) = (clear, mine) {
+            return Ok(a);
         }
     }
     let detail = match last {
