@@ -26,8 +26,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Version of the generator: bumped whenever a change alters any generated mesh, so a
-/// cache keyed on it and on the parameters stays valid.
-pub const ALGORITHM_VERSION: u32 = 2;
+/// cache keyed on it and on the parameters stays valid. 3: wider biped shoulders and
+/// the grid-placement retry.
+pub const ALGORITHM_VERSION: u32 = 3;
 
 /// Names of the built-in datasets, for [`BuiltinParams::by_name`]: `creatures` (the
 /// default set) and `creatures-small` ([`BuiltinParams::small`]).
