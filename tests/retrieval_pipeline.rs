@@ -265,3 +265,40 @@ fn variants_add_axes_and_other_kinds_options_do_not_split_cells() {
         .collect();
     assert_eq!(kinds.iter().filter(|k| *k == "euclidean").count(), 3);
 }
+
+#[test]
+fn builtin_small_dataset_runs_and_is_generated_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("small.toml");
+    std::fs::write(
+        &f,
+        "[experiment]\nname = \"small\"\n[dataset]\nbuiltin = \"creatures-small\"\n\
+         [operator]\nk = 20\n[descriptor]\nkind = \"hks\"\n[dictionary]\nsize = 4\n\
+         training = { models = 12, max_points_per_model = 100 }\n\
+         [distance]\nkind = \"euclidean\"\n[evaluation]\nresamples = 20\nflips = 20\n",
+    )
+    .unwrap();
+    let e = experiment::load(&f, &LoadOptions::default()).unwrap();
+    let opts = RunOptions {
+        jobs: Some(2),
+        fail_fast: false,
+        cache_dir: dir.path().join("cache"),
+        out_dir: Some(dir.path().join("out")),
+        shard: None,
+        progress: false,
+    };
+    let o = experiment::run(&e, &opts).unwrap();
+    assert!(o.failures.is_empty(), "{:?}", o.failures);
+    assert_eq!(computed(&o, "spectrum"), 12);
+    let folders: Vec<_> = std::fs::read_dir(dir.path().join("cache/builtin"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(folders.len(), 1, "{folders:?}");
+    assert!(folders[0].starts_with("creatures-small-v"), "{folders:?}");
+    let csv = std::fs::read_to_string(dir.path().join("out/scores.csv")).unwrap();
+    let map: f64 = column(&csv, "mAP")[0].parse().unwrap();
+    assert!((0.0..=1.0).contains(&map), "{map}");
+    let o2 = experiment::run(&e, &opts).unwrap();
+    assert_eq!(o2.computed_total(), 0);
+}

@@ -99,6 +99,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         eprintln!("stopped at the first failure (--fail-fast)");
     }
     if a.shard.is_none() && !a.quiet {
+        print_table(&exp, &out.join("scores.csv"));
         eprintln!("report: {}", out.display());
     }
     Ok(if outcome.failures.is_empty() && !outcome.aborted {
@@ -106,4 +107,49 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The scores table on stdout: cell, the axes, and the result columns without their
+/// interval bounds (all of them are in scores.csv).
+fn print_table(exp: &shapeprint::experiment::Experiment, scores: &std::path::Path) {
+    let Ok(mut r) = csv::Reader::from_path(scores) else {
+        return;
+    };
+    let Ok(head) = r.headers().cloned() else {
+        return;
+    };
+    let keep: Vec<usize> = head
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| {
+            *h == "cell"
+                || exp.axes.iter().any(|a| a == h)
+                || (*h == "seed" && exp.axes.iter().any(|a| a == "experiment.seed"))
+                || (*h == "dataset" && exp.axes.iter().any(|a| a == "dataset"))
+                || !(h.contains('.')
+                    || matches!(*h, "cell" | "dataset" | "seed")
+                    || h.ends_with("_lo")
+                    || h.ends_with("_hi"))
+        })
+        .map(|(i, _)| i)
+        .collect();
+    let mut rows: Vec<Vec<String>> = vec![keep.iter().map(|&i| head[i].to_string()).collect()];
+    for rec in r.records().flatten() {
+        rows.push(
+            keep.iter()
+                .map(|&i| rec.get(i).unwrap_or("").to_string())
+                .collect(),
+        );
+    }
+    let widths: Vec<usize> = (0..keep.len())
+        .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+        .collect();
+    for r in &rows {
+        let line: Vec<String> = r
+            .iter()
+            .zip(&widths)
+            .map(|(v, w)| format!("{v:>w$}"))
+            .collect();
+        outln!("{}", line.join("  "));
+    }
 }

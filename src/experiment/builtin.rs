@@ -25,15 +25,25 @@ pub struct Materialized {
     pub poses: Option<PathBuf>,
 }
 
+/// Whether the named dataset is already generated in this cache.
+pub fn is_materialized(name: &str, cache_dir: &Path) -> bool {
+    folder_of(name, cache_dir).is_some_and(|f| f.join(".complete").is_file())
+}
+
+fn folder_of(name: &str, cache_dir: &Path) -> Option<PathBuf> {
+    let params = BuiltinParams::by_name(name)?;
+    let fingerprint = blake3::hash(format!("{params:?}").as_bytes()).to_hex();
+    Some(cache_dir.join("builtin").join(format!(
+        "{name}-v{ALGORITHM_VERSION}-{}",
+        &fingerprint[..16]
+    )))
+}
+
 /// Generate the named dataset into the cache unless it is there already.
 pub fn materialize(name: &str, cache_dir: &Path) -> Result<Materialized, String> {
     let params =
         BuiltinParams::by_name(name).ok_or_else(|| format!("unknown built-in dataset `{name}`"))?;
-    let fingerprint = blake3::hash(format!("{params:?}").as_bytes()).to_hex();
-    let folder = cache_dir.join("builtin").join(format!(
-        "{name}-v{ALGORITHM_VERSION}-{}",
-        &fingerprint[..16]
-    ));
+    let folder = folder_of(name, cache_dir).ok_or("unknown built-in dataset")?;
     let done = Materialized {
         classes: folder.join("classes.cla"),
         poses: Some(folder.join("poses.txt")),

@@ -288,6 +288,18 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         return Err(RunError::BadShard(i, n));
     }
     let cache = Cache::open(&opts.cache_dir)?;
+    if opts.progress {
+        for d in &exp.datasets {
+            if let Some(b) = &d.builtin
+                && !super::builtin::is_materialized(b, &opts.cache_dir)
+            {
+                eprintln!(
+                    "generating the built-in dataset `{b}` into {} (first use)",
+                    opts.cache_dir.join("builtin").display()
+                );
+            }
+        }
+    }
     let plan = plan::build(exp, &opts.cache_dir)?;
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(j) = opts.jobs {

@@ -257,12 +257,8 @@ fn leaf_paths(t: &DeTable<'static>, prefix: &str, out: &mut Vec<String>) {
         let path = join(prefix, k.get_ref());
         match t.get(k.get_ref().as_ref()).map(|v| v.get_ref()) {
             Some(DeValue::Table(inner)) => leaf_paths(inner, &path, out),
-            Some(_) => {
-                if !out.contains(&path) {
-                    out.push(path)
-                }
-            }
-            None => {}
+            Some(_) if !out.contains(&path) => out.push(path),
+            _ => {}
         }
     }
 }

@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 /// Version of the generator: bumped whenever a change alters any generated mesh, so a
 /// cache keyed on it and on the parameters stays valid. 3: wider biped shoulders and
 /// the grid-placement retry.
-pub const ALGORITHM_VERSION: u32 = 3;
+pub const ALGORITHM_VERSION: u32 = 4;
 
 /// Names of the built-in datasets, for [`BuiltinParams::by_name`]: `creatures` (the
 /// default set) and `creatures-small` ([`BuiltinParams::small`]).
@@ -40,7 +40,7 @@ pub const DATASET_NAMES: &[&str] = &["creatures", "creatures-small"];
 pub enum Creature {
     /// Four long legs, neck and head, tail.
     Quadruped,
-    /// The same skeleton as `quadruped` with legs 0.62 times as long.
+    /// The same skeleton as `quadruped` with legs 0.75 times as long.
     QuadrupedShort,
     /// Upright: two legs, two arms, head.
     Biped,
@@ -118,6 +118,8 @@ pub struct BuiltinParams {
     pub min_edge: f64,
     /// Iterations of flips + tangential relaxation after polygonisation.
     pub smoothing_iterations: usize,
+    /// Proportion draws tried per instance until its rest pose is clear (≥ 1).
+    pub instance_attempts: usize,
     /// Seed of every random choice (proportions and poses).
     pub seed: u64,
 }
@@ -133,13 +135,14 @@ impl Default for BuiltinParams {
                 Creature::Snake,
                 Creature::Tripod,
             ],
-            instances_per_class: 2,
-            poses_per_instance: 4,
+            instances_per_class: 4,
+            poses_per_instance: 2,
             resolution: 24,
             thickness: 1.0,
             blend: 0.4,
             min_edge: 0.3,
             smoothing_iterations: 6,
+            instance_attempts: 32,
             seed: 1,
         }
     }
@@ -176,6 +179,12 @@ impl BuiltinParams {
             |key: &'static str, message: String| Err(BuiltinError::InvalidParam { key, message });
         if self.classes.is_empty() {
             return bad("classes", "at least one class is required".into());
+        }
+        if !(1..=256).contains(&self.instance_attempts) {
+            return bad(
+                "instance_attempts",
+                format!("expected 1..=256, got {}", self.instance_attempts),
+            );
         }
         for (i, c) in self.classes.iter().enumerate() {
             if self.classes[..i].contains(c) {
@@ -315,17 +324,30 @@ pub fn generate(params: &BuiltinParams) -> Result<Vec<BuiltinShape>, BuiltinErro
         .collect()
 }
 
-/// The skeleton of one instance of a class.
+/// The skeleton of one instance of a class: the first proportion draw (attempt 0, 1,
+/// ...) whose rest pose is clear of self-contact (the last draw if none is, which the
+/// rest-pose check then reports).
 fn instance_skeleton(
     params: &BuiltinParams,
     kind: Creature,
     instance: usize,
 ) -> skeleton::Skeleton {
-    let mut rng = Rng::stream(
-        params.seed,
-        stream_index(kind, 0, instance as u64, ALL_POSES),
-    );
-    skeleton::build(kind, &mut rng, params.thickness)
+    let draw = |attempt: u64| {
+        let mut rng = Rng::stream(
+            params.seed,
+            stream_index(kind, attempt, instance as u64, ALL_POSES),
+        );
+        skeleton::build(kind, &mut rng, params.thickness)
+    };
+    let mut skel = draw(0);
+    for attempt in 1..params.instance_attempts.clamp(1, 256) as u64 {
+        let bones = skeleton::pose_bones(&skel, &skeleton::rest_pose(&skel));
+        if contact(params, &skel, &bones).is_none() {
+            break;
+        }
+        skel = draw(attempt);
+    }
+    skel
 }
 
 /// The clearance margin between two bones, `later` being the one folded into the field
@@ -776,17 +798,24 @@ mod tests {
 
     #[test]
     fn an_unclear_rest_pose_is_an_error_naming_the_shape() {
-        // Thick fingers on a coarse grid touch each other at rest.
+        // Thick fingers on a coarse grid touch each other at rest (in the first
+        // proportion draw; with retries another draw is clear).
         let p = BuiltinParams {
             classes: vec![Creature::Hand],
             thickness: 3.0,
             resolution: 6,
+            instance_attempts: 1,
             ..BuiltinParams::default()
         };
         let e = generate_one(&p, 0).unwrap_err().to_string();
         assert!(e.contains("hand-i0-rest") && e.contains("rest pose"), "{e}");
         let e = generate(&p).unwrap_err().to_string();
         assert!(e.contains("builtin shape hand-i"), "{e}");
+        let retried = BuiltinParams {
+            instance_attempts: 32,
+            ..p
+        };
+        assert!(generate_one(&retried, 0).is_ok());
     }
 
     #[test]

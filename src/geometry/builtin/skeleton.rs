@@ -141,10 +141,10 @@ impl Builder<'_> {
 pub(crate) fn build(kind: Creature, rng: &mut Rng, thickness: f64) -> Skeleton {
     let mut u = |amp: f64| 1.0 + amp * (2.0 * rng.uniform() - 1.0);
     let prop = Proportions {
-        body: u(0.06),
-        limb: u(0.08),
+        body: u(0.12),
+        limb: u(0.2),
         radius: u(0.06),
-        bone_jitter: 0.03,
+        bone_jitter: 0.04,
     };
     let mut b = Builder {
         nodes: Vec::new(),
@@ -154,7 +154,7 @@ pub(crate) fn build(kind: Creature, rng: &mut Rng, thickness: f64) -> Skeleton {
     };
     match kind {
         Creature::Quadruped => quadruped(&mut b, 1.0),
-        Creature::QuadrupedShort => quadruped(&mut b, 0.62),
+        Creature::QuadrupedShort => quadruped(&mut b, 0.75),
         Creature::Biped => biped(&mut b),
         Creature::Spider => spider(&mut b),
         Creature::Hand => hand(&mut b),
@@ -955,7 +955,7 @@ mod tests {
             assert_eq!(long.nodes[n].radius, short.nodes[n].radius);
             ratios.push(len(&short, n) / len(&long, n));
         }
-        let legs = ratios.iter().filter(|r| (**r - 0.62).abs() < 1e-9).count();
+        let legs = ratios.iter().filter(|r| (**r - 0.75).abs() < 1e-9).count();
         let same = ratios.iter().filter(|r| (**r - 1.0).abs() < 1e-9).count();
         assert_eq!(legs, 8, "{ratios:?}");
         assert_eq!(same, ratios.len() - 8, "{ratios:?}");
