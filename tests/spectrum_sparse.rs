@@ -95,13 +95,9 @@ fn sparse_opts() -> EigenOptions {
 
 /// Residuals (relative, absolute below `floor`) and M-orthonormality of every pair.
 fn check_pairs(w: &SparseColMat<usize, f64>, m: &[f64], s: &Spectrum, floor: f64) {
-    check_pairs_tol(w, m, s, floor, 1e-8);
-}
-
-fn check_pairs_tol(w: &SparseColMat<usize, f64>, m: &[f64], s: &Spectrum, floor: f64, tol: f64) {
     let res = residuals(w, m, s, floor);
     for (i, r) in res.iter().enumerate() {
-        assert!(*r <= tol, "pair {i} (λ = {}): residual {r}", s.values[i]);
+        assert!(*r <= 1e-8, "pair {i} (λ = {}): residual {r}", s.values[i]);
     }
     let orth = orthogonality_error(m, s.vectors.as_ref());
     assert!(orth <= 1e-8, "‖ΦᵀMΦ − I‖max = {orth}");
@@ -250,7 +246,7 @@ fn disconnected_operator_has_a_double_zero_eigenvalue() {
 #[test]
 fn badly_scaled_mass_stays_accurate() {
     // W φ = λ M φ with M spanning 1e-8 … 1 (the KLBO case): compare with the dense
-    // reference (its eigenvalues are computed independently of any shift).
+    // reference (an independent algorithm: one dense Cholesky, no slicing, no Lanczos).
     let (w, _) = grid(&[(30, 1.0 / 30.0), (25, 1.0 / 25.0)]);
     let n = w.nrows();
     let mut rng = shapeprint::rng::Rng::seed_from(7);
@@ -258,38 +254,17 @@ fn badly_scaled_mass_stays_accurate() {
     let k = 60;
     let (s, info) = smallest_eigenpairs(&w, &m, k, &sparse_opts()).unwrap();
     let d = smallest_eigenpairs_dense(&w, &m, k).unwrap();
-    // The dense reference works on M^{-1/2} W M^{-1/2} (norm ~1e8 here): its eigenvalues
-    // carry an absolute error ~ n·ε·‖A‖; the sparse ones must agree within that plus 1e-9
-    // relative.
-    let sym = w.symbolic();
-    let mut a_norm = 0.0f64;
-    for j in 0..n {
-        let col: f64 = sym
-            .row_idx_of_col_raw(j)
-            .iter()
-            .zip(w.val_of_col(j))
-            .map(|(&i, &v)| v.abs() / (m[i] * m[j]).sqrt())
-            .sum();
-        a_norm = a_norm.max(col);
-    }
-    let dense_err = n as f64 * f64::EPSILON * a_norm;
-    for (i, (x, y)) in s.values.iter().zip(&d.values).enumerate() {
-        assert!(
-            (x - y).abs() <= 1e-9 * y.abs() + dense_err,
-            "λ{i}: sparse {x}, dense {y}, dense error bound {dense_err}"
-        );
-    }
+    // The dense reference (shift-invert form, refined in the original coordinates) is
+    // accurate on such masses too: both must agree to 1e-9 relative.
+    check_values(&s.values, &d.values, 1e-9);
     // W·1 = 0 exactly: λ0 = 0, which the sparse solver finds to near machine precision.
     assert!(
         s.values[0].abs() <= 1e-10 * s.values[k - 1],
         "λ0 = {}",
         s.values[0]
     );
-    // KNOWN GAP: the solver works in the M^{-1/2}-scaled coordinates; scaling back
-    // (φ = M^{-1/2} y) amplifies the O(ε) absolute errors of y by up to cond(M)^{1/2}
-    // (1e4 here), so the λ ≈ 0 pair reaches 1.6e-8 instead of 1e-8 in the original norm
-    // (a refinement step in the original coordinates would close this; not done yet).
-    check_pairs_tol(&w, &m, &s, info.residual_floor, 1e-7);
+    check_pairs(&w, &m, &s, info.residual_floor);
+    check_pairs(&w, &m, &d, info.residual_floor);
 }
 
 #[test]

@@ -114,6 +114,9 @@ pub struct SliceInfo {
     pub solve_seconds: f64,
     pub orthogonalization_seconds: f64,
     pub rayleigh_ritz_seconds: f64,
+    /// Seconds of the refinement in the original coordinates (one inverse-iteration step
+    /// with the slice's factor, Rayleigh–Ritz of (W, M)).
+    pub refine_seconds: f64,
 }
 
 /// Wall-clock seconds of each phase.

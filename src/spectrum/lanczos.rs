@@ -29,9 +29,7 @@ use std::time::Instant;
 
 /// Converged pairs of one slice, in the permuted, M^{1/2}-scaled coordinates.
 pub(crate) struct SliceResult {
-    /// λ ascending.
-    pub values: Vec<f64>,
-    /// Unit-norm columns y (φ = D^{-1} y in permuted order).
+    /// Unit-norm columns y (φ = D^{-1} y in permuted order), Ritz values ascending.
     pub vectors: Mat<f64>,
     pub info: SliceInfo,
     /// Found exactly the inertia count inside the slice.
@@ -199,7 +197,6 @@ pub(crate) fn run_slice(
     };
     if c_exp == 0 || p == 0 {
         return SliceResult {
-            values: Vec::new(),
             vectors: Mat::zeros(n, 0),
             info,
             complete: true,
@@ -425,12 +422,11 @@ pub(crate) fn run_slice(
         m += p;
         j += 1;
     }
-    let (values, vectors, residuals) =
+    let (_values, vectors, residuals) =
         best.unwrap_or_else(|| (Vec::new(), Mat::zeros(n, 0), Vec::new()));
     info.max_residual_estimate = residuals.iter().copied().fold(0.0, f64::max);
     info.min_pivot_ratio = factor.min_pivot_ratio;
     SliceResult {
-        values,
         vectors,
         info,
         complete,

@@ -76,4 +76,84 @@ pub(crate) mod test_support {
         }
         SparseColMat::try_new_from_triplets(n, n, &t).expect("valid triplets")
     }
+
+    /// A pencil (W, M) with a planted spectrum and a badly scaled mass (entries spanning
+    /// 1e-8 … 1e2, log-uniform), shaped like the KLBO: the `r` lowest eigenvectors are
+    /// smooth (M-orthonormalised cosines, eigenvalues 0, 1, …, r − 1) and the others are
+    /// localised at single vertices, with eigenvalues r + 1 + 1e4/m_i (up to ~1e12, so
+    /// ‖M^{-1/2} W M^{-1/2}‖ ~ 1e12). W = M^{1/2} Q Λ Qᵀ M^{1/2} with Q orthogonal (Gram–Schmidt
+    /// of M^{1/2}·cosines, then of the unit vectors in ascending mass order). Returns W
+    /// (dense, stored as sparse), the mass and all n eigenvalues ascending.
+    pub(crate) fn planted_bad_mass(
+        n: usize,
+        r: usize,
+        seed: u64,
+    ) -> (SparseColMat<usize, f64>, Vec<f64>, Vec<f64>) {
+        let mut rng = crate::rng::Rng::seed_from(seed);
+        let mass: Vec<f64> = (0..n)
+            .map(|_| 10f64.powf(-8.0 + 10.0 * rng.uniform()))
+            .collect();
+        let mut q: Vec<Vec<f64>> = Vec::with_capacity(n);
+        let mut lambda: Vec<f64> = Vec::with_capacity(n);
+        let push = |v: &mut Vec<f64>, q: &mut Vec<Vec<f64>>| -> bool {
+            let n0 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            for _ in 0..2 {
+                for u in q.iter() {
+                    let d: f64 = u.iter().zip(v.iter()).map(|(a, b)| a * b).sum();
+                    v.iter_mut().zip(u).for_each(|(x, y)| *x -= d * y);
+                }
+            }
+            let nrm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if nrm <= 1e-8 * n0 {
+                return false;
+            }
+            v.iter_mut().for_each(|x| *x /= nrm);
+            q.push(v.clone());
+            true
+        };
+        for j in 0..r {
+            let mut v: Vec<f64> = (0..n)
+                .map(|i| {
+                    mass[i].sqrt()
+                        * (std::f64::consts::PI * j as f64 * (i as f64 + 0.5) / n as f64).cos()
+                })
+                .collect();
+            assert!(push(&mut v, &mut q), "smooth vectors independent");
+            lambda.push(j as f64);
+        }
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| mass[a].total_cmp(&mass[b]));
+        for &i in &order {
+            if q.len() == n {
+                break;
+            }
+            let mut v = vec![0.0; n];
+            v[i] = 1.0;
+            if push(&mut v, &mut q) {
+                lambda.push(r as f64 + 1.0 + 1e4 / mass[i]);
+            }
+        }
+        assert_eq!(q.len(), n, "completed the orthonormal basis");
+        let mut t = Vec::with_capacity(n * n);
+        for a in 0..n {
+            for b in 0..n {
+                let x: f64 = (0..n).map(|c| q[c][a] * lambda[c] * q[c][b]).sum();
+                t.push(Triplet::new(a, b, (mass[a] * mass[b]).sqrt() * x));
+            }
+        }
+        // Exactly symmetric.
+        for a in 0..n {
+            for b in 0..a {
+                let s = 0.5 * (t[a * n + b].val + t[b * n + a].val);
+                t[a * n + b].val = s;
+                t[b * n + a].val = s;
+            }
+        }
+        lambda.sort_by(|a, b| a.total_cmp(b));
+        (
+            SparseColMat::try_new_from_triplets(n, n, &t).expect("valid triplets"),
+            mass,
+            lambda,
+        )
+    }
 }

@@ -15,9 +15,9 @@
 //! 5. The number of distinct eigenvalues in [σ₀, b) must equal ν(b); the first k are
 //!    returned, un-permuted and scaled back (φ = M^{-1/2} y), with their true residuals.
 
-use super::dense::{smallest_eigenpairs_dense, validate};
-use super::info::{EigenInfo, EigenMethod, EigenOptions, PhaseTimings};
-use super::lanczos::{SliceResult, SliceTask, run_slice, sym_eig};
+use super::dense::{rayleigh_ritz_pencil, smallest_eigenpairs_dense, validate};
+use super::info::{EigenInfo, EigenMethod, EigenOptions, PhaseTimings, SliceInfo};
+use super::lanczos::{SliceTask, run_slice};
 use super::ldlt::{ShiftedFactor, ShiftedSystem};
 use super::{EigenError, Spectrum};
 use faer::linalg::matmul::matmul;
@@ -28,9 +28,9 @@ use std::time::Instant;
 
 /// Overlap between vectors of adjacent slices above which they are re-extracted together.
 const OVERLAP_TOL: f64 = 1e-10;
-/// A cluster column whose norm after projection on the others falls below this is a
-/// duplicate of them.
-const DUPLICATE_TOL: f64 = 1e-3;
+/// A cluster direction whose Gram eigenvalue (columns of unit M-norm) falls below this is a
+/// duplicate of the others (norm 1e-3 after projection on them).
+const DUPLICATE_TOL: f64 = 1e-6;
 
 /// The `k` smallest eigenpairs of W φ = λ M φ (W symmetric positive semi-definite, both
 /// triangles stored; M = diag(`mass`) positive). Eigenvalues ascending, eigenvectors
@@ -215,6 +215,10 @@ pub fn smallest_eigenpairs(
     info.residual_floor = floor;
     timings.bounds = t.elapsed().as_secs_f64();
 
+    // Only the shifts and counts of the bounding factorisations are needed from here on,
+    // and the (positive definite) factor at σ₀ for the refinement of the first slice.
+    drop(fb);
+
     // 3. Slices and their exact counts.
     let t = Instant::now();
     let s_count = options
@@ -224,14 +228,17 @@ pub fn smallest_eigenpairs(
         .max(1);
     let width = (b - sigma0) / s_count as f64;
     let interior: Vec<f64> = (1..s_count).map(|i| sigma0 + width * i as f64).collect();
-    let interior_factors: Vec<ShiftedFactor> = interior
+    let interior_counts: Vec<(f64, usize, usize)> = interior
         .par_iter()
-        .map(|&x| sys.factor(x, 1e-6 * width))
+        .map(|&x| {
+            sys.factor(x, 1e-6 * width)
+                .map(|f| (f.shift, f.inertia, f.nudges))
+        })
         .collect::<Result<_, _>>()?;
-    info.factorizations += interior_factors.len();
-    info.nudged_shifts += interior_factors.iter().filter(|f| f.nudges > 0).count();
+    info.factorizations += interior_counts.len();
+    info.nudged_shifts += interior_counts.iter().filter(|f| f.2 > 0).count();
     let mut bounds = vec![(sigma0, 0usize)];
-    bounds.extend(interior_factors.iter().map(|f| (f.shift, f.inertia)));
+    bounds.extend(interior_counts.iter().map(|f| (f.0, f.1)));
     bounds.push((b, count_b));
     for w in bounds.windows(2) {
         if w[1].1 < w[0].1 || w[1].0 <= w[0].0 {
@@ -252,26 +259,55 @@ pub fn smallest_eigenpairs(
         .collect();
     timings.boundaries = t.elapsed().as_secs_f64();
 
+    // Each slice: factorisation at its centre, Lanczos, then the refinement in the original
+    // coordinates (one inverse-iteration step with the slice's factor, Rayleigh–Ritz of
+    // (W, M) on the result). The factor and the Lanczos basis are freed inside the task.
     let t = Instant::now();
-    let results: Vec<SliceResult> = tasks
+    let results: Vec<SliceOut> = tasks
         .par_iter()
-        .map(|task| -> Result<SliceResult, EigenError> {
+        .map(|task| -> Result<SliceOut, EigenError> {
             let tf = Instant::now();
             let centre = 0.5 * (task.lower + task.upper);
             let f = sys.factor(centre, 1e-6 * (task.upper - task.lower))?;
             let factor_seconds = tf.elapsed().as_secs_f64();
-            let mut r = run_slice(&sys, &f, &dperm, task, options);
-            r.info.factor_seconds = factor_seconds;
-            Ok(r)
+            let r = run_slice(&sys, &f, &dperm, task, options);
+            let mut slice_info = r.info;
+            slice_info.factor_seconds = factor_seconds;
+            let tr = Instant::now();
+            // The residual left by one inverse-iteration step is ~ δ·|λ − σ| (δ: error of
+            // the Lanczos vector): relative to |λ| that is small except for λ ≈ 0 in the first
+            // slice, whose centre is far from 0. That slice is refined with K(σ₀) instead
+            // (|σ₀| is the residual floor; K(σ₀) is positive definite, so its LDLᵀ is also
+            // free of element growth).
+            let phi = if task.index == 0 {
+                drop(f);
+                inverse_iteration(&sys, &fs, &dperm, r.vectors)
+            } else {
+                let phi = inverse_iteration(&sys, &f, &dperm, r.vectors);
+                drop(f);
+                phi
+            };
+            let (values, vectors, dropped) =
+                rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq);
+            drop(phi);
+            slice_info.refine_seconds = tr.elapsed().as_secs_f64();
+            Ok(SliceOut {
+                values,
+                vectors,
+                info: slice_info,
+                complete: r.complete,
+                dropped,
+            })
         })
         .collect::<Result<_, _>>()?;
+    drop(fs);
     info.factorizations += s_count;
+    info.duplicates_removed += results.iter().map(|r| r.dropped).sum::<usize>();
     info.slices = results.iter().map(|r| r.info.clone()).collect();
     timings.slices = t.elapsed().as_secs_f64();
 
     // 4. Cross-slice clusters.
     let t = Instant::now();
-    let mut pairs: Vec<(f64, Vec<f64>, usize)> = Vec::new(); // (λ, y, slice)
     let offsets: Vec<usize> = results
         .iter()
         .scan(0usize, |acc, r| {
@@ -289,23 +325,30 @@ pub fn smallest_eigenpairs(
         }
         x
     }
+    let overlaps: Vec<Mat<f64>> = (0..results.len().saturating_sub(1))
+        .into_par_iter()
+        .map(|j| {
+            let (ya, yb) = (&results[j].vectors, &results[j + 1].vectors);
+            let mut c = Mat::<f64>::zeros(ya.ncols(), yb.ncols());
+            if ya.ncols() == 0 || yb.ncols() == 0 {
+                return c;
+            }
+            let myb = Mat::<f64>::from_fn(yb.nrows(), yb.ncols(), |i, c| mass[i] * yb[(i, c)]);
+            matmul(
+                c.as_mut(),
+                Accum::Replace,
+                ya.transpose(),
+                myb.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+            c
+        })
+        .collect();
     let mut max_overlap = 0.0f64;
-    for j in 0..results.len().saturating_sub(1) {
-        let (ya, yb) = (&results[j].vectors, &results[j + 1].vectors);
-        if ya.ncols() == 0 || yb.ncols() == 0 {
-            continue;
-        }
-        let mut c = Mat::<f64>::zeros(ya.ncols(), yb.ncols());
-        matmul(
-            c.as_mut(),
-            Accum::Replace,
-            ya.transpose(),
-            yb.as_ref(),
-            1.0,
-            Par::Seq,
-        );
-        for a in 0..ya.ncols() {
-            for bcol in 0..yb.ncols() {
+    for (j, c) in overlaps.iter().enumerate() {
+        for a in 0..c.nrows() {
+            for bcol in 0..c.ncols() {
                 let o = c[(a, bcol)].abs();
                 if o > OVERLAP_TOL {
                     let (ra, rb) = (
@@ -320,6 +363,7 @@ pub fn smallest_eigenpairs(
             }
         }
     }
+    drop(overlaps);
     info.cross_slice_overlap = max_overlap;
     let mut clusters: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
     for g in 0..total {
@@ -330,44 +374,33 @@ pub fn smallest_eigenpairs(
         let s = offsets.partition_point(|&o| o <= g) - 1;
         (s, g - offsets[s])
     };
+    // (λ, source): source = (slice, column) for a single pair, (usize::MAX − cluster,
+    // column) for a pair re-extracted from a cluster.
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::with_capacity(total);
+    let mut multi: Vec<Vec<usize>> = Vec::new();
     for members in clusters.values() {
         if members.len() == 1 {
             let (s, c) = locate(members[0]);
-            let r = &results[s];
-            pairs.push((r.values[c], col_vec(r.vectors.as_ref(), c), s));
-            continue;
+            pairs.push((results[s].values[c], s, c));
+        } else {
+            multi.push(members.clone());
         }
-        info.cross_slice_pairs += members.len();
-        let mean: f64 = members
-            .iter()
-            .map(|&g| {
-                let (s, c) = locate(g);
-                results[s].values[c]
-            })
-            .sum::<f64>()
-            / members.len() as f64;
-        // The closest boundary's factorisation gives the operator.
-        let (bi, _) = interior_factors
-            .iter()
-            .enumerate()
-            .map(|(i, f)| (i, (f.shift - mean).abs()))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .unwrap_or((0, 0.0));
-        let Some(bf) = interior_factors.get(bi) else {
-            continue;
-        };
-        let cols: Vec<Vec<f64>> = members
-            .iter()
-            .map(|&g| {
-                let (s, c) = locate(g);
-                col_vec(results[s].vectors.as_ref(), c)
-            })
-            .collect();
-        let (extracted, dropped) = cluster_rayleigh_ritz(&sys, bf, &dperm, &cols, floor);
+    }
+    let cluster_out: Vec<(Vec<f64>, Mat<f64>, usize)> = multi
+        .par_iter()
+        .map(|members| {
+            let cols = Mat::<f64>::from_fn(n, members.len(), |i, c| {
+                let (s, cc) = locate(members[c]);
+                results[s].vectors[(i, cc)]
+            });
+            rayleigh_ritz_pencil(stiffness, mass, cols.as_ref(), DUPLICATE_TOL, Par::Seq)
+        })
+        .collect();
+    for (ci, (vals, _, dropped)) in cluster_out.iter().enumerate() {
+        info.cross_slice_pairs += multi[ci].len();
         info.duplicates_removed += dropped;
-        let home = locate(members[0]).0;
-        for (lam, y) in extracted {
-            pairs.push((lam, y, home));
+        for (c, &lam) in vals.iter().enumerate() {
+            pairs.push((lam, usize::MAX - ci, c));
         }
     }
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -387,16 +420,19 @@ pub fn smallest_eigenpairs(
             expected: count_b,
         });
     }
-    let fwd = &sys.perm_fwd;
     let mut vectors = Mat::<f64>::zeros(n, k);
     let mut values = Vec::with_capacity(k);
-    for (c, (lam, y, _)) in pairs.iter().take(k).enumerate() {
-        values.push(*lam);
-        let mut col = vectors.col_mut(c);
-        for i in 0..n {
-            col[fwd[i]] = y[i] / dperm[i];
-        }
+    for (c, &(lam, src, col)) in pairs.iter().take(k).enumerate() {
+        values.push(lam);
+        let from = if src < results.len() {
+            results[src].vectors.col(col)
+        } else {
+            cluster_out[usize::MAX - src].1.col(col)
+        };
+        vectors.col_mut(c).copy_from(from);
     }
+    drop(results);
+    drop(cluster_out);
     let spec = Spectrum { values, vectors };
     info.max_residual = max_residual(stiffness, mass, &spec, floor);
     if options.verify_orthogonality {
@@ -408,86 +444,46 @@ pub fn smallest_eigenpairs(
     Ok((spec, info))
 }
 
-/// Rank-revealing orthonormalisation of a cluster of unit vectors (duplicates dropped),
-/// then Rayleigh–Ritz with T = D K(σ_b)^{-1} D. Returns the
-/// (λ, y) pairs and the number of dropped duplicates.
-fn cluster_rayleigh_ritz(
+/// Refined pairs of one slice, in the original coordinates.
+struct SliceOut {
+    values: Vec<f64>,
+    /// M-orthonormal columns φ (original ordering).
+    vectors: Mat<f64>,
+    info: SliceInfo,
+    complete: bool,
+    /// Directions dropped by the slice's Rayleigh–Ritz as linearly dependent.
+    dropped: usize,
+}
+
+/// One step of inverse iteration in the original coordinates: φ = K(σ)⁻¹ M φ_old with
+/// φ_old = D⁻¹ y (permuted, D = M^{1/2}), i.e. φ = K(σ)⁻¹ D y; returned un-permuted.
+fn inverse_iteration(
     sys: &ShiftedSystem<'_>,
     factor: &ShiftedFactor,
     dperm: &[f64],
-    cols: &[Vec<f64>],
-    _floor: f64,
-) -> (Vec<(f64, Vec<f64>)>, usize) {
-    let n = dperm.len();
-    let mut q: Vec<Vec<f64>> = Vec::new();
-    let mut dropped = 0;
-    for c in cols {
-        let mut v = c.clone();
-        for _ in 0..2 {
-            for u in &q {
-                let d: f64 = u.iter().zip(&v).map(|(a, b)| a * b).sum();
-                v.iter_mut().zip(u).for_each(|(x, y)| *x -= d * y);
-            }
-        }
-        let nrm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if nrm < DUPLICATE_TOL {
-            dropped += 1;
-            continue;
-        }
-        v.iter_mut().for_each(|x| *x /= nrm);
-        q.push(v);
-    }
-    let s = q.len();
-    let mut qm = Mat::<f64>::from_fn(n, s, |i, j| q[j][i]);
-    let mut buf: Vec<f64> = vec![0.0; n * s];
-    for j in 0..s {
+    y: Mat<f64>,
+) -> Mat<f64> {
+    let (n, r) = (y.nrows(), y.ncols());
+    let mut buf = vec![0.0f64; n * r];
+    for c in 0..r {
+        let col = y.col(c);
         for i in 0..n {
-            buf[i * s + j] = dperm[i] * qm[(i, j)];
+            buf[i * r + c] = dperm[i] * col[i];
         }
     }
-    sys.solve_rows(factor, &mut buf, s);
-    let tq = Mat::<f64>::from_fn(n, s, |i, j| dperm[i] * buf[i * s + j]);
-    let mut h = Mat::<f64>::zeros(s, s);
-    matmul(
-        h.as_mut(),
-        Accum::Replace,
-        qm.transpose(),
-        tq.as_ref(),
-        1.0,
-        Par::Seq,
-    );
-    for a in 0..s {
-        for b in 0..a {
-            let x = 0.5 * (h[(a, b)] + h[(b, a)]);
-            h[(a, b)] = x;
-            h[(b, a)] = x;
+    drop(y);
+    if r > 0 {
+        sys.solve_rows(factor, &mut buf, r);
+    }
+    let fwd = &sys.perm_fwd;
+    let mut phi = Mat::<f64>::zeros(n, r);
+    for c in 0..r {
+        let mut col = phi.col_mut(c);
+        for i in 0..n {
+            col[fwd[i]] = buf[i * r + c];
         }
     }
-    let (nu, u) = sym_eig(h.as_ref());
-    // Ritz vectors Q u. (No purification step T Q u here: T uses the boundary shift, and
-    // an eigenvalue lying very close to the boundary would amplify the O(tol) error
-    // components along its eigenvector by |λ − σ_b| / |λ_j − σ_b|.)
-    let mut z = Mat::<f64>::zeros(n, s);
-    matmul(
-        z.as_mut(),
-        Accum::Replace,
-        qm.as_ref(),
-        u.as_ref(),
-        1.0,
-        Par::Seq,
-    );
-    qm = z;
-    let mut out = Vec::with_capacity(s);
-    for j in 0..s {
-        let nrm = qm.col(j).norm_l2();
-        let y: Vec<f64> = (0..n).map(|i| qm[(i, j)] / nrm).collect();
-        out.push((factor.shift + 1.0 / nu[j], y));
-    }
-    (out, dropped)
-}
-
-fn col_vec(m: MatRef<'_, f64>, c: usize) -> Vec<f64> {
-    (0..m.nrows()).map(|i| m[(i, c)]).collect()
+    phi
 }
 
 /// Largest ‖Wφ − λMφ‖ / (max(|λ|, floor)·‖Mφ‖) over the pairs of `spec`.
@@ -558,4 +554,37 @@ pub fn orthogonality_error(mass: &[f64], vectors: MatRef<'_, f64>) -> f64 {
         }
     }
     e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spectrum::test_support::planted_bad_mass;
+
+    #[test]
+    fn sparse_path_on_a_badly_scaled_planted_spectrum() {
+        // Mass spanning 1e-8 … 1e2 with ‖M^{-1/2} W M^{-1/2}‖ ~ 1e12 (KLBO-like): the
+        // eigenvalues 0, 1, …, 23 are planted; every pair must meet 1e-8 in the original
+        // coordinates.
+        let (w, m, exact) = planted_bad_mass(200, 24, 5);
+        let k = 20;
+        let opts = EigenOptions {
+            dense_below: 0,
+            verify_orthogonality: true,
+            ..Default::default()
+        };
+        let (s, info) = smallest_eigenpairs(&w, &m, k, &opts).unwrap();
+        assert_eq!(info.method, EigenMethod::SparseSlicing);
+        for i in 0..k {
+            let err = (s.values[i] - exact[i]).abs() / exact[i].max(1.0);
+            assert!(err <= 1e-9, "λ{i} = {}, planted {}", s.values[i], exact[i]);
+        }
+        assert!(
+            info.max_residual <= 1e-8,
+            "max residual {}",
+            info.max_residual
+        );
+        let orth = info.orthogonality_error.unwrap();
+        assert!(orth <= 1e-8, "‖ΦᵀMΦ − I‖max = {orth}");
+    }
 }
