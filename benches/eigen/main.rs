@@ -134,13 +134,15 @@ fn vm_hwm_kib() -> u64 {
 }
 
 /// Child: solve the problem in `dir`, write eigenvalues, print one JSON line.
-fn run_one(dir: &Path, k: usize) {
+fn run_one(dir: &Path, k: usize, opts: &EigenOptions) {
     let (w, mass) = read_problem(dir);
     let hwm_before = vm_hwm_kib();
-    let opts = EigenOptions::default();
     let t = Instant::now();
-    let (spec, info) = smallest_eigenpairs(&w, &mass, k, &opts).expect("solve");
+    let (spec, info) = smallest_eigenpairs(&w, &mass, k, opts).expect("solve");
     let secs = t.elapsed().as_secs_f64();
+    // Peak memory of the solve itself, read before the verification below (which holds
+    // another n × k matrix); the SciPy peer reads its peak right after eigsh likewise.
+    let hwm = vm_hwm_kib();
     let orth = shapeprint::spectrum::orthogonality_error(&mass, spec.vectors.as_ref());
     write_atomic_with(&dir.join("shapeprint_values.txt"), |out| {
         for x in &spec.values {
@@ -151,7 +153,7 @@ fn run_one(dir: &Path, k: usize) {
     .expect("write values");
     let summary = serde_json::json!({
         "seconds": secs,
-        "vm_hwm_kib": vm_hwm_kib(),
+        "vm_hwm_kib": hwm,
         "vm_hwm_before_kib": hwm_before,
         "max_residual": info.max_residual,
         "orthogonality": orth,
@@ -168,10 +170,26 @@ fn main() {
             .and_then(|i| args.get(i + 1).cloned())
     };
     let k: usize = get("--k").map_or(300, |x| x.parse().expect("--k"));
+    // Solver options (defaults unless given): --slices S, --block P, --rr-start F.
+    let mut opts = EigenOptions::default();
+    if let Some(x) = get("--slices") {
+        opts.slices = Some(x.parse().expect("--slices"));
+    }
+    if let Some(x) = get("--block") {
+        opts.block_size = x.parse().expect("--block");
+    }
+    if let Some(x) = get("--rr-start") {
+        opts.rr_start_factor = x.parse().expect("--rr-start");
+    }
     if let Some(dir) = get("--one") {
-        run_one(Path::new(&dir), k);
+        run_one(Path::new(&dir), k, &opts);
         return;
     }
+    let pass: Vec<String> = ["--slices", "--block", "--rr-start"]
+        .iter()
+        .filter_map(|f| get(f).map(|v| vec![f.to_string(), v]))
+        .flatten()
+        .collect();
     let sizes: Vec<usize> = get("--sizes")
         .unwrap_or_else(|| "5000,10000,20000,50000".into())
         .split(',')
@@ -191,6 +209,7 @@ fn main() {
         drop(w);
         let ours = Command::new(&me)
             .args(["--one", dir.to_str().expect("utf8"), "--k", &k.to_string()])
+            .args(&pass)
             .output()
             .expect("run child");
         let ours: serde_json::Value = serde_json::from_slice(

@@ -6,7 +6,8 @@ Usage: scipy_peer.py DIR K [SIGMA]
 Reads DIR/W.mtx (Matrix Market, symmetric) and DIR/mass.txt (diagonal of M) written by
 the Rust bench, times eigsh(W, k=K, M=M, sigma=SIGMA, which='LM') (shift-invert ARPACK
 with SuperLU; the time includes the factorisation), writes DIR/scipy_values.txt and prints
-one JSON line with the time and the process's peak resident memory (ru_maxrss, KiB).
+one JSON line with the time, the process's peak resident memory right after the solve
+(ru_maxrss, KiB) and the accuracy of SciPy's pairs.
 """
 
 import json
@@ -31,6 +32,9 @@ def main():
     t = time.perf_counter()
     vals, vecs = eigsh(W, k=k, M=M, sigma=sigma, which="LM")
     secs = time.perf_counter() - t
+    # Peak memory of the solve, read before the accuracy check below (which holds two more
+    # n × k arrays); shapeprint's child reads its VmHWM right after its solve likewise.
+    maxrss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     order = np.argsort(vals)
     vals = vals[order]
     vecs = vecs[:, order]
@@ -44,7 +48,7 @@ def main():
     np.savetxt(f"{d}/scipy_values.txt", vals, fmt="%.17e")
     print(json.dumps({
         "seconds": secs,
-        "maxrss_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+        "maxrss_kib": maxrss,
         "max_residual": float(res.max()),
         "orthogonality": float(orth),
         "scipy": scipy.__version__,

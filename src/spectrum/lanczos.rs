@@ -24,6 +24,7 @@ use crate::rng::Rng;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_scratch};
 use faer::linalg::matmul::matmul;
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use std::time::Instant;
 
@@ -80,73 +81,160 @@ fn mm(dst: MatMut<'_, f64>, accum: Accum, a: MatRef<'_, f64>, b: MatRef<'_, f64>
     matmul(dst, accum, a, b, alpha, Par::Seq);
 }
 
+/// Euclidean norm of column `c`: a plain sum of squares (four accumulators, so it
+/// vectorises). faer's `norm_l2` rescales against overflow and was a quarter of the whole
+/// solve here; the Lanczos vectors are of unit scale, so no overflow can occur.
 fn col_norm(m: MatRef<'_, f64>, c: usize) -> f64 {
-    m.col(c).norm_l2()
+    let col = m.col(c);
+    match col.try_as_col_major() {
+        Some(x) => {
+            let x = x.as_slice();
+            let mut acc = [0.0f64; 4];
+            let mut chunks = x.chunks_exact(4);
+            for ch in &mut chunks {
+                for l in 0..4 {
+                    acc[l] += ch[l] * ch[l];
+                }
+            }
+            let tail: f64 = chunks.remainder().iter().map(|v| v * v).sum();
+            ((acc[0] + acc[1]) + (acc[2] + acc[3]) + tail).sqrt()
+        }
+        None => col.norm_l2(),
+    }
+}
+
+/// The Lanczos basis, stored in chunks of whole blocks so it grows without reallocating
+/// and copying (a doubling `Mat` held up to 3× the needed columns at its peak).
+struct Basis {
+    n: usize,
+    /// Columns per chunk (a multiple of the block size).
+    chunk: usize,
+    chunks: Vec<Mat<f64>>,
+    cols: usize,
+}
+
+impl Basis {
+    fn new(n: usize, p: usize) -> Self {
+        Self {
+            n,
+            chunk: 8 * p,
+            chunks: Vec::new(),
+            cols: 0,
+        }
+    }
+
+    fn ncols(&self) -> usize {
+        self.cols
+    }
+
+    /// Columns [c, c + width) — inside one chunk (blocks never straddle chunks).
+    fn cols_ref(&self, c: usize, width: usize) -> MatRef<'_, f64> {
+        let (k, off) = (c / self.chunk, c % self.chunk);
+        self.chunks[k].as_ref().subcols(off, width)
+    }
+
+    fn push(&mut self, block: MatRef<'_, f64>) {
+        let (k, off) = (self.cols / self.chunk, self.cols % self.chunk);
+        if k == self.chunks.len() {
+            self.chunks.push(Mat::zeros(self.n, self.chunk));
+        }
+        self.chunks[k]
+            .as_mut()
+            .subcols_mut(off, block.ncols())
+            .copy_from(block);
+        self.cols += block.ncols();
+    }
+
+    /// The used part of each chunk with its first column index.
+    fn parts(&self) -> impl Iterator<Item = (usize, MatRef<'_, f64>)> {
+        let chunk = self.chunk;
+        let cols = self.cols;
+        self.chunks.iter().enumerate().filter_map(move |(k, c)| {
+            let start = k * chunk;
+            (start < cols).then(|| (start, c.as_ref().subcols(0, chunk.min(cols - start))))
+        })
+    }
+
+    /// coef = Vᵀ w (coef: cols × w.ncols()).
+    fn project(&self, coef: MatMut<'_, f64>, w: MatRef<'_, f64>) {
+        let mut coef = coef;
+        for (start, part) in self.parts() {
+            mm(
+                coef.rb_mut().subrows_mut(start, part.ncols()),
+                Accum::Replace,
+                part.transpose(),
+                w,
+                1.0,
+            );
+        }
+    }
+
+    /// dst (+)= alpha · V coef.
+    fn combine(&self, dst: MatMut<'_, f64>, accum: Accum, coef: MatRef<'_, f64>, alpha: f64) {
+        let mut dst = dst;
+        let mut acc = accum;
+        for (start, part) in self.parts() {
+            mm(
+                dst.rb_mut(),
+                acc,
+                part,
+                coef.subrows(start, part.ncols()),
+                alpha,
+            );
+            acc = Accum::Add;
+        }
+    }
 }
 
 /// Orthonormalise the columns of `w` in place (classical Gram–Schmidt twice, column by
-/// column), writing the triangular factor into `r` (w_in = w_out · r). A column whose norm
-/// falls below `1e-10 · ref_norms[c]` is replaced by a random vector orthogonal to `basis`
-/// and to the previous columns, with r\[c, c\] = 0.
-fn block_qr(
-    w: &mut Mat<f64>,
-    r: &mut Mat<f64>,
-    ref_norms: &[f64],
-    basis: MatRef<'_, f64>,
-    rng: &mut Rng,
-) {
+/// column, as GEMVs), writing the triangular factor into `r` (w_in = w_out · r). A column
+/// whose norm falls below `1e-10 · ref_norms[c]` is replaced by a random vector orthogonal
+/// to `basis` and to the previous columns, with r\[c, c\] = 0.
+fn block_qr(w: &mut Mat<f64>, r: &mut Mat<f64>, ref_norms: &[f64], basis: &Basis, rng: &mut Rng) {
     let p = w.ncols();
     let n = w.nrows();
-    for a in 0..p {
-        for b in 0..p {
-            r[(a, b)] = 0.0;
-        }
-    }
+    r.fill(0.0);
+    let mut d = Mat::<f64>::zeros(p, 1);
     for c in 0..p {
+        let (left, right) = w.as_mut().split_at_col_mut(c);
+        let left = left.rb();
+        let mut col = right.subcols_mut(0, 1);
         for _pass in 0..2 {
+            if c == 0 {
+                break;
+            }
+            let mut dc = d.as_mut().subrows_mut(0, c);
+            mm(dc.rb_mut(), Accum::Replace, left.transpose(), col.rb(), 1.0);
+            mm(col.rb_mut(), Accum::Add, left, dc.rb(), -1.0);
             for q in 0..c {
-                let d = w.col(q).transpose() * w.col(c);
-                r[(q, c)] += d;
-                for i in 0..n {
-                    let v = w[(i, q)];
-                    w[(i, c)] -= d * v;
-                }
+                r[(q, c)] += dc[(q, 0)];
             }
         }
-        let nrm = col_norm(w.as_ref(), c);
+        let nrm = col_norm(col.rb(), 0);
         if nrm > 1e-10 * ref_norms[c].max(f64::MIN_POSITIVE) {
             r[(c, c)] = nrm;
-            let inv = 1.0 / nrm;
-            for i in 0..n {
-                w[(i, c)] *= inv;
-            }
+            col *= faer::Scale(1.0 / nrm);
         } else {
             // Invariant subspace: continue with a fresh random direction.
             r[(c, c)] = 0.0;
             for i in 0..n {
-                w[(i, c)] = rng.normal();
+                col[(i, 0)] = rng.normal();
             }
+            let mut bc = Mat::<f64>::zeros(basis.ncols(), 1);
             for _pass in 0..2 {
                 if basis.ncols() > 0 {
-                    let coef = basis.transpose() * w.col(c);
-                    let proj = basis * &coef;
-                    for i in 0..n {
-                        w[(i, c)] -= proj[i];
-                    }
+                    basis.project(bc.as_mut(), col.rb());
+                    basis.combine(col.rb_mut(), Accum::Add, bc.as_ref(), -1.0);
                 }
-                for q in 0..c {
-                    let d = w.col(q).transpose() * w.col(c);
-                    for i in 0..n {
-                        let v = w[(i, q)];
-                        w[(i, c)] -= d * v;
-                    }
+                if c > 0 {
+                    let mut dc = d.as_mut().subrows_mut(0, c);
+                    mm(dc.rb_mut(), Accum::Replace, left.transpose(), col.rb(), 1.0);
+                    mm(col.rb_mut(), Accum::Add, left, dc.rb(), -1.0);
                 }
             }
-            let nrm = col_norm(w.as_ref(), c);
+            let nrm = col_norm(col.rb(), 0);
             let inv = if nrm > 0.0 { 1.0 / nrm } else { 0.0 };
-            for i in 0..n {
-                w[(i, c)] *= inv;
-            }
+            col *= faer::Scale(inv);
         }
     }
 }
@@ -207,8 +295,7 @@ pub(crate) fn run_slice(
     let max_basis =
         ((options.max_basis_factor * c_exp as f64) as usize + 12 * p).min(n_blocks_max * p);
     let rr_start = (options.rr_start_factor * c_exp as f64) as usize;
-    let mut cap = (rr_start + 4 * p).min(max_basis + p).max(2 * p);
-    let mut v = Mat::<f64>::zeros(n, cap);
+    let mut v = Basis::new(n, p);
     let mut buf = vec![0.0f64; n * p];
     let mut alphas: Vec<Mat<f64>> = Vec::new();
     let mut betas: Vec<Mat<f64>> = Vec::new();
@@ -217,8 +304,8 @@ pub(crate) fn run_slice(
     let mut w = Mat::<f64>::from_fn(n, p, |_, _| rng.normal());
     let mut r = Mat::<f64>::zeros(p, p);
     let ones = vec![1.0; p];
-    block_qr(&mut w, &mut r, &ones, v.as_ref().subcols(0, 0), &mut rng);
-    v.as_mut().subcols_mut(0, p).copy_from(&w);
+    block_qr(&mut w, &mut r, &ones, &v, &mut rng);
+    v.push(w.as_ref());
 
     let mut m = p; // columns in the basis, including the newest block Q_j
     let mut j = 0usize;
@@ -228,14 +315,7 @@ pub(crate) fn run_slice(
     loop {
         // --- W = T Q_j − Q_{j−1} B_{j−1}ᵀ − Q_j A_j, then full reorthogonalisation.
         let t0 = Instant::now();
-        apply_operator(
-            sys,
-            factor,
-            dperm,
-            v.as_ref().subcols(m - p, p),
-            &mut w,
-            &mut buf,
-        );
+        apply_operator(sys, factor, dperm, v.cols_ref(m - p, p), &mut w, &mut buf);
         info.solve_seconds += t0.elapsed().as_secs_f64();
         info.steps += 1;
         let t0 = Instant::now();
@@ -245,7 +325,7 @@ pub(crate) fn run_slice(
             mm(
                 w.as_mut(),
                 Accum::Add,
-                v.as_ref().subcols(m - 2 * p, p),
+                v.cols_ref(m - 2 * p, p),
                 bprev.transpose(),
                 -1.0,
             );
@@ -254,7 +334,7 @@ pub(crate) fn run_slice(
         mm(
             a.as_mut(),
             Accum::Replace,
-            v.as_ref().subcols(m - p, p).transpose(),
+            v.cols_ref(m - p, p).transpose(),
             w.as_ref(),
             1.0,
         );
@@ -268,50 +348,28 @@ pub(crate) fn run_slice(
         mm(
             w.as_mut(),
             Accum::Add,
-            v.as_ref().subcols(m - p, p),
+            v.cols_ref(m - p, p),
             a.as_ref(),
             -1.0,
         );
         let before: Vec<f64> = (0..p).map(|c| col_norm(w.as_ref(), c)).collect();
         let mut coef = Mat::<f64>::zeros(m, p);
-        let basis = v.as_ref().subcols(0, m);
-        mm(
-            coef.as_mut(),
-            Accum::Replace,
-            basis.transpose(),
-            w.as_ref(),
-            1.0,
-        );
-        mm(w.as_mut(), Accum::Add, basis, coef.as_ref(), -1.0);
+        v.project(coef.as_mut(), w.as_ref());
+        v.combine(w.as_mut(), Accum::Add, coef.as_ref(), -1.0);
         let collapsed =
             (0..p).any(|c| col_norm(w.as_ref(), c) < std::f64::consts::FRAC_1_SQRT_2 * before[c]);
         if collapsed {
             info.second_passes += 1;
-            mm(
-                coef.as_mut(),
-                Accum::Replace,
-                basis.transpose(),
-                w.as_ref(),
-                1.0,
-            );
-            mm(w.as_mut(), Accum::Add, basis, coef.as_ref(), -1.0);
+            v.project(coef.as_mut(), w.as_ref());
+            v.combine(w.as_mut(), Accum::Add, coef.as_ref(), -1.0);
         }
         let can_extend = m + p <= n_blocks_max * p && m + p <= max_basis + p;
-        block_qr(&mut w, &mut r, &ref_norms, basis, &mut rng);
+        block_qr(&mut w, &mut r, &ref_norms, &v, &mut rng);
         info.orthogonalization_seconds += t0.elapsed().as_secs_f64();
         alphas.push(a);
         betas.push(r.clone());
         // Store Q_{j+1}.
-        if m + p > cap {
-            let new_cap = (2 * cap).min(max_basis + p).max(m + p);
-            let mut nv = Mat::<f64>::zeros(n, new_cap);
-            nv.as_mut()
-                .subcols_mut(0, m)
-                .copy_from(v.as_ref().subcols(0, m));
-            v = nv;
-            cap = new_cap;
-        }
-        v.as_mut().subcols_mut(m, p).copy_from(&w);
+        v.push(w.as_ref());
 
         // --- Rayleigh–Ritz on the basis Q_0..Q_j (m columns).
         since_rr += 1;
@@ -380,13 +438,10 @@ pub(crate) fn run_slice(
                 }
                 // z = ν x + Q_{j+1} (B_j s_last), then normalise.
                 let mut z = Mat::<f64>::zeros(n, r_cnt);
-                mm(
-                    z.as_mut(),
-                    Accum::Replace,
-                    v.as_ref().subcols(0, m),
-                    sel.as_ref(),
-                    1.0,
-                );
+                // Q_0..Q_j only (the basis also holds Q_{j+1} at this point).
+                let mut sel_full = Mat::<f64>::zeros(m + p, r_cnt);
+                sel_full.as_mut().subrows_mut(0, m).copy_from(&sel);
+                v.combine(z.as_mut(), Accum::Replace, sel_full.as_ref(), 1.0);
                 for (t, &(i, _, _)) in picked.iter().enumerate() {
                     let nu = theta[i];
                     let mut col = z.col_mut(t);
@@ -394,13 +449,7 @@ pub(crate) fn run_slice(
                         col[x] *= nu;
                     }
                 }
-                mm(
-                    z.as_mut(),
-                    Accum::Add,
-                    v.as_ref().subcols(m, p),
-                    bsel.as_ref(),
-                    1.0,
-                );
+                mm(z.as_mut(), Accum::Add, v.cols_ref(m, p), bsel.as_ref(), 1.0);
                 for t in 0..r_cnt {
                     let nrm = col_norm(z.as_ref(), t);
                     let inv = if nrm > 0.0 { 1.0 / nrm } else { 0.0 };

@@ -12,6 +12,11 @@
 use super::EigenError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::{LdltError, LdltRegularization};
+use faer::linalg::matmul::matmul;
+use faer::linalg::triangular_solve::{
+    solve_unit_lower_triangular_in_place, solve_unit_upper_triangular_in_place,
+};
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::linalg::cholesky::supernodal::{SupernodalLdltRef, SymbolicSupernodalCholesky};
 use faer::sparse::linalg::cholesky::{
@@ -19,7 +24,7 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky,
 };
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Par, Side};
+use faer::{Accum, MatMut, MatRef, Par, Side};
 
 /// Pivots with |d| below this fraction of the largest |diagonal entry| of K(σ) count as
 /// (numerically) zero: the shift then sits on an eigenvalue and is nudged.
@@ -238,12 +243,43 @@ impl<'a> ShiftedSystem<'a> {
     /// Solve K(σ) X = B in permuted coordinates for `p` right-hand sides stored row-major
     /// in `x` (row i = x\[i·p .. (i+1)·p\]), in place.
     pub(crate) fn solve_rows(&self, factor: &ShiftedFactor, x: &mut [f64], p: usize) {
-        // Specialise the common block size so the inner loops have a constant length.
-        match p {
-            8 => solve_rows_impl(self.supernodal(), &factor.values, x, 8),
-            4 => solve_rows_impl(self.supernodal(), &factor.values, x, 4),
-            _ => solve_rows_impl(self.supernodal(), &factor.values, x, p),
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of
+            // `solve_rows_avx2`'s target feature.
+            unsafe { solve_rows_avx2(self.supernodal(), &factor.values, x, p) };
+            return;
         }
+        solve_rows_dispatch(self.supernodal(), &factor.values, x, p);
+    }
+}
+
+/// The substitutions compiled for AVX2 (the crate's baseline target is x86-64 SSE2; the
+/// row updates of length p are the inner loops of the solve). Same operations in the same
+/// order as the baseline (no FMA contraction), so the result does not depend on the path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn solve_rows_avx2(
+    sn: &SymbolicSupernodalCholesky<usize>,
+    values: &[f64],
+    x: &mut [f64],
+    p: usize,
+) {
+    solve_rows_dispatch(sn, values, x, p);
+}
+
+#[inline(always)]
+fn solve_rows_dispatch(
+    sn: &SymbolicSupernodalCholesky<usize>,
+    values: &[f64],
+    x: &mut [f64],
+    p: usize,
+) {
+    // Specialise the common block size so the inner loops have a constant length.
+    match p {
+        8 => solve_rows_impl(sn, values, x, 8),
+        4 => solve_rows_impl(sn, values, x, 4),
+        _ => solve_rows_impl(sn, values, x, p),
     }
 }
 
@@ -253,6 +289,11 @@ fn axpy_row(dst: &mut [f64], a: f64, src: &[f64]) {
         *d -= a * s;
     }
 }
+
+/// Supernodes at least this wide are solved with dense kernels (faer's unit-triangular
+/// solve on the supernode's diagonal block, one GEMM for its off-diagonal rows); narrower
+/// ones with row updates, where a kernel call would cost more than it saves.
+const DENSE_SUPERNODE: usize = 16;
 
 #[inline(always)]
 fn solve_rows_impl(
@@ -264,6 +305,11 @@ fn solve_rows_impl(
     let fact = SupernodalLdltRef::new(sn, values);
     let ns = sn.n_supernodes();
     let mut acc = vec![0.0f64; p];
+    let max_rows = (0..ns)
+        .map(|s| fact.supernode(s).pattern().len())
+        .max()
+        .unwrap_or(0);
+    let mut tmp = vec![0.0f64; max_rows * p];
     // Forward: L y = b.
     for s in 0..ns {
         let node = fact.supernode(s);
@@ -271,6 +317,28 @@ fn solve_rows_impl(
         let pattern = node.pattern();
         let val = node.val();
         let w = val.ncols();
+        if w >= DENSE_SUPERNODE {
+            let nr = pattern.len();
+            let (head, tail) = x.split_at_mut((start + w) * p);
+            let mut xs = MatMut::from_row_major_slice_mut(&mut head[start * p..], w, p);
+            solve_unit_lower_triangular_in_place(val.subrows(0, w), xs.rb_mut(), Par::Seq);
+            if nr > 0 {
+                let t = MatMut::from_row_major_slice_mut(&mut tmp[..nr * p], nr, p);
+                matmul(
+                    t,
+                    Accum::Replace,
+                    val.subrows(w, nr),
+                    xs.rb(),
+                    1.0,
+                    Par::Seq,
+                );
+                for (idx, &r) in pattern.iter().enumerate() {
+                    let off = (r - start - w) * p;
+                    axpy_row(&mut tail[off..off + p], 1.0, &tmp[idx * p..(idx + 1) * p]);
+                }
+            }
+            continue;
+        }
         for c in 0..w {
             let col = val
                 .col(c)
@@ -310,6 +378,32 @@ fn solve_rows_impl(
         let pattern = node.pattern();
         let val = node.val();
         let w = val.ncols();
+        if w >= DENSE_SUPERNODE {
+            let nr = pattern.len();
+            let (head, tail) = x.split_at_mut((start + w) * p);
+            let mut xs = MatMut::from_row_major_slice_mut(&mut head[start * p..], w, p);
+            if nr > 0 {
+                for (idx, &r) in pattern.iter().enumerate() {
+                    let off = (r - start - w) * p;
+                    tmp[idx * p..(idx + 1) * p].copy_from_slice(&tail[off..off + p]);
+                }
+                let g = MatRef::from_row_major_slice(&tmp[..nr * p], nr, p);
+                matmul(
+                    xs.rb_mut(),
+                    Accum::Add,
+                    val.subrows(w, nr).transpose(),
+                    g,
+                    -1.0,
+                    Par::Seq,
+                );
+            }
+            solve_unit_upper_triangular_in_place(
+                val.subrows(0, w).transpose(),
+                xs.rb_mut(),
+                Par::Seq,
+            );
+            continue;
+        }
         for c in (0..w).rev() {
             let col = val
                 .col(c)
@@ -397,6 +491,75 @@ mod tests {
                 }
                 assert!((r - b[i * p + c]).abs() < 1e-10, "row {i} rhs {c}: {r}");
             }
+        }
+    }
+
+    #[test]
+    fn multi_rhs_solve_with_wide_supernodes() {
+        // 2D grid Laplacian (32 × 32): its top separators give supernodes wider than
+        // DENSE_SUPERNODE, so the dense-kernel path of the solve is exercised.
+        let (nx, ny) = (32usize, 32usize);
+        let n = nx * ny;
+        let mut t = Vec::new();
+        for i in 0..nx {
+            for j in 0..ny {
+                let a = i * ny + j;
+                let mut deg = 0.0;
+                for (di, dj) in [(1i64, 0i64), (0, 1), (-1, 0), (0, -1)] {
+                    let (ii, jj) = (i as i64 + di, j as i64 + dj);
+                    if ii >= 0 && jj >= 0 && (ii as usize) < nx && (jj as usize) < ny {
+                        t.push(Triplet::new(a, ii as usize * ny + jj as usize, -1.0));
+                        deg += 1.0;
+                    }
+                }
+                t.push(Triplet::new(a, a, deg));
+            }
+        }
+        let w = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let m: Vec<f64> = (0..n).map(|i| 1.0 + 0.3 * ((i * 13) % 7) as f64).collect();
+        let sys = ShiftedSystem::new(&w, &m).unwrap();
+        let widest = {
+            let sn = sys.supernodal();
+            let fact_len = sys.factor_len();
+            let vals = vec![0.0; fact_len];
+            let f = SupernodalLdltRef::new(sn, &vals);
+            (0..sn.n_supernodes())
+                .map(|s| f.supernode(s).val().ncols())
+                .max()
+                .unwrap()
+        };
+        assert!(widest >= DENSE_SUPERNODE, "widest supernode {widest}");
+        // An indefinite shift (about 40 eigenvalues below it).
+        let sigma = 0.2;
+        let f = sys.factor(sigma, 1e-6).unwrap();
+        assert!(f.inertia > 10);
+        for p in [8usize, 3] {
+            let b: Vec<f64> = (0..n * p).map(|t| ((t * 7919) % 13) as f64 - 6.0).collect();
+            let mut x = vec![0.0; n * p];
+            for i in 0..n {
+                let o = sys.perm_fwd[i];
+                x[i * p..(i + 1) * p].copy_from_slice(&b[o * p..(o + 1) * p]);
+            }
+            sys.solve_rows(&f, &mut x, p);
+            let mut sol = vec![0.0; n * p];
+            for i in 0..n {
+                let o = sys.perm_fwd[i];
+                sol[o * p..(o + 1) * p].copy_from_slice(&x[i * p..(i + 1) * p]);
+            }
+            let sym = w.symbolic();
+            let mut worst = 0.0f64;
+            for c in 0..p {
+                let mut r: Vec<f64> = (0..n).map(|i| -sigma * m[i] * sol[i * p + c]).collect();
+                for j in 0..n {
+                    for (&i, &v) in sym.row_idx_of_col_raw(j).iter().zip(w.val_of_col(j)) {
+                        r[i] += v * sol[j * p + c];
+                    }
+                }
+                for i in 0..n {
+                    worst = worst.max((r[i] - b[i * p + c]).abs());
+                }
+            }
+            assert!(worst < 1e-9, "p = {p}: max |K x − b| = {worst}");
         }
     }
 
