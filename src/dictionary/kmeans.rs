@@ -293,6 +293,35 @@ fn sample_index(p: &[f64], target: f64) -> usize {
     last_pos
 }
 
+/// Squared distances of every row of the data to each candidate (rows of `c`), in
+/// fixed row chunks (parallel, thread-count independent).
+fn candidate_dists(
+    c: MatRef<'_, f64>,
+    c_norms: &[f64],
+    data: MatRef<'_, f64>,
+    norms: &[f64],
+) -> Vec<Vec<f64>> {
+    // Small fixed chunks: a few candidates against wide rows is little work per row,
+    // and CHUNK-sized pieces would leave one core idle on ~1000 signatures.
+    const ROWS: usize = 128;
+    let n = data.nrows();
+    let parts: Vec<Mat<f64>> = (0..n.div_ceil(ROWS))
+        .into_par_iter()
+        .map(|b| {
+            let (s, e) = (b * ROWS, ((b + 1) * ROWS).min(n));
+            sq_dists_t(c, c_norms, data.subrows(s, e - s), &norms[s..e])
+        })
+        .collect();
+    (0..c.nrows())
+        .map(|t| {
+            parts
+                .iter()
+                .flat_map(|p| (0..p.ncols()).map(move |i| p[(t, i)]))
+                .collect()
+        })
+        .collect()
+}
+
 /// Squared distance of every row to row `c` of the data.
 fn dists_to(data: MatRef<'_, f64>, point: &[f64]) -> Vec<f64> {
     let n = data.nrows();
@@ -316,7 +345,7 @@ fn dists_to(data: MatRef<'_, f64>, point: &[f64]) -> Vec<f64> {
 /// Greedy weighted k-means++ seeding.
 fn plus_plus(
     data: MatRef<'_, f64>,
-    _norms: &[f64],
+    norms: &[f64],
     w: &[f64],
     params: &KMeansParams,
     rng: &mut Rng,
@@ -339,10 +368,17 @@ fn plus_plus(
         let total = chunked_sum(&pot);
         let mut best: Option<(f64, usize, Vec<f64>)> = None;
         if total > 0.0 {
-            for _ in 0..trials {
-                let cand = sample_index(&pot, rng.uniform() * total);
-                let dc = dists_to(data, &row(cand));
-                let newc: Vec<f64> = closest.iter().zip(&dc).map(|(a, b)| a.min(*b)).collect();
+            // The candidates are drawn from the same potential, so all at once; their
+            // squared distances to every point by one GEMM (‖x‖² + ‖c‖² − 2 x·c).
+            let cands: Vec<usize> = (0..trials)
+                .map(|_| sample_index(&pot, rng.uniform() * total))
+                .collect();
+            let cmat = Mat::from_fn(cands.len(), d, |t, j| data[(cands[t], j)]);
+            let cn: Vec<f64> = cands.iter().map(|&i| norms[i]).collect();
+            let dist = candidate_dists(cmat.as_ref(), &cn, data, norms);
+            for (t, &cand) in cands.iter().enumerate() {
+                let dc = &dist[t];
+                let newc: Vec<f64> = closest.iter().zip(dc).map(|(a, b)| a.min(*b)).collect();
                 let p: Vec<f64> = (0..n).map(|i| w[i] * newc[i]).collect();
                 let pot_c = chunked_sum(&p);
                 if best.as_ref().is_none_or(|(bp, _, _)| pot_c < *bp) {

@@ -7,10 +7,13 @@ use faer::{Accum, Mat, MatRef, Par};
 /// chunked reduction sums the same partial results in the same order on any machine.
 pub(crate) const CHUNK: usize = 1024;
 
-/// Row ranges `[start, end)` of `CHUNK` rows covering `0..n`.
+/// Row ranges `[start, end)` covering `0..n`: `CHUNK` rows each, or fewer (down to 64)
+/// when n is small, so a few thousand wide rows (signatures) still make work for every
+/// core. The size depends on n only, never on the thread count.
 pub(crate) fn chunks(n: usize) -> Vec<(usize, usize)> {
-    (0..n.div_ceil(CHUNK))
-        .map(|c| (c * CHUNK, ((c + 1) * CHUNK).min(n)))
+    let size = (n / 16).clamp(64, CHUNK);
+    (0..n.div_ceil(size))
+        .map(|c| (c * size, ((c + 1) * size).min(n)))
         .collect()
 }
 
