@@ -293,6 +293,9 @@ fn sample_index(p: &[f64], target: f64) -> usize {
     last_pos
 }
 
+/// Row width from which k-means++ computes candidate distances by GEMM.
+const WIDE_ROWS: usize = 512;
+
 /// Squared distances of every row of the data to each candidate (rows of `c`), in
 /// fixed row chunks (parallel, thread-count independent).
 fn candidate_dists(
@@ -301,16 +304,9 @@ fn candidate_dists(
     data: MatRef<'_, f64>,
     norms: &[f64],
 ) -> Vec<Vec<f64>> {
-    // Small fixed chunks: a few candidates against wide rows is little work per row,
-    // and CHUNK-sized pieces would leave one core idle on ~1000 signatures.
-    const ROWS: usize = 128;
-    let n = data.nrows();
-    let parts: Vec<Mat<f64>> = (0..n.div_ceil(ROWS))
+    let parts: Vec<Mat<f64>> = chunks(data.nrows())
         .into_par_iter()
-        .map(|b| {
-            let (s, e) = (b * ROWS, ((b + 1) * ROWS).min(n));
-            sq_dists_t(c, c_norms, data.subrows(s, e - s), &norms[s..e])
-        })
+        .map(|(s, e)| sq_dists_t(c, c_norms, data.subrows(s, e - s), &norms[s..e]))
         .collect();
     (0..c.nrows())
         .map(|t| {
@@ -373,9 +369,16 @@ fn plus_plus(
             let cands: Vec<usize> = (0..trials)
                 .map(|_| sample_index(&pot, rng.uniform() * total))
                 .collect();
-            let cmat = Mat::from_fn(cands.len(), d, |t, j| data[(cands[t], j)]);
-            let cn: Vec<f64> = cands.iter().map(|&i| norms[i]).collect();
-            let dist = candidate_dists(cmat.as_ref(), &cn, data, norms);
+            // Wide rows (signatures): one GEMM for all candidates. Narrow rows
+            // (descriptors): GEMMs of a few candidates × ~100 columns are all overhead,
+            // and the direct loop over columns is faster.
+            let dist: Vec<Vec<f64>> = if d >= WIDE_ROWS {
+                let cmat = Mat::from_fn(cands.len(), d, |t, j| data[(cands[t], j)]);
+                let cn: Vec<f64> = cands.iter().map(|&i| norms[i]).collect();
+                candidate_dists(cmat.as_ref(), &cn, data, norms)
+            } else {
+                cands.iter().map(|&i| dists_to(data, &row(i))).collect()
+            };
             for (t, &cand) in cands.iter().enumerate() {
                 let dc = &dist[t];
                 let newc: Vec<f64> = closest.iter().zip(dc).map(|(a, b)| a.min(*b)).collect();
