@@ -2,5 +2,6 @@
 
 pub mod builtin;
 pub mod curvature;
+pub mod knn;
 pub mod mesh_check;
 pub mod primitives;
