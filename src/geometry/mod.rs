@@ -5,3 +5,4 @@ pub mod curvature;
 pub mod knn;
 pub mod mesh_check;
 pub mod primitives;
+pub mod sampling;
