@@ -12,5 +12,9 @@ pub struct LaplaceOperator {
     pub mass: Vec<f64>,
 }
 
+pub mod cloud;
+pub mod gl;
 pub mod klbo;
 pub mod lbo;
+pub mod mflo;
+pub mod wgl;
