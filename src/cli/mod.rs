@@ -15,6 +15,7 @@ macro_rules! outln {
 }
 
 pub mod describe;
+pub mod sample;
 pub mod score;
 pub mod spectrum;
 
@@ -57,6 +58,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Inspect and prune the stage cache: ls, du, verify, gc.
     Cache(cache::CacheArgs),
+    /// Sample a mesh (or a dataset folder) to Poisson-disk point clouds (vertex-only OFF).
+    Sample(sample::SampleArgs),
     /// Write a dataset to disk (e.g. the built-in creatures).
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
@@ -77,6 +80,7 @@ pub fn main() -> ExitCode {
         Command::Run(a) => run::run(a),
         Command::Cache(a) => cache::run(a),
         Command::Dataset(cmd) => dataset::run(cmd),
+        Command::Sample(a) => sample::run(a),
     };
     match result {
         Ok(code) => code,

@@ -6,6 +6,9 @@ use shapeprint::eval::matrix::npy_f64;
 use shapeprint::geometry::mesh_check::normalize_to_unit_area;
 use shapeprint::io_util::write_atomic;
 use shapeprint::operator::LaplaceOperator;
+use shapeprint::operator::gl::{GlParams, gl};
+use shapeprint::operator::mflo::{MfloParams, mflo};
+use shapeprint::operator::wgl::{WglParams, wgl};
 use shapeprint::operator::klbo::{KlboOptions, klbo};
 use shapeprint::operator::lbo::{LboOptions, lbo};
 use shapeprint::shape::{Shape, read_shape};
@@ -15,13 +18,26 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-/// Laplace operators on triangle meshes.
+/// Laplace operators: on triangle meshes (lbo, klbo) and on point clouds (gl, wgl,
+/// mflo; on a mesh these use its vertices as the cloud).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OperatorArg {
     /// Cotangent Laplace–Beltrami operator with the mixed Voronoi mass (thesis 2.1).
     Lbo,
     /// Kinetic LBO: W φ = λ A K φ, K = diag(max(ε, H)) (thesis ch. 5).
     Klbo,
+    /// Graph Laplacian D − A of the symmetrised kNN graph (thesis 7.1).
+    Gl,
+    /// Heat-kernel weighted graph Laplacian (thesis eq. 7.6).
+    Wgl,
+    /// Mesh-free Laplace operator (thesis 7.2).
+    Mflo,
+}
+
+impl OperatorArg {
+    fn is_cloud_operator(self) -> bool {
+        matches!(self, OperatorArg::Gl | OperatorArg::Wgl | OperatorArg::Mflo)
+    }
 }
 
 /// Compute the smallest eigenpairs W φ = λ M φ of a shape's Laplace operator.
@@ -32,17 +48,21 @@ pub enum OperatorArg {
 /// solver's phases and their times goes to stderr.
 #[derive(Debug, Args)]
 pub struct SpectrumArgs {
-    /// Mesh file (OFF, OBJ or PLY).
+    /// Mesh or point-cloud file (OFF, OBJ or PLY; a vertex-only OFF is a cloud).
     #[arg(value_name = "SHAPE")]
     pub shape: PathBuf,
-    /// Laplace operator.
-    #[arg(long, value_enum, default_value_t = OperatorArg::Lbo)]
-    pub operator: OperatorArg,
-    /// Number of eigenpairs (the thesis uses 300 on meshes).
-    #[arg(long, default_value_t = 300)]
-    pub k: usize,
-    /// Keep the file's scale. By default the mesh is scaled to unit surface area first
+    /// Laplace operator [default: lbo for a mesh, mflo for a point cloud].
+    #[arg(long, value_enum)]
+    pub operator: Option<OperatorArg>,
+    /// Number of eigenpairs [default: 300 on meshes, 100 on point clouds, as in the thesis].
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// k of the symmetrised kNN graph of the point-cloud operators (thesis 7.2).
+    #[arg(long, default_value_t = 15)]
+    pub neighbours: usize,
+    /// Keep the file's scale. By default a mesh is scaled to unit surface area first
     /// (as the retrieval pipeline does): eigenvalues scale inversely with the area.
+    /// A point cloud always keeps its scale (it has no area).
     #[arg(long)]
     pub no_unit_area: bool,
     /// Seed of the eigensolver's random starting blocks.
@@ -58,27 +78,83 @@ pub struct SpectrumArgs {
 
 pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     let t0 = Instant::now();
+    let mut points_of_cloud: Vec<[f64; 3]> = Vec::new();
     let shape = read_shape(&args.shape)?;
-    let mesh = match shape {
-        Shape::Mesh(m) => m,
-        Shape::Cloud(_) => bail!(
-            "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh",
-            args.shape.display(),
-            args.operator
-        ),
-    };
-    let mesh = if !args.no_unit_area {
-        normalize_to_unit_area(&mesh)
-            .with_context(|| format!("{}: scaling to unit area", args.shape.display()))?
-            .0
+    let is_cloud = matches!(shape, Shape::Cloud(_));
+    let operator = args.operator.unwrap_or(if is_cloud {
+        OperatorArg::Mflo
     } else {
-        mesh
+        OperatorArg::Lbo
+    });
+    let k = args.k.unwrap_or(if is_cloud { 100 } else { 300 });
+    let mesh = match shape {
+        Shape::Mesh(m) => Some(m),
+        Shape::Cloud(_) if !operator.is_cloud_operator() => bail!(
+            "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh (use gl, wgl or mflo)",
+            args.shape.display(),
+            operator
+        ),
+        Shape::Cloud(c) => {
+            points_of_cloud = c.points;
+            None
+        }
+    };
+    let mesh = match mesh {
+        Some(m) if !args.no_unit_area => Some(
+            normalize_to_unit_area(&m)
+                .with_context(|| format!("{}: scaling to unit area", args.shape.display()))?
+                .0,
+        ),
+        other => other,
     };
     let t_read = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let (op, summary): (LaplaceOperator, String) = match args.operator {
-        OperatorArg::Lbo => {
-            let (op, r) = lbo(&mesh, &LboOptions::default())
+    let points: &[[f64; 3]] = match &mesh {
+        Some(m) => &m.vertices,
+        None => &points_of_cloud,
+    };
+    let neighbours = args.neighbours;
+    let cloud_summary = |name: &str, op: &LaplaceOperator| {
+        format!(
+            "{name}: {} points, k = {neighbours} neighbours, {} stored entries",
+            op.mass.len(),
+            op.stiffness.compute_nnz()
+        )
+    };
+    let (op, summary): (LaplaceOperator, String) = match (operator, &mesh) {
+        (OperatorArg::Gl, _) => {
+            let op = gl(points, &GlParams { neighbours })
+                .with_context(|| format!("{}: building the GL", args.shape.display()))?;
+            let s = cloud_summary("GL", &op);
+            (op, s)
+        }
+        (OperatorArg::Wgl, _) => {
+            let op = wgl(
+                points,
+                &WglParams {
+                    neighbours,
+                    ..WglParams::default()
+                },
+            )
+            .with_context(|| format!("{}: building the WGL", args.shape.display()))?;
+            let s = cloud_summary("WGL", &op);
+            (op, s)
+        }
+        (OperatorArg::Mflo, _) => {
+            let op = mflo(
+                points,
+                &MfloParams {
+                    neighbours,
+                    ..MfloParams::default()
+                },
+            )
+            .with_context(|| format!("{}: building the MFLO", args.shape.display()))?;
+            let s = cloud_summary("MFLO", &op);
+            (op, s)
+        }
+        (_, None) => bail!("{}: a mesh operator needs a mesh", args.shape.display()),
+        (OperatorArg::Lbo, Some(mesh)) => {
+            let (op, r) = lbo(mesh, &LboOptions::default())
                 .with_context(|| format!("{}: building the LBO", args.shape.display()))?;
             let s = format!(
                 "LBO: {} vertices, {} faces, {} component(s), {} boundary edge(s), {} dropped face(s), {} clamped cotangent(s)",
@@ -91,8 +167,8 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             );
             (op, s)
         }
-        OperatorArg::Klbo => {
-            let k = klbo(&mesh, &KlboOptions::default())
+        (OperatorArg::Klbo, Some(mesh)) => {
+            let k = klbo(mesh, &KlboOptions::default())
                 .with_context(|| format!("{}: building the KLBO", args.shape.display()))?;
             let r = &k.report;
             let s = format!(
@@ -109,10 +185,10 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     };
     let t_op = t1.elapsed().as_secs_f64();
     let n = op.mass.len();
-    if args.k == 0 || args.k > n {
+    if k == 0 || k > n {
         bail!(
             "--k {} is out of range: the operator of {} has {} rows (expected 1..={})",
-            args.k,
+            k,
             args.shape.display(),
             n,
             n
@@ -122,10 +198,10 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         seed: args.seed,
         ..EigenOptions::default()
     };
-    let (spectrum, info) = smallest_eigenpairs(&op.stiffness, &op.mass, args.k, &options)
+    let (spectrum, info) = smallest_eigenpairs(&op.stiffness, &op.mass, k, &options)
         .with_context(|| format!("{}: eigensolver", args.shape.display()))?;
 
-    let mut text = String::with_capacity(args.k * 26);
+    let mut text = String::with_capacity(k * 26);
     for v in &spectrum.values {
         let _ = writeln!(text, "{v:.17e}");
     }
