@@ -14,30 +14,55 @@ fn sample_then_cloud_spectrum() {
     std::fs::write(&mesh, write_mesh_off(&icosphere(3, 1.0).unwrap())).unwrap();
     let cloud = dir.path().join("cloud.off");
     let out = Command::new(BIN)
-        .args(["sample", mesh.to_str().unwrap(), "--points", "600", "--seed", "3"])
+        .args([
+            "sample",
+            mesh.to_str().unwrap(),
+            "--points",
+            "600",
+            "--seed",
+            "3",
+        ])
         .arg("--rotate")
         .arg("--out")
         .arg(&cloud)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let Shape::Cloud(c) = read_shape(&cloud).unwrap() else {
         panic!("sample must write a point cloud")
     };
     assert_eq!(c.points.len(), 600);
     for p in &c.points {
         let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-        assert!(r > 0.98 && r <= 1.0 + 1e-9, "rotation keeps points on the sphere: {r}");
+        assert!(
+            r > 0.98 && r <= 1.0 + 1e-9,
+            "rotation keeps points on the sphere: {r}"
+        );
     }
     for op in ["gl", "wgl", "mflo"] {
         let vals = dir.path().join(format!("{op}.txt"));
         let out = Command::new(BIN)
-            .args(["spectrum", cloud.to_str().unwrap(), "--operator", op, "--k", "9"])
+            .args([
+                "spectrum",
+                cloud.to_str().unwrap(),
+                "--operator",
+                op,
+                "--k",
+                "9",
+            ])
             .arg("--eigenvalues-out")
             .arg(&vals)
             .output()
             .unwrap();
-        assert!(out.status.success(), "{op}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{op}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let v: Vec<f64> = std::fs::read_to_string(&vals)
             .unwrap()
             .lines()
@@ -48,7 +73,11 @@ fn sample_then_cloud_spectrum() {
         let m1 = (v[1] + v[2] + v[3]) / 3.0;
         let m2 = v[4..9].iter().sum::<f64>() / 5.0;
         assert!(v[0].abs() < 1e-6 * m1, "{op}: λ0 = {}", v[0]);
-        assert!((m2 / m1 / 3.0 - 1.0).abs() < 0.12, "{op}: ratio {}", m2 / m1);
+        assert!(
+            (m2 / m1 / 3.0 - 1.0).abs() < 0.12,
+            "{op}: ratio {}",
+            m2 / m1
+        );
     }
     // A mesh operator on a cloud is a clear error.
     let out = Command::new(BIN)
@@ -74,15 +103,29 @@ fn sample_dataset_folder_copies_class_file() {
     let dst = dir.path().join("out");
     let run = || {
         Command::new(BIN)
-            .args(["sample", src.to_str().unwrap(), "--points", "50", "--seed", "9"])
+            .args([
+                "sample",
+                src.to_str().unwrap(),
+                "--points",
+                "50",
+                "--seed",
+                "9",
+            ])
             .arg("--out")
             .arg(&dst)
             .output()
             .unwrap()
     };
     let out = run();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(std::fs::read_to_string(dst.join("classes.cla")).unwrap(), cla);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(dst.join("classes.cla")).unwrap(),
+        cla
+    );
     let a1 = std::fs::read(dst.join("a.off")).unwrap();
     let b1 = std::fs::read(dst.join("b.off")).unwrap();
     assert!(a1.starts_with(b"OFF\n50 0 0\n"));

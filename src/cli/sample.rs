@@ -77,7 +77,10 @@ fn sample_one(path: &Path, points: usize, seed: u64, rotate: bool) -> Result<Poi
 
 fn is_mesh_file(p: &Path) -> bool {
     matches!(
-        p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(),
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref(),
         Some("off" | "obj" | "ply")
     )
 }
@@ -110,18 +113,28 @@ pub fn run(args: SampleArgs) -> Result<ExitCode> {
         }
         if is_mesh_file(&path) {
             meshes.push(path);
-        } else if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("cla")) {
+        } else if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("cla"))
+        {
             class_files.push(path);
         }
     }
     meshes.sort();
     class_files.sort();
     if meshes.is_empty() {
-        bail!("{}: no .off/.obj/.ply file in the folder", args.input.display());
+        bail!(
+            "{}: no .off/.obj/.ply file in the folder",
+            args.input.display()
+        );
     }
     let mut stems = std::collections::BTreeMap::new();
     for p in &meshes {
-        let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_owned();
+        let stem = p
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or_default()
+            .to_owned();
         if let Some(prev) = stems.insert(stem.clone(), p.clone()) {
             bail!(
                 "{} and {} would both be written to {stem}.off",
@@ -134,8 +147,14 @@ pub fn run(args: SampleArgs) -> Result<ExitCode> {
     let results: Vec<Result<usize>> = meshes
         .par_iter()
         .map(|path| {
-            let name = path.file_name().and_then(|s| s.to_str()).unwrap_or_default();
-            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+            let name = path
+                .file_name()
+                .and_then(|s| s.to_str())
+                .unwrap_or_default();
+            let stem = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or_default();
             let cloud = sample_one(path, args.points, derive_seed(args.seed, name), args.rotate)?;
             write_atomic(
                 &args.out.join(format!("{stem}.off")),
@@ -149,8 +168,7 @@ pub fn run(args: SampleArgs) -> Result<ExitCode> {
         total += r?;
     }
     for cla in &class_files {
-        let bytes =
-            std::fs::read(cla).with_context(|| format!("{}: reading", cla.display()))?;
+        let bytes = std::fs::read(cla).with_context(|| format!("{}: reading", cla.display()))?;
         let name = cla.file_name().map(PathBuf::from).unwrap_or_default();
         write_atomic(&args.out.join(name), &bytes)?;
     }

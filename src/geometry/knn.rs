@@ -22,7 +22,11 @@ pub enum KnnError {
     #[error("the point cloud is empty")]
     Empty,
     #[error("point {index} has a non-finite coordinate {value} (axis {axis})")]
-    NonFinite { index: usize, axis: usize, value: f64 },
+    NonFinite {
+        index: usize,
+        axis: usize,
+        value: f64,
+    },
     #[error("k must be at least 1")]
     ZeroK,
     #[error("a {k}-nearest-neighbour graph needs at least {} points, the cloud has {n}", k + 1)]
@@ -110,7 +114,10 @@ pub fn k_nearest(points: &[[f64; 3]], k: usize) -> Result<Vec<Vec<(usize, f64)>>
     let qty = NonZeroUsize::new(want).ok_or(KnnError::ZeroK)?;
     let mut out = Vec::with_capacity(n);
     for (i, p) in points.iter().enumerate() {
-        let found = tree.query(p).nearest_n::<SquaredEuclidean<f64>>(qty).execute();
+        let found = tree
+            .query(p)
+            .nearest_n::<SquaredEuclidean<f64>>(qty)
+            .execute();
         let mut row: Vec<(usize, f64)> = Vec::with_capacity(k);
         for r in found {
             let j = r.item as usize;
@@ -147,7 +154,7 @@ pub fn knn_graph(points: &[[f64; 3]], k: usize) -> Result<KnnGraph, KnnError> {
         }
     }
     for row in &mut neighbours {
-        row.sort_by(|a, b| a.0.cmp(&b.0));
+        row.sort_by_key(|e| e.0);
         row.dedup_by_key(|e| e.0);
     }
     Ok(KnnGraph { k, neighbours })
@@ -171,9 +178,17 @@ mod tests {
             .iter()
             .map(|r| r.iter().map(|e| e.0).collect())
             .collect();
-        assert_eq!(adj, vec![vec![1], vec![0, 2], vec![1, 3], vec![2, 4], vec![3]]);
+        assert_eq!(
+            adj,
+            vec![vec![1], vec![0, 2], vec![1, 3], vec![2, 4], vec![3]]
+        );
         assert_eq!(g.edges(), 4);
-        assert!(g.neighbours.iter().flatten().all(|e| (e.1 - 1.0).abs() < 1e-15));
+        assert!(
+            g.neighbours
+                .iter()
+                .flatten()
+                .all(|e| (e.1 - 1.0).abs() < 1e-15)
+        );
     }
 
     #[test]
@@ -227,13 +242,20 @@ mod tests {
         p[2][1] = f64::NAN;
         assert!(matches!(
             knn_graph(&p, 2),
-            Err(KnnError::NonFinite { index: 2, axis: 1, .. })
+            Err(KnnError::NonFinite {
+                index: 2,
+                axis: 1,
+                ..
+            })
         ));
         let mut p = line(5);
         p[4] = p[1];
         assert_eq!(
             knn_graph(&p, 2),
-            Err(KnnError::DuplicatePoint { first: 1, second: 4 })
+            Err(KnnError::DuplicatePoint {
+                first: 1,
+                second: 4
+            })
         );
     }
 }

@@ -147,7 +147,11 @@ pub fn uniform_surface_samples(
                 });
             }
         }
-        total += triangle_area(mesh.vertices[f[0]], mesh.vertices[f[1]], mesh.vertices[f[2]]);
+        total += triangle_area(
+            mesh.vertices[f[0]],
+            mesh.vertices[f[1]],
+            mesh.vertices[f[2]],
+        );
         cumulative.push(total);
     }
     if !(total > 0.0) || !total.is_finite() {
@@ -163,7 +167,11 @@ pub fn uniform_surface_samples(
             face = cumulative.len() - 1;
         }
         let f = mesh.faces[face];
-        let (a, b, c) = (mesh.vertices[f[0]], mesh.vertices[f[1]], mesh.vertices[f[2]]);
+        let (a, b, c) = (
+            mesh.vertices[f[0]],
+            mesh.vertices[f[1]],
+            mesh.vertices[f[2]],
+        );
         let s = rng.uniform().sqrt();
         let r = rng.uniform();
         let (wa, wb, wc) = (1.0 - s, s * (1.0 - r), s * r);
@@ -180,7 +188,13 @@ pub fn uniform_surface_samples(
 fn area(mesh: &Mesh) -> f64 {
     mesh.faces
         .iter()
-        .map(|f| triangle_area(mesh.vertices[f[0]], mesh.vertices[f[1]], mesh.vertices[f[2]]))
+        .map(|f| {
+            triangle_area(
+                mesh.vertices[f[0]],
+                mesh.vertices[f[1]],
+                mesh.vertices[f[2]],
+            )
+        })
         .sum()
 }
 
@@ -279,7 +293,10 @@ pub fn eliminate(
 
 /// Poisson-disk sample of a mesh surface to exactly `params.points` points
 /// (fewer only if the candidates are fewer, which validation rules out).
-pub fn poisson_disk_sample(mesh: &Mesh, params: &SamplingParams) -> Result<PointCloud, SamplingError> {
+pub fn poisson_disk_sample(
+    mesh: &Mesh,
+    params: &SamplingParams,
+) -> Result<PointCloud, SamplingError> {
     params.validate()?;
     let m = params.points * params.oversampling;
     let candidates = uniform_surface_samples(mesh, m, params.seed)?;
@@ -384,8 +401,14 @@ mod tests {
         // ≈ 0.75–0.85 · 2 r_max with weight limiting; uniform random points have a
         // minimum distance of order 1/n (≈ 0.002 here).
         let r_max = (1.0 / (2.0 * 3f64.sqrt() * n as f64)).sqrt();
-        assert!(d_pd > 1.2 * r_max, "poisson-disk min distance {d_pd}, r_max {r_max}");
-        assert!(d_pd > 5.0 * d_rand, "poisson-disk {d_pd} vs random {d_rand}");
+        assert!(
+            d_pd > 1.2 * r_max,
+            "poisson-disk min distance {d_pd}, r_max {r_max}"
+        );
+        assert!(
+            d_pd > 5.0 * d_rand,
+            "poisson-disk {d_pd} vs random {d_rand}"
+        );
     }
 
     #[test]
@@ -487,7 +510,11 @@ mod tests {
         };
         assert!(matches!(
             poisson_disk_sample(&bad, &params(10, 0)),
-            Err(SamplingError::BadIndex { face: 0, vertex: 1, .. })
+            Err(SamplingError::BadIndex {
+                face: 0,
+                vertex: 1,
+                ..
+            })
         ));
     }
 }

@@ -60,12 +60,13 @@ pub(crate) fn assemble(
     for (i, d) in diag.into_iter().enumerate() {
         triplets.push(Triplet::new(i, i, d));
     }
-    let stiffness = SparseColMat::try_new_from_triplets(n, n, &triplets)
-        .map_err(|_| CloudOperatorError::InvalidParameter {
+    let stiffness = SparseColMat::try_new_from_triplets(n, n, &triplets).map_err(|_| {
+        CloudOperatorError::InvalidParameter {
             name: "graph",
             value: n as f64,
             expected: "valid sparse indices",
-        })?;
+        }
+    })?;
     Ok(LaplaceOperator {
         stiffness,
         mass: vec![1.0; n],
@@ -129,7 +130,11 @@ pub(crate) mod test_support {
         let l2: Vec<f64> = values[4..9].to_vec();
         let m1 = l1.iter().sum::<f64>() / 3.0;
         let m2 = l2.iter().sum::<f64>() / 5.0;
-        assert!(values[0].abs() < 1e-8 * m1, "λ0 = {} (λ1 ≈ {m1})", values[0]);
+        assert!(
+            values[0].abs() < 1e-8 * m1,
+            "λ0 = {} (λ1 ≈ {m1})",
+            values[0]
+        );
         for v in &l1 {
             assert!((v / m1 - 1.0).abs() < cluster_tol, "l = 1 cluster {l1:?}");
         }
@@ -137,7 +142,10 @@ pub(crate) mod test_support {
             assert!((v / m2 - 1.0).abs() < cluster_tol, "l = 2 cluster {l2:?}");
         }
         let ratio = m2 / m1;
-        assert!((ratio / 3.0 - 1.0).abs() < ratio_tol, "λ(l=2)/λ(l=1) = {ratio}, expected 3");
+        assert!(
+            (ratio / 3.0 - 1.0).abs() < ratio_tol,
+            "λ(l=2)/λ(l=1) = {ratio}, expected 3"
+        );
         // The next eigenvalue starts the l = 3 cluster (12/2 = 6 times λ(l=1)).
         assert!(values[9] / m1 > 4.5, "λ9/λ1 = {}", values[9] / m1);
     }

@@ -32,7 +32,9 @@ pub fn gl(points: &[[f64; 3]], params: &GlParams) -> Result<LaplaceOperator, Clo
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::operator::cloud::test_support::{assert_sphere_spectrum, eigenvalues, sphere_points};
+    use crate::operator::cloud::test_support::{
+        assert_sphere_spectrum, eigenvalues, sphere_points,
+    };
     use crate::spectrum::dense::smallest_eigenpairs_dense;
 
     #[test]

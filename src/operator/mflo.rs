@@ -88,7 +88,10 @@ pub fn sinkhorn_knopp(
 }
 
 /// The MFLO (W = D − W_mflo, M = I).
-pub fn mflo(points: &[[f64; 3]], params: &MfloParams) -> Result<LaplaceOperator, CloudOperatorError> {
+pub fn mflo(
+    points: &[[f64; 3]],
+    params: &MfloParams,
+) -> Result<LaplaceOperator, CloudOperatorError> {
     check_neighbours(params.neighbours)?;
     if !(params.tolerance > 0.0) || !params.tolerance.is_finite() {
         return Err(CloudOperatorError::InvalidParameter {
@@ -105,7 +108,9 @@ pub fn mflo(points: &[[f64; 3]], params: &MfloParams) -> Result<LaplaceOperator,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::operator::cloud::test_support::{assert_sphere_spectrum, eigenvalues, sphere_points};
+    use crate::operator::cloud::test_support::{
+        assert_sphere_spectrum, eigenvalues, sphere_points,
+    };
 
     #[test]
     fn weights_satisfy_eq_7_17() {
@@ -139,7 +144,10 @@ mod tests {
             .collect();
         let g = knn_graph(&pts, 3).unwrap();
         let degrees: Vec<usize> = g.neighbours.iter().map(Vec::len).collect();
-        assert!(degrees.iter().min() != degrees.iter().max(), "test needs irregular degrees");
+        assert!(
+            degrees.iter().min() != degrees.iter().max(),
+            "test needs irregular degrees"
+        );
         let (d, _) = sinkhorn_knopp(&g, 1e-12, 100_000).unwrap();
         for (i, row) in g.neighbours.iter().enumerate() {
             let s: f64 = row.iter().map(|&(j, _)| d[i] * d[j]).sum();
@@ -154,14 +162,20 @@ mod tests {
         assert!(matches!(
             mflo(&pts, &MfloParams::default()),
             Err(CloudOperatorError::Knn(
-                crate::geometry::knn::KnnError::DuplicatePoint { first: 3, second: 7 }
+                crate::geometry::knn::KnnError::DuplicatePoint {
+                    first: 3,
+                    second: 7
+                }
             ))
         ));
     }
 
     #[test]
     fn sphere_multiplicities_and_scale() {
-        let values = eigenvalues(&mflo(&sphere_points(1200, 5), &MfloParams::default()).unwrap(), 10);
+        let values = eigenvalues(
+            &mflo(&sphere_points(1200, 5), &MfloParams::default()).unwrap(),
+            10,
+        );
         assert_sphere_spectrum(&values, 0.05, 0.08);
         // λ(l=1) of the unit sphere is 2; MFLO approximates half of it (module docs).
         let m1 = (values[1] + values[2] + values[3]) / 3.0;

@@ -51,7 +51,9 @@ pub fn wgl(points: &[[f64; 3]], params: &WglParams) -> Result<LaplaceOperator, C
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::operator::cloud::test_support::{assert_sphere_spectrum, eigenvalues, sphere_points};
+    use crate::operator::cloud::test_support::{
+        assert_sphere_spectrum, eigenvalues, sphere_points,
+    };
 
     #[test]
     fn hand_computed_triangle() {
