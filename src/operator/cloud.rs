@@ -150,3 +150,60 @@ pub(crate) mod test_support {
         assert!(values[9] / m1 > 4.5, "λ9/λ1 = {}", values[9] / m1);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::test_support::eigenvalues;
+    use crate::geometry::sampling::{SamplingParams, poisson_disk_sample};
+    use crate::operator::gl::gl;
+    use crate::operator::mflo::mflo;
+    use crate::operator::wgl::wgl;
+    use crate::shape::Mesh;
+
+    #[test]
+    fn unit_square_neumann_ratios() {
+        // Neumann Laplacian of [0,1]²: λ = π²(m² + n²), so λ1..6 / λ1 = 1, 1, 2, 4, 4, 5.
+        let square = Mesh {
+            vertices: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
+            faces: vec![[0, 1, 2], [0, 2, 3]],
+        };
+        let params = SamplingParams {
+            points: 1200,
+            seed: 1,
+            ..SamplingParams::default()
+        };
+        let pts = poisson_disk_sample(&square, &params).unwrap().points;
+        let want = [1.0, 1.0, 2.0, 4.0, 4.0, 5.0];
+        let ops = [
+            ("MFLO", mflo(&pts, &Default::default()).unwrap(), 0.05),
+            ("WGL", wgl(&pts, &Default::default()).unwrap(), 0.05),
+            ("GL", gl(&pts, &Default::default()).unwrap(), 0.1),
+        ];
+        for (name, op, tol) in ops {
+            let v = eigenvalues(&op, 7);
+            assert!(v[0].abs() < 1e-10 * v[1], "{name}: λ0 = {}", v[0]);
+            for (m, w) in want.iter().enumerate() {
+                let r = v[m + 1] / v[1];
+                assert!(
+                    (r / w - 1.0).abs() < tol,
+                    "{name}: λ{}/λ1 = {r}, want {w}",
+                    m + 1
+                );
+            }
+            if name == "MFLO" {
+                // MFLO approximates half the Laplace–Beltrami eigenvalues: π²/2.
+                let half = std::f64::consts::PI.powi(2) / 2.0;
+                assert!(
+                    (v[1] / half - 1.0).abs() < 0.1,
+                    "MFLO λ1 = {}, ≈ {half}",
+                    v[1]
+                );
+            }
+        }
+    }
+}
