@@ -46,7 +46,7 @@ pub enum Command {
     Version,
     /// Score dissimilarity matrices against a PSB class file (NN, FT, ST, E, DCG, mAP).
     Score(score::ScoreArgs),
-    /// Smallest eigenpairs of one shape's Laplace operator (LBO or KLBO).
+    /// Smallest eigenpairs of one shape's Laplace operator (LBO, KLBO; GL, WGL, MFLO on point clouds).
     Spectrum(spectrum::SpectrumArgs),
     /// One shape's per-vertex spectral descriptor (HKS, SI-HKS, WKS, IWKS, ...) as CSV or .npy.
     Describe(describe::DescribeArgs),
