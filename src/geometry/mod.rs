@@ -2,5 +2,7 @@
 
 pub mod builtin;
 pub mod curvature;
+pub mod knn;
 pub mod mesh_check;
 pub mod primitives;
+pub mod sampling;
