@@ -148,7 +148,9 @@ pub fn smallest_eigenpairs(
             if fallback.as_ref().is_none_or(|f| c < f.inertia) {
                 fallback = Some(fb);
             }
-        } else if lo_pt.is_none_or(|(_, lc)| c > lc) {
+        } else if lo_pt.is_none_or(|(bl, lc)| c > lc || (c == lc && bb > bl)) {
+            // A larger bound with the same count (a wide gap above it, e.g. λ₀ = 0 and
+            // a far λ₁) must still move the lower end, or every retry repeats the step.
             lo_pt = Some((bb, c));
         }
         // Next candidate: log–log secant between the bracketing points, else a step
@@ -558,6 +560,32 @@ pub fn orthogonality_error(mass: &[f64], vectors: MatRef<'_, f64>) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn bound_search_crosses_a_wide_gap_with_unit_mass() {
+        // λ₀ = 0 and λ₁ ≈ 20 far above Weyl's estimate for unit masses (≈ 0.2): the
+        // count stays 1 over several growing bounds, which must still advance (a point
+        // cloud's GL/MFLO operators look like this).
+        let n = 700;
+        let scale = 1e6;
+        let t: Vec<faer::sparse::Triplet<usize, usize, f64>> =
+            super::super::test_support::path_laplacian(n)
+                .as_ref()
+                .triplet_iter()
+                .map(|e| faer::sparse::Triplet::new(e.row, e.col, scale * *e.val))
+                .collect();
+        let w = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let mass = vec![1.0; n];
+        let (s, _) = smallest_eigenpairs(&w, &mass, 10, &EigenOptions::default()).unwrap();
+        for (j, v) in s.values.iter().enumerate() {
+            let exact = scale * (2.0 - 2.0 * (std::f64::consts::PI * j as f64 / n as f64).cos());
+            assert!(
+                (v - exact).abs() <= 1e-8 * exact.max(1.0),
+                "{j}: {v} vs {exact}"
+            );
+        }
+    }
+
     use super::*;
     use crate::spectrum::test_support::planted_bad_mass;
 
