@@ -302,3 +302,51 @@ fn builtin_small_dataset_runs_and_is_generated_once() {
     let o2 = experiment::run(&e, &opts).unwrap();
     assert_eq!(o2.computed_total(), 0);
 }
+
+#[test]
+fn sampled_rotated_clouds_through_mflo_and_the_shift_needs_a_mesh() {
+    let fx = Fx::new();
+    let body = |shift: &str| {
+        format!(
+            "[operator]\nkind = \"mflo\"\nk = 20\nmflo = {{ neighbours = 10 }}\n\
+             [descriptor]\nkind = \"hks\"\n{shift}\n[dictionary]\nsize = 4\n\
+             training = {{ models = 12, max_points_per_model = 100 }}\n\
+             [distance]\nkind = \"euclidean\"\n[evaluation]\nresamples = 20\nflips = 20\n"
+        )
+    };
+    let text = |b: &str| {
+        format!(
+            "[experiment]\nname = \"pc\"\n\n[dataset]\npath = \"shapes\"\nclasses = \"classes.cla\"\n\
+             sample = {{ points = 300 }}\nrotate = true\n\n{b}"
+        )
+    };
+    let f = fx.path("pc.toml");
+    std::fs::write(&f, text(&body("shift = { enabled = false }"))).unwrap();
+    let e = experiment::load(&f, &LoadOptions::default()).unwrap();
+    let o = fx.run(&e, "pc");
+    assert_eq!(computed(&o, "spectrum"), 12);
+    let csv = std::fs::read_to_string(fx.path("pc/scores.csv")).unwrap();
+    assert_eq!(column(&csv, "dataset.sample.points")[0], "300");
+    let nn: f64 = column(&csv, "NN")[0].parse().unwrap();
+    assert!(nn >= 0.5, "{csv}");
+
+    std::fs::write(&f, text(&body(""))).unwrap();
+    let e = experiment::load(&f, &LoadOptions::default()).unwrap();
+    let opts = RunOptions {
+        jobs: Some(2),
+        fail_fast: false,
+        cache_dir: fx.path("cache"),
+        out_dir: Some(fx.path("pc2")),
+        shard: None,
+        progress: false,
+    };
+    let o = experiment::run(&e, &opts).unwrap();
+    assert_eq!(o.failures.len(), 12);
+    assert!(
+        o.failures[0].reason.contains("descriptor.shift"),
+        "{:?}",
+        o.failures[0]
+    );
+    // The clouds and their spectra were reused.
+    assert_eq!(computed(&o, "spectrum"), 0);
+}

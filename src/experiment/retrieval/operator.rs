@@ -14,9 +14,12 @@ use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
 use crate::geometry::curvature::curvatures;
 use crate::geometry::mesh_check::{self, NonManifoldPolicy};
 use crate::operator::LaplaceOperator;
+use crate::operator::gl::{GlParams, gl};
 use crate::operator::klbo::{KlboOptions, klbo};
 use crate::operator::lbo::{LboOptions, MassKind, lbo};
-use crate::shape::Mesh;
+use crate::operator::mflo::{MfloParams, mflo};
+use crate::operator::wgl::{WglParams, wgl};
+use crate::shape::{Mesh, Shape};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -25,6 +28,22 @@ pub enum OperatorKind {
     #[default]
     Lbo,
     Klbo,
+    /// Point-cloud graph Laplacian (thesis eq. 7.1–7.3).
+    Gl,
+    /// Heat-kernel weighted graph Laplacian (eq. 7.6).
+    Wgl,
+    /// Mesh-free Laplace operator (eq. 7.11–7.12).
+    Mflo,
+}
+
+impl OperatorKind {
+    /// Whether the operator works on points (a mesh gives its vertices).
+    pub fn on_points(self) -> bool {
+        matches!(
+            self,
+            OperatorKind::Gl | OperatorKind::Wgl | OperatorKind::Mflo
+        )
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -72,6 +91,9 @@ struct OperatorSection {
     max_cotangent: f64,
     non_manifold: NonManifoldName,
     klbo: Option<KlboSection>,
+    gl: Option<GlParams>,
+    wgl: Option<WglParams>,
+    mflo: Option<MfloParams>,
 }
 
 impl Default for OperatorSection {
@@ -83,6 +105,9 @@ impl Default for OperatorSection {
             max_cotangent: LboOptions::default().max_cotangent,
             non_manifold: NonManifoldName::Keep,
             klbo: None,
+            gl: None,
+            wgl: None,
+            mflo: None,
         }
     }
 }
@@ -98,6 +123,12 @@ pub struct OperatorParams {
     pub non_manifold: NonManifoldName,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub klbo: Option<KlboSection>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gl: Option<GlParams>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wgl: Option<WglParams>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mflo: Option<MfloParams>,
 }
 
 impl Default for OperatorParams {
@@ -114,10 +145,10 @@ impl From<OperatorSection> for OperatorParams {
             mass: s.mass,
             max_cotangent: s.max_cotangent,
             non_manifold: s.non_manifold,
-            klbo: match s.kind {
-                OperatorKind::Lbo => None,
-                OperatorKind::Klbo => Some(s.klbo.unwrap_or_default()),
-            },
+            klbo: (s.kind == OperatorKind::Klbo).then(|| s.klbo.unwrap_or_default()),
+            gl: (s.kind == OperatorKind::Gl).then(|| s.gl.unwrap_or_default()),
+            wgl: (s.kind == OperatorKind::Wgl).then(|| s.wgl.unwrap_or_default()),
+            mflo: (s.kind == OperatorKind::Mflo).then(|| s.mflo.unwrap_or_default()),
         }
     }
 }
@@ -150,8 +181,26 @@ pub struct OperatorValue {
     pub operator: LaplaceOperator,
     /// Vertex areas A (the LBO's mass; for the KLBO, M = A·C).
     pub area: Vec<f64>,
-    /// Maximum principal curvature k₁ per vertex (outward normals).
+    /// Maximum principal curvature k₁ per vertex (outward normals); empty for the
+    /// point-cloud operators (no curvature yet: the descriptor's shift must be off).
     pub k1: Vec<f64>,
+}
+
+/// Build a point-cloud operator on `points` (pure). Masses are 1, so `area` is too.
+pub fn build_on_points(points: &[[f64; 3]], p: &OperatorParams) -> Result<OperatorValue, String> {
+    let operator = match p.kind {
+        OperatorKind::Gl => gl(points, &p.gl.clone().unwrap_or_default()),
+        OperatorKind::Wgl => wgl(points, &p.wgl.clone().unwrap_or_default()),
+        OperatorKind::Mflo => mflo(points, &p.mflo.clone().unwrap_or_default()),
+        k => return Err(format!("internal: {k:?} is not a point-cloud operator")),
+    }
+    .map_err(|e| e.to_string())?;
+    let area = operator.mass.clone();
+    Ok(OperatorValue {
+        operator,
+        area,
+        k1: Vec::new(),
+    })
 }
 
 /// Build the operator of one mesh (pure).
@@ -193,6 +242,9 @@ pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
             .map_err(|e| e.to_string())?;
             (k.operator, k.area_mass)
         }
+        OperatorKind::Gl | OperatorKind::Wgl | OperatorKind::Mflo => {
+            return build_on_points(&mesh.vertices, p);
+        }
     };
     if k1.len() != operator.mass.len() {
         return Err(format!(
@@ -229,7 +281,16 @@ impl Stage for Operator {
     }
 
     fn compute(p: &OperatorParams, ctx: &Ctx<'_>) -> Result<OperatorValue, String> {
-        build(ctx.one::<Mesh>(0)?, p)
+        match ctx.one::<Shape>(0)? {
+            Shape::Mesh(m) if p.kind.on_points() => build_on_points(&m.vertices, p),
+            Shape::Mesh(m) => build(m, p),
+            Shape::Cloud(c) if p.kind.on_points() => build_on_points(&c.points, p),
+            Shape::Cloud(c) => Err(format!(
+                "a point cloud ({} points) and operator.kind = {:?}, which needs a triangle mesh: use gl, wgl or mflo",
+                c.points.len(),
+                p.kind
+            )),
+        }
     }
 
     fn encode(v: &OperatorValue) -> Vec<u8> {
@@ -246,7 +307,10 @@ impl Stage for Operator {
         let area = r.f64s()?;
         let k1 = r.f64s()?;
         r.end()?;
-        if mass.len() != stiffness.nrows() || area.len() != mass.len() || k1.len() != mass.len() {
+        if mass.len() != stiffness.nrows()
+            || area.len() != mass.len()
+            || (!k1.is_empty() && k1.len() != mass.len())
+        {
             return Err("operator value with inconsistent lengths".into());
         }
         Ok(OperatorValue {
