@@ -8,7 +8,7 @@
 
 use super::codec::{Reader, Writer};
 use super::operator::OperatorValue;
-use super::{options_json, tagged, untag};
+use super::{kind_table, options_json, tagged, untag};
 use crate::descriptor::Descriptor;
 use crate::descriptor::{
     DescriptorKind, DescriptorParams, GpsParams, HksParams, IwksParams, LogNormParams,
@@ -86,10 +86,7 @@ impl<'de> Deserialize<'de> for DescriptorStageParams {
 
 impl Serialize for DescriptorStageParams {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let (kind, fields) = untag(&self.0.signature);
-        let mut m = serde_json::Map::new();
-        m.insert("kind".into(), serde_json::Value::String(kind.clone()));
-        m.insert(kind, fields);
+        let mut m = kind_table(&self.0.signature);
         m.insert(
             "shift".into(),
             serde_json::to_value(&self.0.shift).map_err(serde::ser::Error::custom)?,

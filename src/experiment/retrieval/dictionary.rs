@@ -105,11 +105,8 @@ impl<'de> Deserialize<'de> for DictionaryStageParams {
 
 impl Serialize for DictionaryStageParams {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let (kind, fields) = super::untag(&self.model);
-        let mut m = serde_json::Map::new();
-        m.insert("kind".into(), serde_json::Value::String(kind.clone()));
+        let mut m = super::kind_table(&self.model);
         m.insert("size".into(), serde_json::Value::from(self.size));
-        m.insert(kind, fields);
         m.insert(
             "training".into(),
             serde_json::to_value(&self.training).map_err(serde::ser::Error::custom)?,

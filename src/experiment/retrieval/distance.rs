@@ -5,7 +5,7 @@
 //! `"manifold-ranking"`, and the options of each kind in a table of its name (`emr = {
 //! anchors = 100, neighbours = 5, alpha = 0.99 }`, `pca-euclidean = { dims = 50 }`).
 
-use super::{options_json, tagged, untag};
+use super::{kind_table, options_json, tagged, untag};
 use crate::distance::{Distance, DistanceParams, EmrParams, EuclideanParams, MrParams, PcaParams};
 use crate::eval::matrix::Dissimilarity;
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage, codec};
@@ -57,11 +57,7 @@ impl<'de> Deserialize<'de> for DistanceStageParams {
 
 impl Serialize for DistanceStageParams {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let (kind, fields) = untag(&self.0);
-        let mut m = serde_json::Map::new();
-        m.insert("kind".into(), serde_json::Value::String(kind.clone()));
-        m.insert(kind, fields);
-        serde_json::Value::Object(m).serialize(s)
+        serde_json::Value::Object(kind_table(&self.0)).serialize(s)
     }
 }
 

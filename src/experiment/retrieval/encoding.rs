@@ -8,7 +8,7 @@
 //! encodings average over vertices as the thesis defines them.
 
 use super::operator::OperatorValue;
-use super::{options_json, tagged, untag};
+use super::{kind_table, options_json, tagged, untag};
 use crate::dictionary::DictionaryModel;
 use crate::encoding::{
     BofParams, Encoding, EncodingParams, FisherParams, LlcParams, SuperVectorParams, VqParams,
@@ -62,11 +62,7 @@ impl<'de> Deserialize<'de> for EncodingStageParams {
 
 impl Serialize for EncodingStageParams {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let (kind, fields) = untag(&self.0);
-        let mut m = serde_json::Map::new();
-        m.insert("kind".into(), serde_json::Value::String(kind.clone()));
-        m.insert(kind, fields);
-        serde_json::Value::Object(m).serialize(s)
+        serde_json::Value::Object(kind_table(&self.0)).serialize(s)
     }
 }
 

@@ -60,6 +60,16 @@ pub(crate) fn untag<T: Serialize>(value: &T) -> (String, serde_json::Value) {
     (kind, v)
 }
 
+/// The canonical form of a kind-tagged method: `{ kind, <kind>: { options } }`, the
+/// shape of the TOML section (other fields may be added by the caller).
+pub(crate) fn kind_table<T: Serialize>(value: &T) -> serde_json::Map<String, serde_json::Value> {
+    let (kind, fields) = untag(value);
+    let mut m = serde_json::Map::new();
+    m.insert("kind".into(), serde_json::Value::String(kind.clone()));
+    m.insert(kind, fields);
+    m
+}
+
 /// Serialise an option table for [`tagged`].
 pub(crate) fn options_json<T: Serialize>(t: &Option<T>) -> Option<serde_json::Value> {
     t.as_ref().and_then(|x| serde_json::to_value(x).ok())
