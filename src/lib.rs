@@ -21,4 +21,5 @@ pub mod operator;
 pub mod report;
 pub mod rng;
 pub mod shape;
+pub mod slurm;
 pub mod spectrum;

@@ -51,6 +51,7 @@ impl Fx {
             out_dir: Some(self.path(out)),
             shard,
             progress: false,
+            ..Default::default()
         };
         experiment::run(e, &opts).unwrap()
     }
@@ -225,6 +226,7 @@ fn fail_fast_stops() {
         out_dir: Some(fx.path("r")),
         shard: None,
         progress: false,
+        ..Default::default()
     };
     let o = experiment::run(&e, &opts).unwrap();
     assert!(o.aborted);

@@ -87,6 +87,7 @@ impl Fx {
             out_dir: Some(self.path(out)),
             shard: None,
             progress: false,
+            ..Default::default()
         };
         let o = experiment::run(e, &opts).unwrap();
         assert!(o.failures.is_empty(), "{:?}", o.failures);
@@ -286,6 +287,7 @@ fn builtin_small_dataset_runs_and_is_generated_once() {
         out_dir: Some(dir.path().join("out")),
         shard: None,
         progress: false,
+        ..Default::default()
     };
     let o = experiment::run(&e, &opts).unwrap();
     assert!(o.failures.is_empty(), "{:?}", o.failures);
@@ -339,6 +341,7 @@ fn sampled_rotated_clouds_through_mflo_and_the_shift_needs_a_mesh() {
         out_dir: Some(fx.path("pc2")),
         shard: None,
         progress: false,
+        ..Default::default()
     };
     let o = experiment::run(&e, &opts).unwrap();
     assert_eq!(o.failures.len(), 12);

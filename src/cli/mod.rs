@@ -27,6 +27,7 @@ mod common;
 mod dataset;
 mod plan;
 mod run;
+mod slurm;
 mod validate;
 
 /// Reproducible spectral non-rigid 3D shape retrieval.
@@ -63,6 +64,9 @@ pub enum Command {
     /// Write a dataset to disk (e.g. the built-in creatures).
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Run an experiment on a Slurm cluster: submit, status, finish.
+    #[command(subcommand)]
+    Slurm(slurm::SlurmCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -81,6 +85,7 @@ pub fn main() -> ExitCode {
         Command::Cache(a) => cache::run(a),
         Command::Dataset(cmd) => dataset::run(cmd),
         Command::Sample(a) => sample::run(a),
+        Command::Slurm(cmd) => slurm::run(cmd),
     };
     match result {
         Ok(code) => code,

@@ -36,9 +36,49 @@ pub struct RunArgs {
     /// cache. A later plain run finds the shards' entries cached.
     #[arg(long, value_name = "I/N", value_parser = parse_shard)]
     pub shard: Option<(usize, usize)>,
+    /// With --shard: when the shard ends, write its counters and failures as JSON to
+    /// FILE (what `slurm finish` reads to explain the items a task did not publish).
+    #[arg(long, value_name = "FILE", requires = "shard")]
+    pub task_report: Option<PathBuf>,
     /// No progress output.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+}
+
+/// Who this process is, for the provenance beside each entry it computes: the Slurm
+/// job (array task) it runs in, else `local`.
+pub fn origin_label() -> String {
+    let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+    match (
+        var("SLURM_ARRAY_JOB_ID"),
+        var("SLURM_ARRAY_TASK_ID"),
+        var("SLURM_JOB_ID"),
+    ) {
+        (Some(a), Some(t), _) => format!("slurm {a}_{t}"),
+        (_, _, Some(j)) => format!("slurm {j}"),
+        _ => "local".to_string(),
+    }
+}
+
+/// Print a run's warnings and failures on stderr (shared with `slurm finish`).
+pub fn print_outcome(outcome: &shapeprint::experiment::RunOutcome) {
+    for c in &outcome.corrupt {
+        eprintln!("warning: {c}");
+    }
+    if !outcome.failures.is_empty() {
+        eprintln!("{} failure(s):", outcome.failures.len());
+        for f in &outcome.failures {
+            let file = f
+                .file
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|| format!("dataset {}", f.dataset));
+            eprintln!("  {} [{}]: {}", file, f.stage, f.reason);
+        }
+    }
+    if outcome.aborted {
+        eprintln!("stopped at the first failure (--fail-fast)");
+    }
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {
@@ -78,25 +118,28 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         out_dir: a.shard.is_none().then_some(out.clone()),
         shard: a.shard,
         progress: !a.quiet,
+        origin: origin_label(),
+        excuses: None,
     };
+    let t0 = std::time::Instant::now();
     let outcome = shapeprint::experiment::run(&exp, &opts)
         .with_context(|| format!("running {}", a.file.display()))?;
-    for c in &outcome.corrupt {
-        eprintln!("warning: {c}");
-    }
-    if !outcome.failures.is_empty() {
-        eprintln!("{} failure(s):", outcome.failures.len());
-        for f in &outcome.failures {
-            let file = f
-                .file
-                .as_ref()
-                .map(|p| p.display().to_string())
-                .unwrap_or_else(|| format!("dataset {}", f.dataset));
-            eprintln!("  {} [{}]: {}", file, f.stage, f.reason);
+    print_outcome(&outcome);
+    if let (Some(path), Some((shard, tasks))) = (&a.task_report, a.shard) {
+        let report = shapeprint::slurm::TaskReport {
+            shard,
+            tasks,
+            origin: opts.origin.clone(),
+            host: shapeprint::experiment::exec::host_name(),
+            seconds: t0.elapsed().as_secs_f64(),
+            stats: outcome.stats.clone(),
+            failures: outcome.failures.clone(),
+        };
+        let bytes = serde_json::to_vec_pretty(&report).context("encoding the task report")?;
+        if let Some(d) = path.parent() {
+            shapeprint::io_util::create_dir_all(d)?;
         }
-    }
-    if outcome.aborted {
-        eprintln!("stopped at the first failure (--fail-fast)");
+        shapeprint::io_util::write_atomic(path, &bytes)?;
     }
     if a.shard.is_none() && !a.quiet {
         print_table(&exp, &out.join("scores.csv"));

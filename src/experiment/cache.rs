@@ -229,6 +229,21 @@ pub struct Record {
     pub inputs: Vec<(String, String)>,
 }
 
+/// Who computed an entry: provenance beside the entry (`index/@origin/<stage>/..`),
+/// not part of it, so entries stay byte-identical whoever computed them. The last
+/// writer wins when two runs computed the same entry.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Origin {
+    /// The computing run's label: `local`, or e.g. `slurm 1234_2` for an array task.
+    pub by: String,
+    pub host: String,
+    pub pid: u32,
+    /// Seconds spent computing the entry (without its inputs).
+    pub seconds: f64,
+    /// When it was published (seconds since the Unix epoch).
+    pub unix_time: u64,
+}
+
 /// A cache directory.
 #[derive(Debug, Clone)]
 pub struct Cache {
@@ -334,6 +349,36 @@ impl Cache {
         })?;
         io_util::write_atomic(&path, &bytes)?;
         Ok(())
+    }
+
+    fn origin_path(&self, stage: &str, key: &Key) -> PathBuf {
+        let h = key.hex();
+        self.root
+            .join("index")
+            .join("@origin")
+            .join(stage)
+            .join(&h[..2])
+            .join(format!("{h}.json"))
+    }
+
+    /// Remember who computed an entry.
+    pub fn write_origin(&self, stage: &str, key: &Key, origin: &Origin) -> Result<(), CacheError> {
+        let path = self.origin_path(stage, key);
+        if let Some(dir) = path.parent() {
+            io_util::create_dir_all(dir)?;
+        }
+        let bytes = serde_json::to_vec(origin).map_err(|e| CacheError::Invalid {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        io_util::write_atomic(&path, &bytes)?;
+        Ok(())
+    }
+
+    /// Who computed an entry, if recorded (unreadable records are ignored).
+    pub fn read_origin(&self, stage: &str, key: &Key) -> Option<Origin> {
+        let bytes = std::fs::read(self.origin_path(stage, key)).ok()?;
+        serde_json::from_slice(&bytes).ok()
     }
 
     /// The last record of a node identity, if any (unreadable records are ignored).
@@ -471,6 +516,18 @@ mod tests {
         let k = key(1);
         assert!(matches!(c.get("square", 1, &k), Lookup::Missing));
         c.put("square", 1, &k, b"hello").unwrap();
+        assert_eq!(c.read_origin("square", &k), None);
+        let o = Origin {
+            by: "slurm 7_1".into(),
+            host: "h".into(),
+            pid: 3,
+            seconds: 0.5,
+            unix_time: 9,
+        };
+        c.write_origin("square", &k, &o).unwrap();
+        assert_eq!(c.read_origin("square", &k), Some(o));
+        // Provenance is not an entry.
+        assert_eq!(c.list().unwrap().len(), 1);
         let p = c.entry_path("square", &k);
         let h = k.hex();
         assert_eq!(p, d.path().join("square").join(&h[..2]).join(&h));

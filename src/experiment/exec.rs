@@ -6,7 +6,7 @@
 //! their per-item inputs in dataset order; report rows are in cell order. The thread
 //! count therefore changes only the manifest's timings.
 
-use super::cache::{Cache, CacheError, Lookup, Record};
+use super::cache::{Cache, CacheError, Lookup, Origin, Record};
 use super::plan::{self, MissReason, NodeInput, Plan, PlanError};
 use super::schema::Experiment;
 use super::stage::{Ctx, Input, ReportCtx, Scope, Value};
@@ -34,6 +34,35 @@ pub struct RunOptions {
     pub shard: Option<(usize, usize)>,
     /// Draw progress bars / lines on stderr.
     pub progress: bool,
+    /// Who this run is, recorded beside every entry it computes (`local`, `slurm 12_3`).
+    pub origin: String,
+    /// Compute no per-item node that needs only per-item inputs: each missing one fails
+    /// with its item's excuse (a cluster run's final job, whose array tasks computed
+    /// these nodes or failed to).
+    pub excuses: Option<ItemExcuses>,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            jobs: None,
+            fail_fast: false,
+            cache_dir: PathBuf::from("cache"),
+            out_dir: None,
+            shard: None,
+            progress: false,
+            origin: "local".to_string(),
+            excuses: None,
+        }
+    }
+}
+
+/// Why per-item nodes are missing, by item file (see [`RunOptions::excuses`]).
+#[derive(Debug, Clone, Default)]
+pub struct ItemExcuses {
+    pub reasons: HashMap<PathBuf, String>,
+    /// For items without a reason of their own.
+    pub default: String,
 }
 
 /// Errors that stop a run (as opposed to per-item failures).
@@ -52,7 +81,7 @@ pub enum RunError {
 }
 
 /// Counters of one stage in one run.
-#[derive(Debug, Clone, Default, serde::Serialize, PartialEq)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize, PartialEq)]
 pub struct StageStats {
     pub stage: String,
     /// Entries computed (and published) in this run.
@@ -68,7 +97,7 @@ pub struct StageStats {
 }
 
 /// One failed node.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Failure {
     pub stage: String,
     /// The item's file (per-item stages).
@@ -123,6 +152,25 @@ struct Runner<'a> {
     corrupt: Mutex<Vec<String>>,
     abort: AtomicBool,
     fail_fast: bool,
+    origin: String,
+    host: String,
+    excuses: Option<ItemExcuses>,
+    /// Per node: how many computing nodes still have to read its value.
+    remaining: Vec<AtomicUsize>,
+    /// Per node: its value is kept to the end (final stages, for the report).
+    keep: Vec<bool>,
+    /// Per node: computed and published by this run.
+    published: Vec<AtomicBool>,
+}
+
+/// This machine's host name (for provenance; empty if unknown).
+pub fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|s| s.trim().to_string())
+        .ok()
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_default()
 }
 
 impl Runner<'_> {
@@ -142,14 +190,14 @@ impl Runner<'_> {
         let n = &self.plan.nodes[id];
         let st = &self.exp.pipeline.stages[n.stage];
         let c = &self.counters[n.stage];
-        if !self.computing[id] {
+        // A computing node skips the lookup until it is published (then it is read
+        // back: per-item values are not kept in memory).
+        if !self.computing[id] || self.published[id].load(Ordering::Acquire) {
             match self.cache.get(st.name(), st.version(), &n.key) {
                 Lookup::Hit(bytes) => match st.decode(&bytes) {
                     Ok(v) => {
                         c.cached.fetch_add(1, Ordering::Relaxed);
-                        if let Ok(mut m) = self.memo.lock() {
-                            m.insert(id, v.clone());
-                        }
+                        self.remember(id, &v);
                         return Ok(v);
                     }
                     Err(e) => self.note_corrupt(id, &format!("undecodable payload: {e}")),
@@ -196,8 +244,27 @@ impl Runner<'_> {
                 }
             }
         }
+        // This node holds its inputs now: the memo lets go of those it was the last
+        // consumer of (so a dataset's per-item values are not all resident at once).
+        for inp in &n.inputs {
+            match inp {
+                NodeInput::One(i) => self.release(*i),
+                NodeInput::All(v) => v.iter().for_each(|i| self.release(*i)),
+            }
+        }
         let ds = &self.plan.datasets[n.dataset];
         let item = n.item.map(|i| &ds.items[i]);
+        // After the inputs: an item fails once, at its first missing node.
+        if let Some(ex) = &self.excuses
+            && n.item_only
+            && st.scope() == Scope::Item
+        {
+            let reason = item
+                .and_then(|i| ex.reasons.get(&i.path))
+                .unwrap_or(&ex.default)
+                .clone();
+            return Err(self.fail(id, item.map(|i| i.path.clone()), reason));
+        }
         let ctx = Ctx {
             dataset: ds,
             item,
@@ -205,11 +272,25 @@ impl Runner<'_> {
             inputs: &inputs,
         };
         let params = &self.exp.cells[n.cell].params[n.stage];
+        let t0 = Instant::now();
         let result = st.compute(&params.0, &ctx).and_then(|v| {
+            let seconds = t0.elapsed().as_secs_f64();
             let bytes = st.encode(&v)?;
             self.cache
                 .put(st.name(), st.version(), &n.key, &bytes)
                 .map_err(|e| format!("cannot write the cache entry: {e}"))?;
+            let origin = Origin {
+                by: self.origin.clone(),
+                host: self.host.clone(),
+                pid: std::process::id(),
+                seconds,
+                unix_time: std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_secs())
+                    .unwrap_or(0),
+            };
+            // Provenance only: failing to write it loses no result.
+            let _ = self.cache.write_origin(st.name(), &n.key, &origin);
             let rec = Record {
                 stage: st.name().to_string(),
                 algorithm_version: st.version(),
@@ -224,33 +305,63 @@ impl Runner<'_> {
         match result {
             Ok(v) => {
                 c.computed.fetch_add(1, Ordering::Relaxed);
-                if let Ok(mut m) = self.memo.lock() {
-                    m.insert(id, v.clone());
-                }
+                self.published[id].store(true, Ordering::Release);
+                self.remember(id, &v);
                 Ok(v)
             }
-            Err(reason) => {
-                c.failed.fetch_add(1, Ordering::Relaxed);
-                if self.fail_fast {
-                    self.abort.store(true, Ordering::Relaxed);
-                }
-                if let Ok(mut m) = self.done_bad.lock() {
-                    m.insert(id, true);
-                }
-                if let Ok(mut f) = self.failures.lock() {
-                    f.push((
-                        id,
-                        Failure {
-                            stage: st.name().to_string(),
-                            file: item.map(|i| i.path.clone()),
-                            dataset: ds.name.clone(),
-                            reason,
-                        },
-                    ));
-                }
-                Err(Fail::Failed)
-            }
+            Err(reason) => Err(self.fail(id, item.map(|i| i.path.clone()), reason)),
         }
+    }
+
+    /// Keep a value for its later consumers. Per-item values are not kept (their
+    /// consumers read them back from the cache): a dataset's descriptors would not fit
+    /// in memory at SHREC'15 sizes. Final and dataset-level values are kept.
+    fn remember(&self, id: usize, v: &Value) {
+        let per_item = self.exp.pipeline.stages[self.plan.nodes[id].stage].scope() == Scope::Item;
+        if (self.keep[id] || !per_item)
+            && let Ok(mut m) = self.memo.lock()
+        {
+            m.insert(id, v.clone());
+        }
+    }
+
+    /// One consumer of `id` has its value: forget it when it was the last one.
+    fn release(&self, id: usize) {
+        let last = self.remaining[id]
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |r| r.checked_sub(1))
+            .is_ok_and(|before| before == 1);
+        if last
+            && !self.keep[id]
+            && let Ok(mut m) = self.memo.lock()
+        {
+            m.remove(&id);
+        }
+    }
+
+    fn fail(&self, id: usize, file: Option<PathBuf>, reason: String) -> Fail {
+        let n = &self.plan.nodes[id];
+        let st = &self.exp.pipeline.stages[n.stage];
+        self.counters[n.stage]
+            .failed
+            .fetch_add(1, Ordering::Relaxed);
+        if self.fail_fast {
+            self.abort.store(true, Ordering::Relaxed);
+        }
+        if let Ok(mut m) = self.done_bad.lock() {
+            m.insert(id, true);
+        }
+        if let Ok(mut f) = self.failures.lock() {
+            f.push((
+                id,
+                Failure {
+                    stage: st.name().to_string(),
+                    file,
+                    dataset: self.plan.datasets[n.dataset].name.clone(),
+                    reason,
+                },
+            ));
+        }
+        Fail::Failed
     }
 
     fn note_corrupt(&self, id: usize, why: &str) {
@@ -350,12 +461,31 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
             }
         }
     }
+    let mut consumers = vec![0usize; nn];
+    for (id, n) in plan.nodes.iter().enumerate() {
+        if computing[id] {
+            for inp in &n.inputs {
+                match inp {
+                    NodeInput::One(i) => consumers[*i] += 1,
+                    NodeInput::All(v) => v.iter().for_each(|i| consumers[*i] += 1),
+                }
+            }
+        }
+    }
+    let keep: Vec<bool> = plan
+        .nodes
+        .iter()
+        .map(|n| finals.contains(&n.stage))
+        .collect();
     let runner = Runner {
         exp,
         plan: &plan,
         cache: &cache,
         memo: Mutex::new(HashMap::new()),
         done_bad: Mutex::new(HashMap::new()),
+        remaining: consumers.into_iter().map(AtomicUsize::new).collect(),
+        published: (0..nn).map(|_| AtomicBool::new(false)).collect(),
+        keep,
         computing,
         counters: (0..stages.len())
             .map(|_| Counters {
@@ -369,6 +499,9 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         corrupt: Mutex::new(Vec::new()),
         abort: AtomicBool::new(false),
         fail_fast: opts.fail_fast,
+        origin: opts.origin.clone(),
+        host: host_name(),
+        excuses: opts.excuses.clone(),
     };
     // Last stage consuming each stage (to free values).
     let mut last_consumer = vec![0usize; stages.len()];
@@ -392,7 +525,8 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         let work: Vec<usize> = ids
             .iter()
             .copied()
-            .filter(|&id| load[id] || want[id] && !present[id])
+            // Cached inputs are read by their consumers when needed, not ahead.
+            .filter(|&id| runner.computing[id] || load[id] && runner.keep[id])
             .collect();
         let idle = ids.len() - work.len();
         let t0 = Instant::now();

@@ -419,8 +419,13 @@ pub fn write(
         )?;
     }
 
-    // Failures.
-    if !outcome.failures.is_empty() {
+    // Failures (a stale list from an earlier run of this report folder goes).
+    if outcome.failures.is_empty() {
+        let stale = out.join("failures.csv");
+        if stale.is_file() {
+            std::fs::remove_file(&stale).map_err(|e| PathError::new(&stale, e))?;
+        }
+    } else {
         let rows: Vec<Vec<(String, String)>> = outcome
             .failures
             .iter()
@@ -446,6 +451,28 @@ pub fn write(
         )?;
     }
 
+    // Provenance of every per-item entry: which run (a local run, an array task)
+    // computed it, where, and how long it took.
+    let cache = super::cache::Cache::existing(&opts.cache_dir);
+    let entries: Vec<serde_json::Value> = plan
+        .nodes
+        .iter()
+        .filter(|n| exp.pipeline.stages[n.stage].scope() == super::stage::Scope::Item)
+        .map(|n| {
+            let st = &exp.pipeline.stages[n.stage];
+            let ds = &plan.datasets[n.dataset];
+            let origin = cache.read_origin(st.name(), &n.key);
+            serde_json::json!({
+                "stage": st.name(),
+                "dataset": ds.name,
+                "file": n.item.map(|i| ds.items[i].path.display().to_string()),
+                "key": n.key.hex(),
+                "computed_by": origin.as_ref().map(|o| o.by.clone()),
+                "host": origin.as_ref().map(|o| o.host.clone()),
+                "seconds": origin.as_ref().map(|o| o.seconds),
+            })
+        })
+        .collect();
     let manifest = serde_json::json!({
         "schema_version": MANIFEST_SCHEMA_VERSION,
         "experiment": exp.name,
@@ -466,6 +493,8 @@ pub fn write(
         "stages": outcome.stats,
         "failures": outcome.failures,
         "corrupt_entries_recomputed": outcome.corrupt,
+        "origin": opts.origin,
+        "entries": entries,
     });
     let bytes = serde_json::to_vec_pretty(&manifest).unwrap_or_default();
     put(Path::new("manifest.json"), &bytes)?;
