@@ -145,6 +145,11 @@ pub fn k_nearest(points: &[[f64; 3]], k: usize) -> Result<Vec<Vec<(usize, f64)>>
 /// The symmetrised kNN graph (thesis §7.2).
 pub fn knn_graph(points: &[[f64; 3]], k: usize) -> Result<KnnGraph, KnnError> {
     let directed = k_nearest(points, k)?;
+    Ok(symmetrise(&directed, k))
+}
+
+/// The symmetrised graph of directed neighbour lists (as returned by [`k_nearest`]).
+pub fn symmetrise(directed: &[Vec<(usize, f64)>], k: usize) -> KnnGraph {
     let n = directed.len();
     let mut neighbours: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
     for (i, row) in directed.iter().enumerate() {
@@ -157,7 +162,7 @@ pub fn knn_graph(points: &[[f64; 3]], k: usize) -> Result<KnnGraph, KnnError> {
         row.sort_by_key(|e| e.0);
         row.dedup_by_key(|e| e.0);
     }
-    Ok(KnnGraph { k, neighbours })
+    KnnGraph { k, neighbours }
 }
 
 #[cfg(test)]

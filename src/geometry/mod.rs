@@ -1,8 +1,10 @@
 //! See ARCHITECTURE.md for what this module holds.
 
 pub mod builtin;
+pub mod cloud_curvature;
 pub mod curvature;
 pub mod knn;
 pub mod mesh_check;
 pub mod primitives;
 pub mod sampling;
+pub mod tangent;

@@ -25,6 +25,14 @@ pub enum CloudOperatorError {
         "Sinkhorn–Knopp did not converge in {iterations} iterations (max |row sum − 1| = {residual:.3e})"
     )]
     SinkhornNotConverged { iterations: usize, residual: f64 },
+    #[error(
+        "point {index}: its {neighbours} nearest neighbours are collinear or coincide in the tangent plane ({reason}); the local tangent plane / area is undefined"
+    )]
+    DegenerateNeighbourhood {
+        index: usize,
+        neighbours: usize,
+        reason: &'static str,
+    },
     #[error("edge ({row}, {col}) got the non-finite or negative weight {weight}")]
     BadWeight { row: usize, col: usize, weight: f64 },
 }

@@ -17,4 +17,6 @@ pub mod gl;
 pub mod klbo;
 pub mod lbo;
 pub mod mflo;
+pub mod pbmht;
+pub mod pcdl;
 pub mod wgl;

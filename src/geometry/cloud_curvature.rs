@@ -1,0 +1,290 @@
+//! Principal curvatures of a point cloud by a local quadric (2-jet) fit (thesis §3.3
+//! defines them on meshes; for clouds the thesis's descriptor shift needs the same k₁).
+//!
+//! For every point p with its k nearest neighbours:
+//! 1. the PCA frame (u, v, n) of the neighbourhood ([`super::tangent::pca_frame`]);
+//! 2. the least-squares height function z = a x² + b xy + c y² + d x + e y through p
+//!    (the osculating 2-jet; coordinates scaled by the neighbourhood's RMS radius for
+//!    conditioning);
+//! 3. the principal curvatures of that graph at p from its first and second
+//!    fundamental forms (I = [[1+d², de], [de, 1+e²]], II = [[2a, b], [b, 2c]]/√(1+d²+e²)),
+//!    the roots of det(II − κ I) = 0.
+//!
+//! **Orientation.** The PCA normal's sign is arbitrary. Normals are oriented
+//! consistently by propagation along a minimum spanning tree of the symmetrised kNN
+//! graph with edge cost 1 − |n_i·n_j| (Hoppe et al. 1992, "Surface reconstruction from
+//! unorganized points"), flipping a child whose normal points against its parent's.
+//! Each connected component is seeded at its point farthest from the cloud's centroid,
+//! whose normal is turned to point away from the centroid (outward for a closed
+//! surface). Curvatures then follow the mesh convention of
+//! [`super::curvature`]: positive on convex parts with outward normals (a sphere of
+//! radius r gives k₁ = k₂ = +1/r).
+//!
+//! **Degenerate neighbourhoods** (collinear, or a singular fit) get k₁ = k₂ = 0 and are
+//! listed in [`CloudCurvatures::degenerate`]; the kNN errors (NaN, duplicates, fewer
+//! than k + 1 points) are returned as errors. No output is NaN.
+
+use super::knn::{DEFAULT_K, KnnError, k_nearest, symmetrise};
+use super::tangent::{dot, pca_frame};
+use rayon::prelude::*;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// Per-point curvatures of a cloud.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CloudCurvatures {
+    /// Maximum principal curvature k₁ (k₁ ≥ k₂), outward normals.
+    pub k1: Vec<f64>,
+    /// Minimum principal curvature k₂.
+    pub k2: Vec<f64>,
+    /// Oriented unit normals (PCA normals after propagation).
+    pub normals: Vec<[f64; 3]>,
+    /// Points whose neighbourhood was degenerate (curvatures set to 0), ascending.
+    pub degenerate: Vec<usize>,
+}
+
+/// Solve the n × n system (row-major, n ≤ 8) by Gaussian elimination with partial
+/// pivoting; `None` if (numerically) singular.
+fn solve(mut a: Vec<f64>, mut b: Vec<f64>, n: usize) -> Option<Vec<f64>> {
+    let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if !(scale > 0.0) {
+        return None;
+    }
+    for col in 0..n {
+        let piv =
+            (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
+        if !(a[piv * n + col].abs() > 1e-12 * scale) {
+            return None;
+        }
+        if piv != col {
+            for k in 0..n {
+                a.swap(piv * n + k, col * n + k);
+            }
+            b.swap(piv, col);
+        }
+        for r in col + 1..n {
+            let f = a[r * n + col] / a[col * n + col];
+            for k in col..n {
+                a[r * n + k] -= f * a[col * n + k];
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    let mut x = vec![0.0; n];
+    for r in (0..n).rev() {
+        let mut s = b[r];
+        for k in r + 1..n {
+            s -= a[r * n + k] * x[k];
+        }
+        x[r] = s / a[r * n + r];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// Principal curvatures (κ₁ ≥ κ₂) of the quadric fit at p, with respect to the PCA
+/// normal `frame.normal`, or `None` if degenerate.
+fn jet_curvatures(local: &[[f64; 3]]) -> Option<(f64, f64)> {
+    if local.len() < 5 {
+        return None;
+    }
+    let s =
+        (local.iter().map(|q| q[0] * q[0] + q[1] * q[1]).sum::<f64>() / local.len() as f64).sqrt();
+    if !(s > 0.0) {
+        return None;
+    }
+    // Normal equations of z/s = a' x'² + b' x'y' + c' y'² + d x' + e y' (x' = x/s).
+    let mut ata = vec![0.0; 25];
+    let mut atb = vec![0.0; 5];
+    for q in local {
+        let (x, y, z) = (q[0] / s, q[1] / s, q[2] / s);
+        let row = [x * x, x * y, y * y, x, y];
+        for i in 0..5 {
+            for j in 0..5 {
+                ata[i * 5 + j] += row[i] * row[j];
+            }
+            atb[i] += row[i] * z;
+        }
+    }
+    let c = solve(ata, atb, 5)?;
+    let (a, b, cc) = (c[0] / s, c[1] / s, c[2] / s);
+    let (d, e) = (c[3], c[4]);
+    let w = (1.0 + d * d + e * e).sqrt();
+    let (ee, ff, gg) = (1.0 + d * d, d * e, 1.0 + e * e);
+    let (l, m, n) = (2.0 * a / w, b / w, 2.0 * cc / w);
+    let det_i = ee * gg - ff * ff;
+    let h = (ee * n + gg * l - 2.0 * ff * m) / (2.0 * det_i);
+    let k = (l * n - m * m) / det_i;
+    let disc = (h * h - k).max(0.0).sqrt();
+    let (k1, k2) = (h + disc, h - disc);
+    (k1.is_finite() && k2.is_finite()).then_some((k1, k2))
+}
+
+/// Curvatures of the cloud with `neighbours` nearest neighbours per fit (default
+/// [`DEFAULT_K`] = 15).
+pub fn cloud_curvatures(
+    points: &[[f64; 3]],
+    neighbours: usize,
+) -> Result<CloudCurvatures, KnnError> {
+    let directed = k_nearest(points, neighbours)?;
+    let n = points.len();
+    // Per point: the PCA normal and the curvatures w.r.t. it (unoriented).
+    let fits: Vec<([f64; 3], Option<(f64, f64)>)> = directed
+        .par_iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let nb: Vec<[f64; 3]> = row.iter().map(|&(j, _)| points[j]).collect();
+            let frame = pca_frame(&points[i], &nb);
+            if frame.is_degenerate() {
+                return (frame.normal, None);
+            }
+            let local: Vec<[f64; 3]> = nb.iter().map(|q| frame.local(q)).collect();
+            (frame.normal, jet_curvatures(&local))
+        })
+        .collect();
+    let mut normals: Vec<[f64; 3]> = fits.iter().map(|f| f.0).collect();
+    let graph = symmetrise(&directed, neighbours);
+    orient(points, &graph.neighbours, &mut normals);
+    let mut k1 = vec![0.0; n];
+    let mut k2 = vec![0.0; n];
+    let mut degenerate = Vec::new();
+    for i in 0..n {
+        match fits[i].1 {
+            Some((a, b)) => {
+                // κ is w.r.t. the PCA normal; the surface bends away from an outward
+                // normal on convex parts, which must come out positive.
+                let sign = if dot(&fits[i].0, &normals[i]) >= 0.0 {
+                    -1.0
+                } else {
+                    1.0
+                };
+                let (x, y) = (sign * a, sign * b);
+                k1[i] = x.max(y);
+                k2[i] = x.min(y);
+            }
+            None => degenerate.push(i),
+        }
+    }
+    Ok(CloudCurvatures {
+        k1,
+        k2,
+        normals,
+        degenerate,
+    })
+}
+
+/// Default neighbourhood size of [`cloud_curvatures`].
+pub const DEFAULT_CURVATURE_K: usize = DEFAULT_K;
+
+/// Orient `normals` by MST propagation (module docs).
+fn orient(points: &[[f64; 3]], graph: &[Vec<(usize, f64)>], normals: &mut [[f64; 3]]) {
+    let n = points.len();
+    let mut centroid = [0.0; 3];
+    for p in points {
+        for a in 0..3 {
+            centroid[a] += p[a] / n as f64;
+        }
+    }
+    let dist2 = |i: usize| -> f64 { (0..3).map(|a| (points[i][a] - centroid[a]).powi(2)).sum() };
+    // Seeds: by decreasing distance from the centroid, so each component's first
+    // visited point is its farthest.
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| dist2(b).total_cmp(&dist2(a)).then(a.cmp(&b)));
+    let mut visited = vec![false; n];
+    for &seed in &order {
+        if visited[seed] {
+            continue;
+        }
+        let out: Vec<f64> = (0..3).map(|a| points[seed][a] - centroid[a]).collect();
+        let s: f64 = (0..3).map(|a| out[a] * normals[seed][a]).sum();
+        if s < 0.0 {
+            normals[seed] = [-normals[seed][0], -normals[seed][1], -normals[seed][2]];
+        }
+        // Prim's algorithm from the seed; ties by (cost bits, child, parent).
+        let mut heap: BinaryHeap<Reverse<(u64, usize, usize)>> = BinaryHeap::new();
+        let push = |heap: &mut BinaryHeap<_>, i: usize, normals: &[[f64; 3]], visited: &[bool]| {
+            for &(j, _) in &graph[i] {
+                if !visited[j] {
+                    let c = (1.0 - dot(&normals[i], &normals[j]).abs()).max(0.0);
+                    heap.push(Reverse((c.to_bits(), j, i)));
+                }
+            }
+        };
+        visited[seed] = true;
+        push(&mut heap, seed, normals, &visited);
+        while let Some(Reverse((_, j, parent))) = heap.pop() {
+            if visited[j] {
+                continue;
+            }
+            visited[j] = true;
+            if dot(&normals[j], &normals[parent]) < 0.0 {
+                normals[j] = [-normals[j][0], -normals[j][1], -normals[j][2]];
+            }
+            push(&mut heap, j, normals, &visited);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::operator::cloud::test_support::sphere_points;
+
+    #[test]
+    fn sphere_of_radius_r() {
+        let r = 2.5;
+        let pts: Vec<[f64; 3]> = sphere_points(2000, 3)
+            .iter()
+            .map(|p| [r * p[0] + 1.0, r * p[1] - 2.0, r * p[2] + 0.5])
+            .collect();
+        let c = cloud_curvatures(&pts, 15).unwrap();
+        assert!(c.degenerate.is_empty());
+        for i in 0..pts.len() {
+            assert!((c.k1[i] * r - 1.0).abs() < 0.03, "k1[{i}] = {}", c.k1[i]);
+            assert!((c.k2[i] * r - 1.0).abs() < 0.03, "k2[{i}] = {}", c.k2[i]);
+            // Outward normals.
+            let d = [pts[i][0] - 1.0, pts[i][1] + 2.0, pts[i][2] - 0.5];
+            assert!(dot(&d, &c.normals[i]) / r > 0.99);
+        }
+    }
+
+    #[test]
+    fn cylinder_of_radius_r() {
+        // Jittered grid on the cylinder x² + y² = r², z ∈ [0, 4]; away from the rims
+        // k1 = 1/r, k2 = 0.
+        let r = 0.8;
+        let mut rng = crate::rng::Rng::seed_from(2);
+        let (na, nz) = (90, 80);
+        let mut pts = Vec::new();
+        for iz in 0..nz {
+            for ia in 0..na {
+                let th = std::f64::consts::TAU * (ia as f64 + 0.3 * rng.uniform()) / na as f64;
+                let z = 4.0 * (iz as f64 + 0.3 * rng.uniform()) / nz as f64;
+                pts.push([r * th.cos(), r * th.sin(), z]);
+            }
+        }
+        let c = cloud_curvatures(&pts, 15).unwrap();
+        for (i, p) in pts.iter().enumerate() {
+            if p[2] < 0.5 || p[2] > 3.5 {
+                continue;
+            }
+            assert!((c.k1[i] * r - 1.0).abs() < 0.03, "k1[{i}] = {}", c.k1[i]);
+            assert!((c.k2[i] * r).abs() < 0.03, "k2[{i}] = {}", c.k2[i]);
+        }
+    }
+
+    #[test]
+    fn planar_and_degenerate() {
+        // A plane has zero curvature; a collinear cloud is degenerate everywhere
+        // (zero curvature, listed), never NaN.
+        let mut rng = crate::rng::Rng::seed_from(4);
+        let pts: Vec<[f64; 3]> = (0..200)
+            .map(|_| [rng.uniform(), rng.uniform(), 0.0])
+            .collect();
+        let c = cloud_curvatures(&pts, 10).unwrap();
+        assert!(c.k1.iter().chain(&c.k2).all(|k| k.abs() < 1e-9));
+        let line: Vec<[f64; 3]> = (0..30).map(|i| [i as f64, 0.0, 0.0]).collect();
+        let c = cloud_curvatures(&line, 5).unwrap();
+        assert_eq!(c.degenerate, (0..30).collect::<Vec<_>>());
+        assert!(c.k1.iter().all(|k| *k == 0.0));
+    }
+}
