@@ -304,7 +304,7 @@ fn builtin_small_dataset_runs_and_is_generated_once() {
 }
 
 #[test]
-fn sampled_rotated_clouds_through_mflo_and_the_shift_needs_a_mesh() {
+fn sampled_rotated_clouds_through_mflo_with_and_without_the_shift() {
     let fx = Fx::new();
     let body = |shift: &str| {
         format!(
@@ -341,12 +341,11 @@ fn sampled_rotated_clouds_through_mflo_and_the_shift_needs_a_mesh() {
         progress: false,
     };
     let o = experiment::run(&e, &opts).unwrap();
-    assert_eq!(o.failures.len(), 12);
-    assert!(
-        o.failures[0].reason.contains("descriptor.shift"),
-        "{:?}",
-        o.failures[0]
-    );
+    // The curvature shift works on clouds (k₁ from the local quadric fit).
+    assert!(o.failures.is_empty(), "{:?}", o.failures);
+    let csv = std::fs::read_to_string(fx.path("pc2/scores.csv")).unwrap();
+    let nn: f64 = column(&csv, "NN")[0].parse().unwrap();
+    assert!((0.0..=1.0).contains(&nn), "{csv}");
     // The clouds and their spectra were reused.
     assert_eq!(computed(&o, "spectrum"), 0);
 }

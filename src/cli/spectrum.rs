@@ -10,6 +10,8 @@ use shapeprint::operator::gl::{GlParams, gl};
 use shapeprint::operator::klbo::{KlboOptions, klbo};
 use shapeprint::operator::lbo::{LboOptions, lbo};
 use shapeprint::operator::mflo::{MfloParams, mflo};
+use shapeprint::operator::pbmht::{PbmhtParams, pbmht};
+use shapeprint::operator::pcdl::{PcdlParams, pcdl};
 use shapeprint::operator::wgl::{WglParams, wgl};
 use shapeprint::shape::{Shape, read_shape};
 use shapeprint::spectrum::{EigenInfo, EigenOptions, smallest_eigenpairs};
@@ -19,7 +21,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 /// Laplace operators: on triangle meshes (lbo, klbo) and on point clouds (gl, wgl,
-/// mflo; on a mesh these use its vertices as the cloud).
+/// mflo, pcdl, pbmht; on a mesh these use its vertices as the cloud).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OperatorArg {
     /// Cotangent Laplace–Beltrami operator with the mixed Voronoi mass (thesis 2.1).
@@ -32,11 +34,22 @@ pub enum OperatorArg {
     Wgl,
     /// Mesh-free Laplace operator (thesis 7.2).
     Mflo,
+    /// PCDLaplace (Belkin, Sun & Wang 2009): heat kernel with local-Delaunay areas.
+    Pcdl,
+    /// Point-based manifold harmonics (Liu et al. 2012): tangent-plane Voronoi areas.
+    Pbmht,
 }
 
 impl OperatorArg {
     fn is_cloud_operator(self) -> bool {
-        matches!(self, OperatorArg::Gl | OperatorArg::Wgl | OperatorArg::Mflo)
+        matches!(
+            self,
+            OperatorArg::Gl
+                | OperatorArg::Wgl
+                | OperatorArg::Mflo
+                | OperatorArg::Pcdl
+                | OperatorArg::Pbmht
+        )
     }
 }
 
@@ -90,7 +103,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     let mesh = match shape {
         Shape::Mesh(m) => Some(m),
         Shape::Cloud(_) if !operator.is_cloud_operator() => bail!(
-            "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh (use gl, wgl or mflo)",
+            "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh (use gl, wgl, mflo, pcdl or pbmht)",
             args.shape.display(),
             operator
         ),
@@ -150,6 +163,30 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             )
             .with_context(|| format!("{}: building the MFLO", args.shape.display()))?;
             let s = cloud_summary("MFLO", &op);
+            (op, s)
+        }
+        (OperatorArg::Pcdl, _) => {
+            let op = pcdl(
+                points,
+                &PcdlParams {
+                    neighbours,
+                    ..PcdlParams::default()
+                },
+            )
+            .with_context(|| format!("{}: building the PCDLaplace", args.shape.display()))?;
+            let s = cloud_summary("PCDL", &op);
+            (op, s)
+        }
+        (OperatorArg::Pbmht, _) => {
+            let op = pbmht(
+                points,
+                &PbmhtParams {
+                    neighbours,
+                    ..PbmhtParams::default()
+                },
+            )
+            .with_context(|| format!("{}: building the PB-MHT", args.shape.display()))?;
+            let s = cloud_summary("PB-MHT", &op);
             (op, s)
         }
         (_, None) => bail!("{}: a mesh operator needs a mesh", args.shape.display()),

@@ -126,13 +126,10 @@ impl Stage for DescriptorStage {
     fn compute(p: &DescriptorStageParams, ctx: &Ctx<'_>) -> Result<Mat<f64>, String> {
         let spectrum = ctx.one::<Spectrum>(0)?;
         let op = ctx.one::<OperatorValue>(1)?;
+        // k₁ is filled for meshes and (by the local quadric fit) for point clouds.
         let k1 = (!op.k1.is_empty()).then_some(&op.k1[..]);
-        p.0.compute(spectrum, k1, &op.operator.mass).map_err(|e| match e {
-            crate::descriptor::DescriptorError::MissingCurvature => {
-                "the curvature shift needs a mesh's curvature, which the point-cloud operators do not give: set descriptor.shift = { enabled = false }".to_string()
-            }
-            e => e.to_string(),
-        })
+        p.0.compute(spectrum, k1, &op.operator.mass)
+            .map_err(|e| e.to_string())
     }
 
     fn encode(v: &Mat<f64>) -> Vec<u8> {

@@ -4,13 +4,18 @@
 //! (thesis 2.1) or the KLBO (chapter 5).
 //!
 //! Keys of `[operator]` (besides `k` and `solver`, which the spectrum stage reads):
-//! `kind` = `"lbo"` (default) | `"klbo"`, `unit_area` (default true), `mass` =
+//! `kind` = `"lbo"` (default) | `"klbo"` | `"gl"` | `"wgl"` | `"mflo"` | `"pcdl"` |
+//! `"pbmht"`, `unit_area` (default true), `mass` =
 //! `"mixed-voronoi"` (default) | `"barycentric"`, `max_cotangent` (1e5), `non_manifold`
-//! = `"keep"` (default) | `"refuse"`, and for the KLBO `klbo = { epsilon = 1e-8,
-//! normalize = true }`.
+//! = `"keep"` (default) | `"refuse"`, for the KLBO `klbo = { epsilon = 1e-8,
+//! normalize = true }`, and for each point-cloud operator a table of its name
+//! (`mflo = { neighbours = 15 }`, `pcdl = { neighbours = 15, t = ... }`, `pbmht =
+//! { ... }`). The point-cloud operators fill k₁ from the cloud's local quadric fit
+//! ([`crate::geometry::cloud_curvature`]).
 
 use super::codec::{Reader, Writer, read_sparse, write_sparse};
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use crate::geometry::cloud_curvature::cloud_curvatures;
 use crate::geometry::curvature::curvatures;
 use crate::geometry::mesh_check::{self, NonManifoldPolicy};
 use crate::operator::LaplaceOperator;
@@ -18,6 +23,8 @@ use crate::operator::gl::{GlParams, gl};
 use crate::operator::klbo::{KlboOptions, klbo};
 use crate::operator::lbo::{LboOptions, MassKind, lbo};
 use crate::operator::mflo::{MfloParams, mflo};
+use crate::operator::pbmht::{PbmhtParams, pbmht};
+use crate::operator::pcdl::{PcdlParams, pcdl};
 use crate::operator::wgl::{WglParams, wgl};
 use crate::shape::{Mesh, Shape};
 use serde::{Deserialize, Serialize};
@@ -34,6 +41,10 @@ pub enum OperatorKind {
     Wgl,
     /// Mesh-free Laplace operator (eq. 7.11–7.12).
     Mflo,
+    /// PCDLaplace (Belkin, Sun & Wang 2009).
+    Pcdl,
+    /// Point-based manifold harmonics (Liu et al. 2012).
+    Pbmht,
 }
 
 impl OperatorKind {
@@ -41,7 +52,11 @@ impl OperatorKind {
     pub fn on_points(self) -> bool {
         matches!(
             self,
-            OperatorKind::Gl | OperatorKind::Wgl | OperatorKind::Mflo
+            OperatorKind::Gl
+                | OperatorKind::Wgl
+                | OperatorKind::Mflo
+                | OperatorKind::Pcdl
+                | OperatorKind::Pbmht
         )
     }
 }
@@ -94,6 +109,8 @@ struct OperatorSection {
     gl: Option<GlParams>,
     wgl: Option<WglParams>,
     mflo: Option<MfloParams>,
+    pcdl: Option<PcdlParams>,
+    pbmht: Option<PbmhtParams>,
 }
 
 impl Default for OperatorSection {
@@ -108,6 +125,8 @@ impl Default for OperatorSection {
             gl: None,
             wgl: None,
             mflo: None,
+            pcdl: None,
+            pbmht: None,
         }
     }
 }
@@ -129,6 +148,10 @@ pub struct OperatorParams {
     pub wgl: Option<WglParams>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mflo: Option<MfloParams>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pcdl: Option<PcdlParams>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pbmht: Option<PbmhtParams>,
 }
 
 impl Default for OperatorParams {
@@ -149,6 +172,8 @@ impl From<OperatorSection> for OperatorParams {
             gl: (s.kind == OperatorKind::Gl).then(|| s.gl.unwrap_or_default()),
             wgl: (s.kind == OperatorKind::Wgl).then(|| s.wgl.unwrap_or_default()),
             mflo: (s.kind == OperatorKind::Mflo).then(|| s.mflo.unwrap_or_default()),
+            pcdl: (s.kind == OperatorKind::Pcdl).then(|| s.pcdl.unwrap_or_default()),
+            pbmht: (s.kind == OperatorKind::Pbmht).then(|| s.pbmht.unwrap_or_default()),
         }
     }
 }
@@ -181,26 +206,47 @@ pub struct OperatorValue {
     pub operator: LaplaceOperator,
     /// Vertex areas A (the LBO's mass; for the KLBO, M = A·C).
     pub area: Vec<f64>,
-    /// Maximum principal curvature k₁ per vertex (outward normals); empty for the
-    /// point-cloud operators (no curvature yet: the descriptor's shift must be off).
+    /// Maximum principal curvature k₁ per vertex (outward normals): for meshes by
+    /// Rusinkiewicz's estimator, for the point-cloud operators by the local quadric
+    /// fit of [`cloud_curvatures`] over the operator's k neighbours.
     pub k1: Vec<f64>,
 }
 
-/// Build a point-cloud operator on `points` (pure). Masses are 1, so `area` is too.
+impl OperatorParams {
+    /// k of a point-cloud operator's neighbourhoods (None for the mesh operators).
+    pub fn cloud_neighbours(&self) -> Option<usize> {
+        match self.kind {
+            OperatorKind::Gl => Some(self.gl.clone().unwrap_or_default().neighbours),
+            OperatorKind::Wgl => Some(self.wgl.clone().unwrap_or_default().neighbours),
+            OperatorKind::Mflo => Some(self.mflo.clone().unwrap_or_default().neighbours),
+            OperatorKind::Pcdl => Some(self.pcdl.clone().unwrap_or_default().neighbours),
+            OperatorKind::Pbmht => Some(self.pbmht.clone().unwrap_or_default().neighbours),
+            OperatorKind::Lbo | OperatorKind::Klbo => None,
+        }
+    }
+}
+
+/// Build a point-cloud operator on `points` (pure), with k₁ from the cloud's local
+/// quadric fit (same k as the operator). `area` is the operator's mass (1 for GL,
+/// WGL, MFLO; the local areas for PCDLaplace and PB-MHT).
 pub fn build_on_points(points: &[[f64; 3]], p: &OperatorParams) -> Result<OperatorValue, String> {
     let operator = match p.kind {
         OperatorKind::Gl => gl(points, &p.gl.clone().unwrap_or_default()),
         OperatorKind::Wgl => wgl(points, &p.wgl.clone().unwrap_or_default()),
         OperatorKind::Mflo => mflo(points, &p.mflo.clone().unwrap_or_default()),
+        OperatorKind::Pcdl => pcdl(points, &p.pcdl.clone().unwrap_or_default()),
+        OperatorKind::Pbmht => pbmht(points, &p.pbmht.clone().unwrap_or_default()),
         k => return Err(format!("internal: {k:?} is not a point-cloud operator")),
     }
     .map_err(|e| e.to_string())?;
     let area = operator.mass.clone();
-    Ok(OperatorValue {
-        operator,
-        area,
-        k1: Vec::new(),
-    })
+    let neighbours = p
+        .cloud_neighbours()
+        .ok_or_else(|| format!("internal: {:?} has no neighbourhood size", p.kind))?;
+    let k1 = cloud_curvatures(points, neighbours)
+        .map_err(|e| format!("curvature: {e}"))?
+        .k1;
+    Ok(OperatorValue { operator, area, k1 })
 }
 
 /// Build the operator of one mesh (pure).
@@ -242,7 +288,11 @@ pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
             .map_err(|e| e.to_string())?;
             (k.operator, k.area_mass)
         }
-        OperatorKind::Gl | OperatorKind::Wgl | OperatorKind::Mflo => {
+        OperatorKind::Gl
+        | OperatorKind::Wgl
+        | OperatorKind::Mflo
+        | OperatorKind::Pcdl
+        | OperatorKind::Pbmht => {
             return build_on_points(&mesh.vertices, p);
         }
     };
@@ -277,6 +327,23 @@ impl Stage for Operator {
         {
             return Err(ParamError::new("klbo.epsilon", "a finite number > 0"));
         }
+        if p.cloud_neighbours() == Some(0) {
+            let key = match p.kind {
+                OperatorKind::Gl => "gl.neighbours",
+                OperatorKind::Wgl => "wgl.neighbours",
+                OperatorKind::Mflo => "mflo.neighbours",
+                OperatorKind::Pcdl => "pcdl.neighbours",
+                _ => "pbmht.neighbours",
+            };
+            return Err(ParamError::new(key, "an integer >= 1"));
+        }
+        let bad_t = |t: Option<f64>| t.is_some_and(|t| !(t.is_finite() && t > 0.0));
+        if p.pcdl.as_ref().is_some_and(|q| bad_t(q.t)) {
+            return Err(ParamError::new("pcdl.t", "a finite number > 0"));
+        }
+        if p.pbmht.as_ref().is_some_and(|q| bad_t(q.t)) {
+            return Err(ParamError::new("pbmht.t", "a finite number > 0"));
+        }
         Ok(())
     }
 
@@ -286,7 +353,7 @@ impl Stage for Operator {
             Shape::Mesh(m) => build(m, p),
             Shape::Cloud(c) if p.kind.on_points() => build_on_points(&c.points, p),
             Shape::Cloud(c) => Err(format!(
-                "a point cloud ({} points) and operator.kind = {:?}, which needs a triangle mesh: use gl, wgl or mflo",
+                "a point cloud ({} points) and operator.kind = {:?}, which needs a triangle mesh: use gl, wgl, mflo, pcdl or pbmht",
                 c.points.len(),
                 p.kind
             )),
@@ -307,11 +374,17 @@ impl Stage for Operator {
         let area = r.f64s()?;
         let k1 = r.f64s()?;
         r.end()?;
-        if mass.len() != stiffness.nrows()
-            || area.len() != mass.len()
-            || (!k1.is_empty() && k1.len() != mass.len())
-        {
+        if mass.len() != stiffness.nrows() || area.len() != mass.len() {
             return Err("operator value with inconsistent lengths".into());
+        }
+        // Point-cloud entries written before the cloud curvature existed have no k₁:
+        // refuse them so the engine recomputes them (same key, now with k₁).
+        if k1.len() != mass.len() {
+            return Err(format!(
+                "operator value with {} curvature values for {} rows (an entry from before point-cloud curvature)",
+                k1.len(),
+                mass.len()
+            ));
         }
         Ok(OperatorValue {
             operator: LaplaceOperator { stiffness, mass },
