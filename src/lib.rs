@@ -9,6 +9,7 @@
 //! `dictionary`, `encoding`, `distance`, the metric part of `eval`) do no I/O and hold no
 //! global state: plain types in, plain types out.
 
+pub mod convergence;
 pub mod descriptor;
 pub mod dictionary;
 pub mod distance;

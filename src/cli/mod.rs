@@ -14,6 +14,7 @@ macro_rules! outln {
     }};
 }
 
+pub mod convergence;
 pub mod describe;
 pub mod sample;
 pub mod score;
@@ -46,7 +47,7 @@ pub enum Command {
     Version,
     /// Score dissimilarity matrices against a PSB class file (NN, FT, ST, E, DCG, mAP).
     Score(score::ScoreArgs),
-    /// Smallest eigenpairs of one shape's Laplace operator (LBO, KLBO; GL, WGL, MFLO on point clouds).
+    /// Smallest eigenpairs of one shape's Laplace operator (LBO, KLBO; GL, WGL, MFLO, PCDL, PB-MHT on point clouds).
     Spectrum(spectrum::SpectrumArgs),
     /// One shape's per-vertex spectral descriptor (HKS, SI-HKS, WKS, IWKS, ...) as CSV or .npy.
     Describe(describe::DescribeArgs),
@@ -63,6 +64,8 @@ pub enum Command {
     /// Write a dataset to disk (e.g. the built-in creatures).
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Eigenfunction errors of the point-cloud Laplacians (thesis Tables 7.1–7.3).
+    Convergence(convergence::ConvergenceArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -81,6 +84,7 @@ pub fn main() -> ExitCode {
         Command::Cache(a) => cache::run(a),
         Command::Dataset(cmd) => dataset::run(cmd),
         Command::Sample(a) => sample::run(a),
+        Command::Convergence(a) => convergence::run(a),
     };
     match result {
         Ok(code) => code,
