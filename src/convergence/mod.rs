@@ -524,7 +524,7 @@ mod tests {
         assert!(subspace_error(&f, &sp[2]).unwrap() < 1e-14);
         // cos πx is far from the (1, 1) space.
         let g: Vec<f64> = pts.iter().map(|p| (PI * p[0]).cos()).collect();
-        assert!(subspace_error(&g, &sp[2]).map_or(true, |e| e > 1.0));
+        assert!(subspace_error(&g, &sp[2]).is_none_or(|e| e > 1.0));
     }
 
     #[test]
