@@ -18,6 +18,7 @@ pub mod experiment;
 pub mod geometry;
 pub mod io_util;
 pub mod operator;
+pub mod render;
 pub mod report;
 pub mod rng;
 pub mod shape;
