@@ -15,6 +15,7 @@ pub mod distance;
 pub mod encoding;
 pub mod eval;
 pub mod experiment;
+pub mod html;
 pub mod geometry;
 pub mod io_util;
 pub mod operator;

@@ -2,10 +2,12 @@
 //! `compare-*.csv`, `failures.csv`, the final stages' own files, and `manifest.json`.
 //! Everything except the manifest's timings is a function of the cached values only.
 
+use super::cache::{Cache, Lookup};
 use super::exec::{MANIFEST_SCHEMA_VERSION, RunOptions, RunOutcome, final_values, report_ctx};
 use super::plan::Plan;
 use super::schema::Experiment;
 use super::stage::{SummaryCell, Value};
+use crate::html::{DisplayShape, Page};
 use crate::io_util::{self, PathError};
 use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
@@ -469,5 +471,418 @@ pub fn write(
     });
     let bytes = serde_json::to_vec_pretty(&manifest).unwrap_or_default();
     put(Path::new("manifest.json"), &bytes)?;
+    // The HTML pages last: they link every other file.
+    drop(put);
+    let pages = write_html(exp, plan, memo, opts, &scores, out, &written);
+    for (name, bytes) in pages {
+        let p = out.join(name);
+        if let Some(d) = p.parent() {
+            io_util::create_dir_all(d)?;
+        }
+        io_util::write_atomic(&p, &bytes)?;
+        written.push(p);
+    }
     Ok(written)
+}
+
+// ---- index.html ------------------------------------------------------------------------
+
+/// Thumbnail size in pixels (square).
+const THUMB_PX: usize = 96;
+/// Embedded mesh data budget for a whole page (bytes before base64).
+const MESH_BYTES: usize = 12_000_000;
+/// Eigenfunctions and descriptor columns shown per shape, and descriptors per shape.
+const EIGENFUNCTIONS: usize = 6;
+const DESCRIPTOR_COLUMNS: usize = 6;
+const MAX_DESCRIPTORS: usize = 3;
+
+fn cached_value(cache: &Cache, exp: &Experiment, plan: &Plan, id: usize) -> Option<Value> {
+    let n = &plan.nodes[id];
+    let st = &exp.pipeline.stages[n.stage];
+    match cache.get(st.name(), st.version(), &n.key) {
+        Lookup::Hit(bytes) => st.decode(&bytes).ok(),
+        _ => None,
+    }
+}
+
+/// One item's thumbnail and display mesh, from the cached values of the viewer cell.
+fn item_display(
+    exp: &Experiment,
+    plan: &Plan,
+    cache: &Cache,
+    cells: &[usize],
+    item: usize,
+    budget: usize,
+) -> (Option<Vec<u8>>, Option<DisplayShape>) {
+    use super::retrieval::operator::OperatorValue;
+    use crate::descriptor::shift::curvature_shift;
+    use crate::geometry::mesh_check::{self, NonManifoldPolicy};
+    use crate::html::shapes::{ShapeFields, fields_of, thumbnail};
+    use crate::shape::Shape;
+    let st = |name: &str| exp.pipeline.stage_index(name);
+    let (Some(load_s), Some(op_s), Some(sp_s), Some(de_s)) =
+        (st("load"), st("operator"), st("spectrum"), st("descriptor"))
+    else {
+        return (None, None);
+    };
+    let Some(&c0) = cells.first() else {
+        return (None, None);
+    };
+    let node = |ci: usize, s: usize| plan.cell_nodes[ci][s].get(item).copied();
+    let value = |ci: usize, s: usize| node(ci, s).and_then(|id| cached_value(cache, exp, plan, id));
+    let Some(shape_v) = value(c0, load_s) else {
+        return (None, None);
+    };
+    let Some(shape) = shape_v.downcast_ref::<Shape>() else {
+        return (None, None);
+    };
+    let name = plan.datasets[exp.cells[c0].dataset].items[item].name.clone();
+    let (verts, faces): (&[[f64; 3]], &[[usize; 3]]) = match shape {
+        Shape::Mesh(m) => (&m.vertices, &m.faces),
+        Shape::Cloud(c) => (&c.points, &[]),
+    };
+    let thumb = thumbnail(verts, faces, THUMB_PX);
+    // The operator's vertices: the cleaned (and scaled) mesh for the mesh operators.
+    let op_params = exp.cells[c0].params[op_s]
+        .0
+        .downcast_ref::<super::retrieval::operator::OperatorParams>();
+    let op_v = value(c0, op_s);
+    let op = op_v.as_ref().and_then(|v| v.downcast_ref::<OperatorValue>());
+    let (dv, df): (Vec<[f64; 3]>, Vec<[usize; 3]>) = match (shape, op_params) {
+        (Shape::Mesh(m), Some(p)) if !p.kind.on_points() => {
+            let policy = match p.non_manifold {
+                super::retrieval::operator::NonManifoldName::Keep => NonManifoldPolicy::Keep,
+                super::retrieval::operator::NonManifoldName::Refuse => NonManifoldPolicy::Refuse,
+            };
+            match mesh_check::clean(m, policy) {
+                Ok(c) => {
+                    let mesh = if p.unit_area {
+                        mesh_check::normalize_to_unit_area(&c.mesh)
+                            .map(|x| x.0)
+                            .unwrap_or(c.mesh)
+                    } else {
+                        c.mesh
+                    };
+                    (mesh.vertices, mesh.faces)
+                }
+                Err(_) => (m.vertices.clone(), m.faces.clone()),
+            }
+        }
+        _ => (verts.to_vec(), faces.to_vec()),
+    };
+    let n = dv.len();
+    let sp_v = value(c0, sp_s);
+    let spectrum = sp_v
+        .as_ref()
+        .and_then(|v| v.downcast_ref::<crate::spectrum::Spectrum>());
+    // Descriptors of the cells on the same operator node, distinct nodes, in cell order.
+    let mut desc_vals: Vec<(String, Value)> = Vec::new();
+    let mut seen = Vec::new();
+    for &ci in cells {
+        if desc_vals.len() >= MAX_DESCRIPTORS {
+            break;
+        }
+        if node(ci, op_s) != node(c0, op_s) {
+            continue;
+        }
+        let Some(id) = node(ci, de_s) else { continue };
+        if seen.contains(&id) {
+            continue;
+        }
+        seen.push(id);
+        let Some(v) = cached_value(cache, exp, plan, id) else {
+            continue;
+        };
+        let kind = exp.cells[ci].params[de_s]
+            .1
+            .get("kind")
+            .and_then(|k| k.as_str())
+            .unwrap_or("descriptor")
+            .to_string();
+        let label = if desc_vals.iter().any(|(k, _)| *k == kind) {
+            format!("{kind} (cell {ci})")
+        } else {
+            kind
+        };
+        desc_vals.push((label, v));
+    }
+    let descriptors: Vec<(String, &faer::Mat<f64>)> = desc_vals
+        .iter()
+        .filter_map(|(k, v)| v.downcast_ref::<faer::Mat<f64>>().map(|m| (k.clone(), m)))
+        .collect();
+    let k1 = op.filter(|o| o.k1.len() == n).map(|o| &o.k1[..]);
+    let shift = exp.cells[c0].params[de_s]
+        .0
+        .downcast_ref::<super::retrieval::descriptor::DescriptorStageParams>()
+        .filter(|d| d.0.shift.enabled)
+        .and_then(|d| {
+            let o = op?;
+            curvature_shift(&o.k1, &o.operator.mass, &d.0.shift).ok()
+        });
+    let klbo_weight = match (op, op_params) {
+        (Some(o), Some(p)) if p.kind == super::retrieval::operator::OperatorKind::Klbo => Some(
+            o.operator
+                .mass
+                .iter()
+                .zip(&o.area)
+                .map(|(m, a)| m / a)
+                .collect(),
+        ),
+        _ => None,
+    };
+    let mean_curvature = if df.is_empty() || k1.is_none() {
+        None
+    } else {
+        crate::geometry::curvature::curvatures(&crate::shape::Mesh {
+            vertices: dv.clone(),
+            faces: df.clone(),
+        })
+        .ok()
+        .map(|c| c.mean())
+    };
+    let fields = fields_of(
+        n,
+        &ShapeFields {
+            spectrum: spectrum.map(|s| (&s.vectors, &s.values[..])),
+            eigenfunctions: EIGENFUNCTIONS,
+            descriptors,
+            descriptor_columns: DESCRIPTOR_COLUMNS,
+            k1,
+            mean_curvature,
+            shift,
+            klbo_weight,
+        },
+    );
+    let display = DisplayShape::new(&name, &dv, &df, fields, budget);
+    (thumb, Some(display))
+}
+
+/// The page of one dataset: the experiment's score table (rows of this dataset), the
+/// figures the score stage wrote, links, and, for the retrieval pipeline, the query
+/// browser and the viewer.
+#[allow(clippy::too_many_arguments)]
+fn dataset_page(
+    exp: &Experiment,
+    plan: &Plan,
+    memo: &HashMap<usize, Value>,
+    opts: &RunOptions,
+    scores: &Table,
+    di: usize,
+    files: &[String],
+    out: &Path,
+) -> Page {
+    use super::retrieval::score::{ScoreValue, ground_truth};
+    use crate::eval::significance::SignificanceConfig;
+    use crate::html::{Method, ShapeEntry, Table as HtmlTable, methods_of};
+    let ds = &plan.datasets[di];
+    let prefix = if plan.datasets.len() > 1 {
+        format!("{}/", ds.name)
+    } else {
+        String::new()
+    };
+    let multi = plan.datasets.len() > 1;
+    let col = |name: &str| scores.header.iter().position(|h| h == name);
+    let ds_col = col("dataset");
+    let cell_col = col("cell");
+    let rows: Vec<Vec<String>> = scores
+        .rows
+        .iter()
+        .filter(|r| !multi || ds_col.is_none_or(|c| r[c] == ds.name))
+        .cloned()
+        .collect();
+    let shown: Vec<bool> = scores
+        .header
+        .iter()
+        .map(|h| {
+            h == "cell"
+                || (multi && h == "dataset")
+                || crate::eval::metrics::SCORE_NAMES.contains(&h.as_str())
+                || exp
+                    .axes
+                    .iter()
+                    .any(|a| a == h || (a == "experiment.seed" && h == "seed"))
+        })
+        .collect();
+    let row_of_cell = |ci: usize| -> Option<usize> {
+        let c = cell_col?;
+        rows.iter().position(|r| r[c] == ci.to_string())
+    };
+    let mut table = HtmlTable {
+        file: "scores.csv".into(),
+        header: scores.header.clone(),
+        rows: rows.clone(),
+        shown,
+        tied: vec![vec![false; scores.header.len()]; rows.len()],
+    };
+    let figures: Vec<(String, String)> = files
+        .iter()
+        .filter(|f| f.ends_with(".svg") && f.starts_with(&prefix))
+        .filter_map(|f| {
+            let text = std::fs::read_to_string(out.join(f)).ok()?;
+            Some((f[prefix.len()..].to_string(), text))
+        })
+        .collect();
+    let back = if prefix.is_empty() { "" } else { "../" };
+    let mut links: Vec<String> = files
+        .iter()
+        .filter(|f| !f.ends_with(".svg") && !f.starts_with("matrices/") && !f.contains("/matrices/"))
+        .filter(|f| !f.ends_with(".html"))
+        .map(|f| {
+            if f.starts_with(&prefix) && !prefix.is_empty() {
+                f[prefix.len()..].to_string()
+            } else {
+                format!("{back}{f}")
+            }
+        })
+        .collect();
+    if files.iter().any(|f| f.contains("matrices/")) {
+        links.push(format!("{back}matrices/"));
+    }
+    let mut page = Page {
+        title: if multi {
+            format!("{} — {}", exp.name, ds.name)
+        } else {
+            exp.name.clone()
+        },
+        description: exp.description.clone(),
+        table: Some(table.clone()),
+        figures,
+        links,
+        ..Page::default()
+    };
+    let Some(score_s) = exp.pipeline.stage_index("score") else {
+        return page;
+    };
+    let cells: Vec<(usize, &ScoreValue)> = (0..exp.cells.len())
+        .filter(|&ci| exp.cells[ci].dataset == di)
+        .filter_map(|ci| {
+            let id = plan.cell_nodes[ci][score_s].first()?;
+            Some((ci, memo.get(id)?.downcast_ref::<ScoreValue>()?))
+        })
+        .collect();
+    let Some((_, first)) = cells.first() else {
+        return page;
+    };
+    let Ok((a, poses)) = ground_truth(ds) else {
+        return page;
+    };
+    let c = first.config;
+    let cfg = SignificanceConfig {
+        resamples: c[0] as usize,
+        flips: c[1] as usize,
+        seed: c[2] as u64,
+        level: c[3],
+        alpha: c[4],
+    };
+    let methods: Vec<(String, crate::eval::matrix::Dissimilarity)> = cells
+        .iter()
+        .map(|(ci, v)| (format!("cell-{ci}"), v.matrix.clone()))
+        .collect();
+    let report = crate::report::score_report(&ds.name, &methods, &a, poses.as_ref(), &cfg);
+    // Ties with the best, by cell, onto the table's score columns.
+    for (m, (ci, _)) in cells.iter().enumerate() {
+        let (Some(r), Some(row)) = (row_of_cell(*ci), report.psb.rows.get(m)) else {
+            continue;
+        };
+        for (s, name) in crate::eval::metrics::SCORE_NAMES.iter().enumerate() {
+            if let Some(c) = col(name) {
+                table.tied[r][c] = row.tied_with_best[s];
+            }
+        }
+    }
+    page.table = Some(table);
+    let labels: Vec<String> = cells
+        .iter()
+        .map(|(ci, _)| {
+            exp.cells[*ci]
+                .axis_values
+                .iter()
+                .map(|(k, v)| format!("{k} = {}", scalar(v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+        .collect();
+    let table_rows: Vec<Option<usize>> = cells.iter().map(|(ci, _)| row_of_cell(*ci)).collect();
+    let refs: Vec<(String, &crate::eval::matrix::Dissimilarity)> =
+        methods.iter().map(|(n, d)| (n.clone(), d)).collect();
+    let ms: Vec<Method> = methods_of(&report, &refs, &a, &labels, &table_rows);
+    page.methods = ms;
+    page.classes = a.class_names.clone();
+    // Shapes: thumbnails and display meshes, in parallel over items.
+    let cache = Cache::existing(&opts.cache_dir);
+    let cell_ids: Vec<usize> = cells.iter().map(|(ci, _)| *ci).collect();
+    let fields_guess = EIGENFUNCTIONS + DESCRIPTOR_COLUMNS * MAX_DESCRIPTORS.min(cells.len()) + 4;
+    let budget = crate::html::shapes::vertex_budget(ds.items.len(), fields_guess, MESH_BYTES);
+    use rayon::prelude::*;
+    let shown: Vec<(Option<Vec<u8>>, Option<DisplayShape>)> = (0..ds.items.len())
+        .into_par_iter()
+        .map(|i| item_display(exp, plan, &cache, &cell_ids, i, budget))
+        .collect();
+    for (i, (thumb, mesh)) in shown.into_iter().enumerate() {
+        let mesh_idx = mesh.map(|m| {
+            page.meshes.push(m);
+            page.meshes.len() - 1
+        });
+        page.shapes.push(ShapeEntry {
+            name: ds.items[i].name.clone(),
+            class: a.row_class.get(i).copied().unwrap_or(0),
+            thumbnail: thumb,
+            mesh: mesh_idx,
+        });
+    }
+    if page.meshes.is_empty() {
+        page.notes
+            .push("No shape data in the cache: the 3D viewer and thumbnails are left out.".into());
+    }
+    page
+}
+
+/// Write `index.html` (one per dataset, in the dataset's folder, when there are several)
+/// and, with several datasets, a top-level `index.html` linking to them.
+fn write_html(
+    exp: &Experiment,
+    plan: &Plan,
+    memo: &HashMap<usize, Value>,
+    opts: &RunOptions,
+    scores: &Table,
+    out: &Path,
+    written: &[PathBuf],
+) -> Vec<(PathBuf, Vec<u8>)> {
+    let files: Vec<String> = written
+        .iter()
+        .filter_map(|p| p.strip_prefix(out).ok())
+        .map(|p| p.to_string_lossy().replace('\\', "/"))
+        .collect();
+    let mut pages = Vec::new();
+    for di in 0..plan.datasets.len() {
+        let page = dataset_page(exp, plan, memo, opts, scores, di, &files, out);
+        let name = if plan.datasets.len() > 1 {
+            PathBuf::from(&plan.datasets[di].name).join("index.html")
+        } else {
+            PathBuf::from("index.html")
+        };
+        pages.push((name, crate::html::build(&page).into_bytes()));
+    }
+    if plan.datasets.len() > 1 {
+        let page = Page {
+            title: exp.name.clone(),
+            description: exp.description.clone(),
+            table: Some(crate::html::Table {
+                file: "scores.csv".into(),
+                header: scores.header.clone(),
+                rows: scores.rows.clone(),
+                shown: vec![true; scores.header.len()],
+                tied: vec![vec![false; scores.header.len()]; scores.rows.len()],
+            }),
+            links: plan
+                .datasets
+                .iter()
+                .map(|d| format!("{}/index.html", d.name))
+                .chain(files.iter().filter(|f| !f.contains('/')).cloned())
+                .collect(),
+            ..Page::default()
+        };
+        pages.push((PathBuf::from("index.html"), crate::html::build(&page).into_bytes()));
+    }
+    pages
 }
