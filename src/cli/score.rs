@@ -5,7 +5,9 @@ use clap::{Args, ValueEnum};
 use shapeprint::eval::matrix::{Dissimilarity, Format, read_matrix};
 use shapeprint::eval::significance::SignificanceConfig;
 use shapeprint::io_util::{create_dir_all, write_atomic};
-use shapeprint::report::{all_exporters, markdown, score_report};
+use shapeprint::html::shapes::{DisplayField, DisplayShape, thumbnail, vertex_budget};
+use shapeprint::html::{HtmlExporter, ShapeEntry};
+use shapeprint::report::{Exporter, all_exporters, markdown, score_report};
 use shapeprint::shape::classes::{Order, read_cla};
 use shapeprint::shape::poses::{self, Poses};
 use std::path::{Path, PathBuf};
@@ -73,6 +75,11 @@ pub struct ScoreArgs {
     /// Seed of the bootstrap and randomisation streams.
     #[arg(long, default_value_t = 0x5eed)]
     pub seed: u64,
+    /// Folder of the shapes (OFF/OBJ/PLY), matched to matrix rows by model id (the last
+    /// number in the file name, as the class file names models): adds thumbnails and the
+    /// 3D viewer (coloured by curvature) to index.html.
+    #[arg(long, value_name = "DIR")]
+    pub shapes: Option<PathBuf>,
     /// Title of summary.md.
     #[arg(long, default_value = "Retrieval scores")]
     pub title: String,
@@ -151,6 +158,19 @@ pub fn run(a: ScoreArgs) -> Result<ExitCode> {
     for e in all_exporters() {
         files.extend(e.export(&report));
     }
+    let (shapes, meshes, notes) = match &a.shapes {
+        Some(dir) => load_shapes(dir, &assignment.row_model, &assignment.row_class)?,
+        None => (Vec::new(), Vec::new(), Vec::new()),
+    };
+    let html = HtmlExporter {
+        matrices: methods.iter().map(|(n, d)| (n.clone(), d)).collect(),
+        assignment: &assignment,
+        names: assignment.row_model.iter().map(|m| format!("model {m}")).collect(),
+        shapes,
+        meshes,
+        notes,
+    };
+    files.extend(html.export(&report));
     // Everything is validated and rendered: only now touch the output directory.
     create_dir_all(&a.out)?;
     for f in &files {
@@ -167,4 +187,111 @@ pub fn run(a: ScoreArgs) -> Result<ExitCode> {
         a.out.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Thumbnails and display meshes of the shapes in `dir` for the rows with these model
+/// ids (rows without a file get neither; a note says how many).
+fn load_shapes(
+    dir: &Path,
+    row_model: &[u64],
+    row_class: &[usize],
+) -> Result<(Vec<ShapeEntry>, Vec<DisplayShape>, Vec<String>)> {
+    use rayon::prelude::*;
+    use shapeprint::shape::Shape;
+    let mut by_id: std::collections::HashMap<u64, PathBuf> = std::collections::HashMap::new();
+    let rd = std::fs::read_dir(dir).with_context(|| format!("--shapes {}", dir.display()))?;
+    let mut paths: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    paths.sort();
+    for p in paths {
+        let ext = p
+            .extension()
+            .map(|e| e.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        if !["off", "obj", "ply"].contains(&ext.as_str()) {
+            continue;
+        }
+        if let Some(id) = shapeprint::experiment::plan::model_id(&p) {
+            if let Some(prev) = by_id.get(&id) {
+                bail!(
+                    "--shapes: {} and {} both have model id {id}",
+                    prev.display(),
+                    p.display()
+                );
+            }
+            by_id.insert(id, p);
+        }
+    }
+    let budget = vertex_budget(row_model.len(), 2, 12_000_000);
+    let loaded: Vec<Result<Option<(String, Option<Vec<u8>>, DisplayShape)>>> = row_model
+        .par_iter()
+        .map(|id| {
+            let Some(p) = by_id.get(id) else {
+                return Ok(None);
+            };
+            let shape = shapeprint::shape::read_shape(p)?;
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let (v, f): (&[[f64; 3]], &[[usize; 3]]) = match &shape {
+                Shape::Mesh(m) => (&m.vertices, &m.faces),
+                Shape::Cloud(c) => (&c.points, &[]),
+            };
+            let mut fields = Vec::new();
+            if let Shape::Mesh(m) = &shape
+                && let Ok(c) = shapeprint::geometry::curvature::curvatures(m)
+            {
+                fields.push(DisplayField {
+                    group: "curvature".into(),
+                    label: "k1 (maximum principal curvature)".into(),
+                    values: c.k1.clone(),
+                });
+                fields.push(DisplayField {
+                    group: "curvature".into(),
+                    label: "H (mean curvature)".into(),
+                    values: c.mean(),
+                });
+            }
+            Ok(Some((
+                name.clone(),
+                thumbnail(v, f, 96),
+                DisplayShape::new(&name, v, f, fields, budget),
+            )))
+        })
+        .collect();
+    let mut shapes = Vec::new();
+    let mut meshes = Vec::new();
+    let mut missing = 0;
+    for (r, l) in loaded.into_iter().enumerate() {
+        match l? {
+            Some((name, thumb, mesh)) => {
+                meshes.push(mesh);
+                shapes.push(ShapeEntry {
+                    name,
+                    class: row_class[r],
+                    thumbnail: thumb,
+                    mesh: Some(meshes.len() - 1),
+                });
+            }
+            None => {
+                missing += 1;
+                shapes.push(ShapeEntry {
+                    name: format!("model {}", row_model[r]),
+                    class: row_class[r],
+                    thumbnail: None,
+                    mesh: None,
+                });
+            }
+        }
+    }
+    let notes = if missing > 0 {
+        vec![format!(
+            "{missing} of {} models have no shape file in {}",
+            row_model.len(),
+            dir.display()
+        )]
+    } else {
+        Vec::new()
+    };
+    Ok((shapes, meshes, notes))
 }
