@@ -18,6 +18,7 @@ pub mod describe;
 pub mod sample;
 pub mod score;
 pub mod spectrum;
+pub mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -63,6 +64,8 @@ pub enum Command {
     /// Write a dataset to disk (e.g. the built-in creatures).
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Write a self-contained HTML 3D viewer of one shape coloured by its eigenfunctions, descriptors, curvature.
+    View(view::ViewArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -81,6 +84,7 @@ pub fn main() -> ExitCode {
         Command::Cache(a) => cache::run(a),
         Command::Dataset(cmd) => dataset::run(cmd),
         Command::Sample(a) => sample::run(a),
+        Command::View(a) => view::run(a),
     };
     match result {
         Ok(code) => code,
