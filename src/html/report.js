@@ -12,6 +12,12 @@
   var hash = new URLSearchParams(location.hash.slice(1));
   function intParam(k, d) { var v = hash.get(k); return v != null && v !== "" && isFinite(+v) ? +v : d; }
 
+  function rect(id) {
+    var e = document.getElementById(id);
+    if (!e || !e.offsetParent) return "none";
+    var r = e.getBoundingClientRect();
+    return [r.left, r.top, r.width, r.height].map(function (x) { return Math.round(x); }).join(",");
+  }
   function setStatus(state) {
     var ext = 0;
     try {
@@ -23,7 +29,8 @@
       "errors=" + errors.length,
       "blocked=" + (window.SP_BLOCKED || 0),
       "external=" + ext,
-      "interactive_ms=" + (performance.now()).toFixed(1)];
+      "interactive_ms=" + (performance.now()).toFixed(1),
+      "viewrect=" + rect("view-a"), "barrect=" + rect("colorbar")];
     status.textContent = parts.join("; ") + (errors.length ? " — " + errors.join(" | ") : "");
   }
 
