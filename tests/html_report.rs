@@ -91,6 +91,15 @@ fn page_table_equals_scores_csv_without_a_browser() {
     // Thumbnails of every shape (12) are inline PNG data URIs rendered by shapeprint.
     assert_eq!(html.matches("\"thumb\":\"data:image/png;base64,").count(), 12);
     assert!(html.contains("pr-curves.svg") && html.contains("<svg"));
+    // summary.md shows the worst queries with the same thumbnails, written as files.
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("## Worst queries"));
+    let png = std::fs::read(out.join("thumbnails/03.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let img = decode_png(&png);
+    assert_eq!((img.width, img.height), (96, 96));
+    assert!(img.px.iter().any(|p| p[..3] != [255, 255, 255]), "the shape is drawn");
+    assert!(md.contains("](thumbnails/03.png)"));
 }
 
 #[test]

@@ -473,7 +473,11 @@ pub fn write(
     put(Path::new("manifest.json"), &bytes)?;
     // The HTML pages last: they link every other file.
     drop(put);
-    let pages = write_html(exp, plan, memo, opts, &scores, out, &written);
+    let (pages, extra_md) = write_html(exp, plan, memo, opts, &scores, out, &written);
+    if !extra_md.is_empty() {
+        md.push_str(&extra_md);
+        io_util::write_atomic(&out.join("summary.md"), md.as_bytes())?;
+    }
     for (name, bytes) in pages {
         let p = out.join(name);
         if let Some(d) = p.parent() {
@@ -837,8 +841,10 @@ fn dataset_page(
     page
 }
 
-/// Write `index.html` (one per dataset, in the dataset's folder, when there are several)
-/// and, with several datasets, a top-level `index.html` linking to them.
+/// The pages: `index.html` (one per dataset, in the dataset's folder, when there are
+/// several) and, with several datasets, a top-level `index.html` linking to them; the
+/// thumbnails as `thumbnails/<stem>.png`. Also the "worst queries" section for
+/// summary.md (with those thumbnails).
 fn write_html(
     exp: &Experiment,
     plan: &Plan,
@@ -847,21 +853,78 @@ fn write_html(
     scores: &Table,
     out: &Path,
     written: &[PathBuf],
-) -> Vec<(PathBuf, Vec<u8>)> {
+) -> (Vec<(PathBuf, Vec<u8>)>, String) {
     let files: Vec<String> = written
         .iter()
         .filter_map(|p| p.strip_prefix(out).ok())
         .map(|p| p.to_string_lossy().replace('\\', "/"))
         .collect();
     let mut pages = Vec::new();
+    let mut md = String::new();
     for di in 0..plan.datasets.len() {
         let page = dataset_page(exp, plan, memo, opts, scores, di, &files, out);
-        let name = if plan.datasets.len() > 1 {
-            PathBuf::from(&plan.datasets[di].name).join("index.html")
+        let folder = if plan.datasets.len() > 1 {
+            PathBuf::from(&plan.datasets[di].name)
         } else {
-            PathBuf::from("index.html")
+            PathBuf::new()
         };
-        pages.push((name, crate::html::build(&page).into_bytes()));
+        // Thumbnails as files too, and the worst queries in summary.md.
+        let thumb_name = |i: usize| -> String {
+            let stem = Path::new(&page.shapes[i].name)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| i.to_string());
+            format!("thumbnails/{stem}.png")
+        };
+        for (i, s) in page.shapes.iter().enumerate() {
+            if let Some(png) = &s.thumbnail {
+                pages.push((folder.join(thumb_name(i)), png.clone()));
+            }
+        }
+        if !page.methods.is_empty() && page.shapes.iter().any(|s| s.thumbnail.is_some()) {
+            let rel = |f: String| -> String {
+                if folder.as_os_str().is_empty() {
+                    f
+                } else {
+                    format!("{}/{f}", folder.display())
+                }
+            };
+            md.push_str(&format!(
+                "\n## Worst queries{}\n\nPer cell, the three queries of lowest AP and their first 2R retrieved shapes in rank order (✓ hit, ✗ miss); see index.html to browse all.\n",
+                if plan.datasets.len() > 1 {
+                    format!(" ({})", plan.datasets[di].name)
+                } else {
+                    String::new()
+                }
+            ));
+            for m in &page.methods {
+                let mut order: Vec<usize> = (0..page.shapes.len())
+                    .filter(|&q| m.ap.get(q).is_some_and(|x| x.is_finite()))
+                    .collect();
+                order.sort_by(|&a, &b| m.ap[a].total_cmp(&m.ap[b]).then(a.cmp(&b)));
+                md.push_str(&format!("\n### {} ({})\n\n", m.id, m.label));
+                for &q in order.iter().take(3) {
+                    let cls = page.shapes[q].class;
+                    let imgs: Vec<String> = m.ranking[q]
+                        .iter()
+                        .map(|&j| {
+                            let mark = if page.shapes[j].class == cls { "✓" } else { "✗" };
+                            format!("{mark}![{}]({})", page.shapes[j].name, rel(thumb_name(j)))
+                        })
+                        .collect();
+                    md.push_str(&format!(
+                        "- ![{}]({}) **{}** ({}), AP {:.4}: {}\n",
+                        page.shapes[q].name,
+                        rel(thumb_name(q)),
+                        page.shapes[q].name,
+                        page.classes.get(cls).map_or("", |c| c.as_str()),
+                        m.ap[q],
+                        imgs.join(" ")
+                    ));
+                }
+            }
+        }
+        pages.push((folder.join("index.html"), crate::html::build(&page).into_bytes()));
     }
     if plan.datasets.len() > 1 {
         let page = Page {
@@ -884,5 +947,5 @@ fn write_html(
         };
         pages.push((PathBuf::from("index.html"), crate::html::build(&page).into_bytes()));
     }
-    pages
+    (pages, md)
 }
