@@ -89,7 +89,10 @@ fn page_table_equals_scores_csv_without_a_browser() {
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert_eq!(score_table(&html), csv_rows(&out.join("scores.csv")));
     // Thumbnails of every shape (12) are inline PNG data URIs rendered by shapeprint.
-    assert_eq!(html.matches("\"thumb\":\"data:image/png;base64,").count(), 12);
+    assert_eq!(
+        html.matches("\"thumb\":\"data:image/png;base64,").count(),
+        12
+    );
     assert!(html.contains("pr-curves.svg") && html.contains("<svg"));
     // summary.md shows the worst queries with the same thumbnails, written as files.
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
@@ -98,7 +101,10 @@ fn page_table_equals_scores_csv_without_a_browser() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let img = decode_png(&png);
     assert_eq!((img.width, img.height), (96, 96));
-    assert!(img.px.iter().any(|p| p[..3] != [255, 255, 255]), "the shape is drawn");
+    assert!(
+        img.px.iter().any(|p| p[..3] != [255, 255, 255]),
+        "the shape is drawn"
+    );
     assert!(md.contains("](thumbnails/03.png)"));
 }
 
@@ -113,7 +119,10 @@ fn experiment_report_in_the_browser() {
     let status = status_line(&dom);
     check_ok_status(&status, "webgl");
     // No fallback notice.
-    assert!(dom.contains("id=\"fallback-note\" class=\"note\" hidden"), "{status}");
+    assert!(
+        dom.contains("id=\"fallback-note\" class=\"note\" hidden"),
+        "{status}"
+    );
     // The table after the scripts ran still equals scores.csv.
     assert_eq!(score_table(&dom), csv_rows(&out.join("scores.csv")));
     // The query browser lists every query and marks hits, misses and the first miss.
@@ -148,17 +157,36 @@ fn experiment_report_in_the_browser() {
     // Colour bar: its ends and middle are the map's first, middle and last stops.
     let (bx, by, bw, bh) = status_rect(&st, "barrect");
     let row = by + bh / 2;
-    assert!(close(a.at(bx + 2, row), COLORMAP[0], 12), "{:?}", a.at(bx + 2, row));
-    assert!(close(a.at(bx + bw / 2, row), COLORMAP[4], 12), "{:?}", a.at(bx + bw / 2, row));
-    assert!(close(a.at(bx + bw - 3, row), COLORMAP[8], 12), "{:?}", a.at(bx + bw - 3, row));
+    assert!(
+        close(a.at(bx + 2, row), COLORMAP[0], 12),
+        "{:?}",
+        a.at(bx + 2, row)
+    );
+    assert!(
+        close(a.at(bx + bw / 2, row), COLORMAP[4], 12),
+        "{:?}",
+        a.at(bx + bw / 2, row)
+    );
+    assert!(
+        close(a.at(bx + bw - 3, row), COLORMAP[8], 12),
+        "{:?}",
+        a.at(bx + bw - 3, row)
+    );
     let (c, _) = shot(3);
     let differ = (0..a.px.len())
         .filter(|&k| {
             let (x, y) = (k % a.width, k / a.width);
-            x >= view.0 && x < view.0 + view.2 && y >= view.1 && y < view.1 + view.3 && a.px[k] != c.px[k]
+            x >= view.0
+                && x < view.0 + view.2
+                && y >= view.1
+                && y < view.1 + view.3
+                && a.px[k] != c.px[k]
         })
         .count();
-    assert!(differ * 50 > lit.len(), "φ1 and φ4 look the same: {differ} pixels differ");
+    assert!(
+        differ * 50 > lit.len(),
+        "φ1 and φ4 look the same: {differ} pixels differ"
+    );
 }
 
 #[test]
@@ -171,7 +199,10 @@ fn fallback_draws_with_the_2d_canvas_and_says_so() {
     let dom = dump_dom(&b, &page, h);
     let status = status_line(&dom);
     check_ok_status(&status, "canvas2d");
-    assert!(dom.contains("Fallback: 2-D canvas fallback forced"), "{status}");
+    assert!(
+        dom.contains("Fallback: 2-D canvas fallback forced"),
+        "{status}"
+    );
     let img = screenshot(&b, &page, h);
     let view = status_rect(&status, "viewrect");
     let lit = lit_pixels(&img, view);
@@ -183,7 +214,12 @@ fn view_command_writes_a_working_page() {
     let dir = tempfile::tempdir().unwrap();
     // A shape of the fixture's built-in dataset.
     let cache = fixture().parent().unwrap().join("cache/builtin");
-    let ds = std::fs::read_dir(&cache).unwrap().next().unwrap().unwrap().path();
+    let ds = std::fs::read_dir(&cache)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
     let shape = ds.join("03.off");
     let out = dir.path().join("v.html");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_shapeprint"))
@@ -216,7 +252,12 @@ fn view_command_writes_a_working_page() {
 fn score_page_with_shapes() {
     let out = fixture();
     let cache = out.parent().unwrap().join("cache/builtin");
-    let ds = std::fs::read_dir(&cache).unwrap().next().unwrap().unwrap().path();
+    let ds = std::fs::read_dir(&cache)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
     let dir = tempfile::tempdir().unwrap();
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_shapeprint"))
         .args(["score", "--resamples", "20", "--flips", "20", "--classes"])
@@ -233,7 +274,10 @@ fn score_page_with_shapes() {
     let page = dir.path().join("index.html");
     let html = std::fs::read_to_string(&page).unwrap();
     assert_eq!(score_table(&html), csv_rows(&dir.path().join("scores.csv")));
-    assert_eq!(html.matches("\"thumb\":\"data:image/png;base64,").count(), 12);
+    assert_eq!(
+        html.matches("\"thumb\":\"data:image/png;base64,").count(),
+        12
+    );
     let Some(b) = browser_or_skip("score_page_with_shapes") else {
         return;
     };

@@ -4,9 +4,9 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use shapeprint::eval::matrix::{Dissimilarity, Format, read_matrix};
 use shapeprint::eval::significance::SignificanceConfig;
-use shapeprint::io_util::{create_dir_all, write_atomic};
 use shapeprint::html::shapes::{DisplayField, DisplayShape, thumbnail, vertex_budget};
 use shapeprint::html::{HtmlExporter, ShapeEntry};
+use shapeprint::io_util::{create_dir_all, write_atomic};
 use shapeprint::report::{Exporter, all_exporters, markdown, score_report};
 use shapeprint::shape::classes::{Order, read_cla};
 use shapeprint::shape::poses::{self, Poses};
@@ -165,7 +165,11 @@ pub fn run(a: ScoreArgs) -> Result<ExitCode> {
     let html = HtmlExporter {
         matrices: methods.iter().map(|(n, d)| (n.clone(), d)).collect(),
         assignment: &assignment,
-        names: assignment.row_model.iter().map(|m| format!("model {m}")).collect(),
+        names: assignment
+            .row_model
+            .iter()
+            .map(|m| format!("model {m}"))
+            .collect(),
         shapes,
         meshes,
         notes,

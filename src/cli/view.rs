@@ -180,7 +180,8 @@ pub fn run(a: ViewArgs) -> Result<ExitCode> {
                 None => (f.clone(), 0),
             };
             if !display.fields.iter().any(|x| x.group == g) {
-                let mut groups: Vec<&str> = display.fields.iter().map(|x| x.group.as_str()).collect();
+                let mut groups: Vec<&str> =
+                    display.fields.iter().map(|x| x.group.as_str()).collect();
                 groups.dedup();
                 bail!("--field {f}: no field group {g:?}; this page has {groups:?}");
             }

@@ -472,7 +472,6 @@ pub fn write(
     let bytes = serde_json::to_vec_pretty(&manifest).unwrap_or_default();
     put(Path::new("manifest.json"), &bytes)?;
     // The HTML pages last: they link every other file.
-    drop(put);
     let (pages, extra_md) = write_html(exp, plan, memo, opts, &scores, out, &written);
     if !extra_md.is_empty() {
         md.push_str(&extra_md);
@@ -494,7 +493,7 @@ pub fn write(
 /// Thumbnail size in pixels (square).
 const THUMB_PX: usize = 96;
 /// Embedded mesh data budget for a whole page (bytes before base64).
-const MESH_BYTES: usize = 12_000_000;
+const MESH_BYTES: usize = 10_000_000;
 /// Eigenfunctions and descriptor columns shown per shape, and descriptors per shape.
 const EIGENFUNCTIONS: usize = 6;
 const DESCRIPTOR_COLUMNS: usize = 6;
@@ -540,7 +539,9 @@ fn item_display(
     let Some(shape) = shape_v.downcast_ref::<Shape>() else {
         return (None, None);
     };
-    let name = plan.datasets[exp.cells[c0].dataset].items[item].name.clone();
+    let name = plan.datasets[exp.cells[c0].dataset].items[item]
+        .name
+        .clone();
     let (verts, faces): (&[[f64; 3]], &[[usize; 3]]) = match shape {
         Shape::Mesh(m) => (&m.vertices, &m.faces),
         Shape::Cloud(c) => (&c.points, &[]),
@@ -551,7 +552,9 @@ fn item_display(
         .0
         .downcast_ref::<super::retrieval::operator::OperatorParams>();
     let op_v = value(c0, op_s);
-    let op = op_v.as_ref().and_then(|v| v.downcast_ref::<OperatorValue>());
+    let op = op_v
+        .as_ref()
+        .and_then(|v| v.downcast_ref::<OperatorValue>());
     let (dv, df): (Vec<[f64; 3]>, Vec<[usize; 3]>) = match (shape, op_params) {
         (Shape::Mesh(m), Some(p)) if !p.kind.on_points() => {
             let policy = match p.non_manifold {
@@ -729,7 +732,9 @@ fn dataset_page(
     let back = if prefix.is_empty() { "" } else { "../" };
     let mut links: Vec<String> = files
         .iter()
-        .filter(|f| !f.ends_with(".svg") && !f.starts_with("matrices/") && !f.contains("/matrices/"))
+        .filter(|f| {
+            !f.ends_with(".svg") && !f.starts_with("matrices/") && !f.contains("/matrices/")
+        })
         .filter(|f| !f.ends_with(".html"))
         .map(|f| {
             if f.starts_with(&prefix) && !prefix.is_empty() {
@@ -908,7 +913,11 @@ fn write_html(
                     let imgs: Vec<String> = m.ranking[q]
                         .iter()
                         .map(|&j| {
-                            let mark = if page.shapes[j].class == cls { "✓" } else { "✗" };
+                            let mark = if page.shapes[j].class == cls {
+                                "✓"
+                            } else {
+                                "✗"
+                            };
                             format!("{mark}![{}]({})", page.shapes[j].name, rel(thumb_name(j)))
                         })
                         .collect();
@@ -924,7 +933,10 @@ fn write_html(
                 }
             }
         }
-        pages.push((folder.join("index.html"), crate::html::build(&page).into_bytes()));
+        pages.push((
+            folder.join("index.html"),
+            crate::html::build(&page).into_bytes(),
+        ));
     }
     if plan.datasets.len() > 1 {
         let page = Page {
@@ -945,7 +957,10 @@ fn write_html(
                 .collect(),
             ..Page::default()
         };
-        pages.push((PathBuf::from("index.html"), crate::html::build(&page).into_bytes()));
+        pages.push((
+            PathBuf::from("index.html"),
+            crate::html::build(&page).into_bytes(),
+        ));
     }
     (pages, md)
 }

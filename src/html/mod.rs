@@ -185,7 +185,12 @@ fn table_html(t: &Table) -> String {
                 {
                     inner = format!("<b>{inner}</b>");
                 }
-                if t.tied.get(r).and_then(|x| x.get(c)).copied().unwrap_or(false) {
+                if t.tied
+                    .get(r)
+                    .and_then(|x| x.get(c))
+                    .copied()
+                    .unwrap_or(false)
+                {
                     cls.push("tie");
                     attrs.push_str(" title=\"not significantly different from the best\"");
                 }
@@ -330,9 +335,7 @@ pub fn build(p: &Page) -> String {
         h.push_str("<section id=\"sec-figures\"><h2>Figures</h2>\n");
         for (name, svg) in &p.figures {
             // Inline SVG: drop any XML declaration.
-            let body = svg
-                .find("<svg")
-                .map_or(svg.as_str(), |i| &svg[i..]);
+            let body = svg.find("<svg").map_or(svg.as_str(), |i| &svg[i..]);
             h.push_str(&format!(
                 "<figure class=\"svg\">{body}<figcaption><a href=\"{0}\">{0}</a></figcaption></figure>\n",
                 esc(name)
@@ -366,7 +369,11 @@ pub fn rankings(d: &Dissimilarity, a: &Assignment) -> Vec<Vec<usize>> {
     let sizes = a.class_sizes();
     (0..d.n)
         .map(|q| {
-            let r = sizes.get(a.row_class[q]).copied().unwrap_or(1).saturating_sub(1);
+            let r = sizes
+                .get(a.row_class[q])
+                .copied()
+                .unwrap_or(1)
+                .saturating_sub(1);
             let k = (2 * r).max(1).min(d.n.saturating_sub(1));
             let row = d.row(q);
             let mut idx: Vec<usize> = (0..d.n).filter(|&j| j != q).collect();
@@ -442,9 +449,7 @@ pub fn score_table_of(r: &ScoreReport) -> Table {
             cells.push(num(hi));
         }
         let mut tr = vec![false; header.len()];
-        for s in 0..6 {
-            tr[first_score + s] = row.tied_with_best[s];
-        }
+        tr[first_score..first_score + 6].copy_from_slice(&row.tied_with_best);
         rows.push(cells);
         tied.push(tr);
     }
@@ -481,7 +486,12 @@ impl Exporter for HtmlExporter<'_> {
         let figures = others
             .iter()
             .filter(|f| f.name.ends_with(".svg"))
-            .map(|f| (f.name.clone(), String::from_utf8_lossy(&f.bytes).into_owned()))
+            .map(|f| {
+                (
+                    f.name.clone(),
+                    String::from_utf8_lossy(&f.bytes).into_owned(),
+                )
+            })
             .collect();
         let links = others
             .iter()
@@ -567,7 +577,12 @@ mod tests {
                 file: "scores.csv".into(),
                 header: vec!["method".into(), "NN".into(), "NN_lo".into(), "NN_hi".into()],
                 rows: vec![
-                    vec!["x</script>".into(), "0.5".into(), "0.4".into(), "0.6".into()],
+                    vec![
+                        "x</script>".into(),
+                        "0.5".into(),
+                        "0.4".into(),
+                        "0.6".into(),
+                    ],
                     vec!["y".into(), "0.7".into(), "".into(), "".into()],
                 ],
                 shown: vec![true, true, false, false],

@@ -50,7 +50,11 @@ impl DisplayShape {
         let local: Vec<[f64; 3]> = vertices
             .iter()
             .map(|p| {
-                let d = [p[0] - view.center[0], p[1] - view.center[1], p[2] - view.center[2]];
+                let d = [
+                    p[0] - view.center[0],
+                    p[1] - view.center[1],
+                    p[2] - view.center[2],
+                ];
                 view.axes.map(|a| a[0] * d[0] + a[1] * d[1] + a[2] * d[2])
             })
             .collect();
@@ -212,10 +216,7 @@ pub fn fields_of(n: usize, f: &ShapeFields<'_>) -> Vec<DisplayField> {
         for i in 1..=f.eigenfunctions.min(vecs.ncols().saturating_sub(1)) {
             out.push(DisplayField {
                 group: "eigenfunction".into(),
-                label: format!(
-                    "φ{i} (λ = {:.4})",
-                    vals.get(i).copied().unwrap_or(f64::NAN)
-                ),
+                label: format!("φ{i} (λ = {:.4})", vals.get(i).copied().unwrap_or(f64::NAN)),
                 values: (0..n).map(|r| vecs[(r, i)]).collect(),
             });
         }
@@ -243,7 +244,11 @@ pub fn fields_of(n: usize, f: &ShapeFields<'_>) -> Vec<DisplayField> {
             });
         }
     };
-    single("curvature", "k1 (maximum principal curvature)", f.k1.map(|k| k.to_vec()));
+    single(
+        "curvature",
+        "k1 (maximum principal curvature)",
+        f.k1.map(|k| k.to_vec()),
+    );
     single("curvature", "H (mean curvature)", f.mean_curvature.clone());
     single("curvature shift", "S(x) = m·C(x)/mean(C)", f.shift.clone());
     single("KLBO weight", "C(x) = max(ε, H)", f.klbo_weight.clone());
@@ -289,7 +294,9 @@ mod tests {
         );
         assert_eq!(kept.fields.len(), 1);
         // Expressed in the principal frame: distances between vertices are kept.
-        let dist = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+        let dist = |a: [f64; 3], b: [f64; 3]| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
         assert!((dist(kept.vertices[1], kept.vertices[2]) - dist(v[1], v[2])).abs() < 1e-12);
         let s = DisplayShape {
             vertices: v.clone(),
@@ -300,7 +307,12 @@ mod tests {
         assert_eq!(j["n"], 3);
         assert_eq!(j["hi"], json!([2.0, 4.0, 1.0]));
         // Vertex 1 = (2, 0, 0) → (65535, 0, 0): bytes ff ff 00 00 00 00.
-        assert_eq!(j["pos"], base64(&[0, 0, 0, 0, 0, 0, 255, 255, 0, 0, 0, 0, 0, 0, 255, 255, 255, 255]));
+        assert_eq!(
+            j["pos"],
+            base64(&[
+                0, 0, 0, 0, 0, 0, 255, 255, 0, 0, 0, 0, 0, 0, 255, 255, 255, 255
+            ])
+        );
         assert_eq!(j["idx"], base64(&[0, 0, 1, 0, 2, 0]));
         assert_eq!(j["fields"][0]["q"], base64(&[0, 128, 255]));
         assert_eq!(j["fields"][0]["min"], 1.0);

@@ -155,7 +155,11 @@ mod tests {
         let (v, f) = grid(40); // 1681 vertices
         let d = decimate(&v, &f, 200);
         assert!(d.vertices.len() <= 200, "{}", d.vertices.len());
-        assert!(d.vertices.len() > 50, "not needlessly coarse: {}", d.vertices.len());
+        assert!(
+            d.vertices.len() > 50,
+            "not needlessly coarse: {}",
+            d.vertices.len()
+        );
         assert!(!d.faces.is_empty());
         for t in &d.faces {
             assert!(t.iter().all(|&i| i < d.vertices.len()));

@@ -214,11 +214,18 @@ pub fn render_view(
         .iter()
         .map(|p| {
             let d = sub(*p, view.center);
-            [dot(d, view.axes[0]), dot(d, view.axes[1]), dot(d, view.axes[2])]
+            [
+                dot(d, view.axes[0]),
+                dot(d, view.axes[1]),
+                dot(d, view.axes[2]),
+            ]
         })
         .collect();
     let mut big = vec![opts.background; w * h];
-    let finite: Vec<&[f64; 3]> = q.iter().filter(|p| p.iter().all(|x| x.is_finite())).collect();
+    let finite: Vec<&[f64; 3]> = q
+        .iter()
+        .filter(|p| p.iter().all(|x| x.is_finite()))
+        .collect();
     if !finite.is_empty() {
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for p in &finite {
@@ -256,10 +263,7 @@ pub fn render_view(
             }
             0.35 + 0.65 * (dot(nrm, light) / l).abs()
         };
-        let valid: Vec<&[usize; 3]> = faces
-            .iter()
-            .filter(|f| f.iter().all(|&i| i < n))
-            .collect();
+        let valid: Vec<&[usize; 3]> = faces.iter().filter(|f| f.iter().all(|&i| i < n)).collect();
         if valid.is_empty() {
             // Point splats, shaded by depth.
             let (mut zlo, mut zhi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -269,12 +273,17 @@ pub fn render_view(
                     zhi = zhi.max(p[2]);
                 }
             }
-            let r = ((w.min(h) as f64) / (n as f64).sqrt().max(1.0) * 0.35).clamp(1.0, 4.0 * ss as f64);
+            let r =
+                ((w.min(h) as f64) / (n as f64).sqrt().max(1.0) * 0.35).clamp(1.0, 4.0 * ss as f64);
             for (i, p) in screen.iter().enumerate() {
                 if !p.iter().all(|x| x.is_finite()) {
                     continue;
                 }
-                let t = if zhi > zlo { (p[2] - zlo) / (zhi - zlo) } else { 1.0 };
+                let t = if zhi > zlo {
+                    (p[2] - zlo) / (zhi - zlo)
+                } else {
+                    1.0
+                };
                 let c = base(i).map(|x| x * (0.45 + 0.55 * t));
                 let ri = r.ceil() as i64;
                 for dy in -ri..=ri {
@@ -337,8 +346,9 @@ pub fn render_view(
                         if z > depth[k] {
                             depth[k] = z;
                             big[k] = std::array::from_fn(|j| {
-                                (w0 * ca[j] + w1 * cb[j] + w2 * cc[j]).round().clamp(0.0, 255.0)
-                                    as u8
+                                (w0 * ca[j] + w1 * cb[j] + w2 * cc[j])
+                                    .round()
+                                    .clamp(0.0, 255.0) as u8
                             });
                         }
                     }
@@ -416,7 +426,11 @@ mod tests {
         for i in 0..=10 {
             for j in 0..=4 {
                 for k in 0..=1 {
-                    pts.push([j as f64, k as f64, i as f64 + if i == 10 { 5.0 } else { 0.0 }]);
+                    pts.push([
+                        j as f64,
+                        k as f64,
+                        i as f64 + if i == 10 { 5.0 } else { 0.0 },
+                    ]);
                 }
             }
         }
@@ -455,7 +469,7 @@ mod tests {
             [0.5, 0.5, 1.0],
             [-0.5, 0.5, 1.0],
         ];
-        let f = vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
+        let f = [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
         let mut col = vec![[0, 0, 255]; 4];
         col.extend(vec![[255, 0, 0]; 4]);
         // Far square drawn last: the z-buffer must still show the near one.

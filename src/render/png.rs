@@ -81,8 +81,8 @@ fn lit_code(w: &mut BitWriter, s: u32) {
 }
 
 const LEN_BASE: [u16; 29] = [
-    3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115,
-    131, 163, 195, 227, 258,
+    3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131,
+    163, 195, 227, 258,
 ];
 const LEN_EXTRA: [u8; 29] = [
     0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0,
@@ -97,12 +97,21 @@ const DIST_EXTRA: [u8; 30] = [
 ];
 
 fn put_match(w: &mut BitWriter, len: usize, dist: usize) {
-    let li = LEN_BASE.iter().rposition(|&b| b as usize <= len).unwrap_or(0);
+    let li = LEN_BASE
+        .iter()
+        .rposition(|&b| b as usize <= len)
+        .unwrap_or(0);
     lit_code(w, 257 + li as u32);
     w.bits((len - LEN_BASE[li] as usize) as u32, LEN_EXTRA[li] as u32);
-    let di = DIST_BASE.iter().rposition(|&b| b as usize <= dist).unwrap_or(0);
+    let di = DIST_BASE
+        .iter()
+        .rposition(|&b| b as usize <= dist)
+        .unwrap_or(0);
     w.code(di as u32, 5);
-    w.bits((dist - DIST_BASE[di] as usize) as u32, DIST_EXTRA[di] as u32);
+    w.bits(
+        (dist - DIST_BASE[di] as usize) as u32,
+        DIST_EXTRA[di] as u32,
+    );
 }
 
 /// A raw deflate stream (one final block, fixed Huffman codes, LZ77 matches found with
@@ -344,7 +353,9 @@ mod tests {
 
     #[test]
     fn zlib_stream_is_accepted_by_python_zlib_when_available() {
-        let data: Vec<u8> = (0..20_000u32).map(|i| ((i * i) % 7 + i % 13) as u8).collect();
+        let data: Vec<u8> = (0..20_000u32)
+            .map(|i| ((i * i) % 7 + i % 13) as u8)
+            .collect();
         let z = zlib(&data);
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("z.bin");

@@ -252,8 +252,8 @@ impl Huffman {
 }
 
 const LBASE: [u16; 29] = [
-    3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115,
-    131, 163, 195, 227, 258,
+    3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131,
+    163, 195, 227, 258,
 ];
 const LEXT: [u8; 29] = [
     0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0,
@@ -297,8 +297,9 @@ pub fn inflate(d: &[u8]) -> Vec<u8> {
                     let hlit = b.bits(5) as usize + 257;
                     let hdist = b.bits(5) as usize + 1;
                     let hclen = b.bits(4) as usize + 4;
-                    const ORDER: [usize; 19] =
-                        [16, 17, 18, 0, 8, 7, 9, 6, 10, 5, 11, 4, 12, 3, 13, 2, 14, 1, 15];
+                    const ORDER: [usize; 19] = [
+                        16, 17, 18, 0, 8, 7, 9, 6, 10, 5, 11, 4, 12, 3, 13, 2, 14, 1, 15,
+                    ];
                     let mut cl = [0u8; 19];
                     for &o in ORDER.iter().take(hclen) {
                         cl[o] = b.bits(3) as u8;
@@ -310,19 +311,16 @@ pub fn inflate(d: &[u8]) -> Vec<u8> {
                             s @ 0..=15 => lens.push(s as u8),
                             16 => {
                                 let p = *lens.last().unwrap();
-                                for _ in 0..3 + b.bits(2) {
-                                    lens.push(p);
-                                }
+                                let n = 3 + b.bits(2) as usize;
+                                lens.extend(std::iter::repeat_n(p, n));
                             }
                             17 => {
-                                for _ in 0..3 + b.bits(3) {
-                                    lens.push(0);
-                                }
+                                let n = 3 + b.bits(3) as usize;
+                                lens.extend(std::iter::repeat_n(0, n));
                             }
                             _ => {
-                                for _ in 0..11 + b.bits(7) {
-                                    lens.push(0);
-                                }
+                                let n = 11 + b.bits(7) as usize;
+                                lens.extend(std::iter::repeat_n(0, n));
                             }
                         }
                     }
@@ -383,8 +381,16 @@ pub fn decode_png(png: &[u8]) -> Rgba {
         let f = raw[y * (stride + 1)];
         let line = &raw[y * (stride + 1) + 1..(y + 1) * (stride + 1)];
         for x in 0..stride {
-            let a = if x >= bpp { img[y * stride + x - bpp] as i32 } else { 0 };
-            let b = if y > 0 { img[(y - 1) * stride + x] as i32 } else { 0 };
+            let a = if x >= bpp {
+                img[y * stride + x - bpp] as i32
+            } else {
+                0
+            };
+            let b = if y > 0 {
+                img[(y - 1) * stride + x] as i32
+            } else {
+                0
+            };
             let c = if x >= bpp && y > 0 {
                 img[(y - 1) * stride + x - bpp] as i32
             } else {
