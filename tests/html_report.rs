@@ -94,6 +94,11 @@ fn page_table_equals_scores_csv_without_a_browser() {
         12
     );
     assert!(html.contains("pr-curves.svg") && html.contains("<svg"));
+    // The HKS slider names its heat times.
+    assert!(
+        html.contains("\"label\":\"hks t = "),
+        "HKS times in the labels"
+    );
     // summary.md shows the worst queries with the same thumbnails, written as files.
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("## Worst queries"));
@@ -245,7 +250,7 @@ fn view_command_writes_a_working_page() {
     let dom = dump_dom(&b, &out, "");
     let status = status_line(&dom);
     check_ok_status(&status, "webgl");
-    assert!(dom.contains("hks sample"), "{status}");
+    assert!(dom.contains("hks t = "), "{status}");
 }
 
 #[test]

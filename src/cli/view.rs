@@ -9,7 +9,7 @@ use shapeprint::descriptor::{DescriptorKind, DescriptorParams, ShiftParams};
 use shapeprint::experiment::retrieval::operator::{OperatorKind, OperatorParams, build};
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::geometry::mesh_check::{self, NonManifoldPolicy};
-use shapeprint::html::shapes::{DisplayShape, ShapeFields, fields_of, thumbnail};
+use shapeprint::html::shapes::{DisplayShape, ShapeFields, fields_of, sample_labels, thumbnail};
 use shapeprint::html::{Page, ShapeEntry, build as build_page};
 use shapeprint::io_util::write_atomic;
 use shapeprint::shape::{Shape, read_shape};
@@ -135,7 +135,8 @@ pub fn run(a: ViewArgs) -> Result<ExitCode> {
         let m = p
             .compute(&spectrum, Some(&op.k1), &op.operator.mass)
             .with_context(|| format!("{}: {}", a.shape.display(), name_of(*d)))?;
-        descs.push((name_of(*d).to_string(), m));
+        let labels = sample_labels(&p.signature, &spectrum, &op.operator.mass);
+        descs.push((name_of(*d).to_string(), m, labels));
     }
     let s = curvature_shift(&op.k1, &op.operator.mass, &shift)?;
     let h = shapeprint::geometry::curvature::curvatures(&shown)
@@ -154,7 +155,10 @@ pub fn run(a: ViewArgs) -> Result<ExitCode> {
         &ShapeFields {
             spectrum: Some((&spectrum.vectors, &spectrum.values)),
             eigenfunctions: a.eigenfunctions,
-            descriptors: descs.iter().map(|(k, m)| (k.clone(), m)).collect(),
+            descriptors: descs
+                .iter()
+                .map(|(k, m, l)| (k.clone(), m, l.clone()))
+                .collect(),
             descriptor_columns: a.samples,
             k1: Some(&op.k1),
             mean_curvature: h,

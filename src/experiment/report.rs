@@ -583,7 +583,7 @@ fn item_display(
         .as_ref()
         .and_then(|v| v.downcast_ref::<crate::spectrum::Spectrum>());
     // Descriptors of the cells on the same operator node, distinct nodes, in cell order.
-    let mut desc_vals: Vec<(String, Value)> = Vec::new();
+    let mut desc_vals: Vec<(String, Value, Vec<String>)> = Vec::new();
     let mut seen = Vec::new();
     for &ci in cells {
         if desc_vals.len() >= MAX_DESCRIPTORS {
@@ -606,16 +606,40 @@ fn item_display(
             .and_then(|k| k.as_str())
             .unwrap_or("descriptor")
             .to_string();
-        let label = if desc_vals.iter().any(|(k, _)| *k == kind) {
+        let label = if desc_vals.iter().any(|(k, _, _)| *k == kind) {
             format!("{kind} (cell {ci})")
         } else {
             kind
         };
-        desc_vals.push((label, v));
+        let own_sp = if node(ci, sp_s) == node(c0, sp_s) {
+            None
+        } else {
+            value(ci, sp_s)
+        };
+        let sp_for = match &own_sp {
+            Some(v) => v.downcast_ref::<crate::spectrum::Spectrum>(),
+            None => spectrum,
+        };
+        let samples = match (
+            sp_for,
+            op,
+            exp.cells[ci].params[de_s]
+                .0
+                .downcast_ref::<super::retrieval::descriptor::DescriptorStageParams>(),
+        ) {
+            (Some(sp), Some(o), Some(d)) => {
+                crate::html::shapes::sample_labels(&d.0.signature, sp, &o.operator.mass)
+            }
+            _ => Vec::new(),
+        };
+        desc_vals.push((label, v, samples));
     }
-    let descriptors: Vec<(String, &faer::Mat<f64>)> = desc_vals
+    let descriptors: Vec<(String, &faer::Mat<f64>, Vec<String>)> = desc_vals
         .iter()
-        .filter_map(|(k, v)| v.downcast_ref::<faer::Mat<f64>>().map(|m| (k.clone(), m)))
+        .filter_map(|(k, v, labels)| {
+            v.downcast_ref::<faer::Mat<f64>>()
+                .map(|m| (k.clone(), m, labels.clone()))
+        })
         .collect();
     let k1 = op.filter(|o| o.k1.len() == n).map(|o| &o.k1[..]);
     let shift = exp.cells[c0].params[de_s]

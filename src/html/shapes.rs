@@ -179,8 +179,9 @@ pub struct ShapeFields<'a> {
     pub spectrum: Option<(&'a faer::Mat<f64>, &'a [f64])>,
     /// How many non-constant eigenfunctions to show (φ₁, φ₂, ...).
     pub eigenfunctions: usize,
-    /// Descriptors by name (`hks`, `wks`, ...): T×D matrices with one row per vertex.
-    pub descriptors: Vec<(String, &'a faer::Mat<f64>)>,
+    /// Descriptors by name (`hks`, `wks`, ...): T×D matrices with one row per vertex,
+    /// and a label per column (e.g. the HKS times; empty: "sample j of D").
+    pub descriptors: Vec<(String, &'a faer::Mat<f64>, Vec<String>)>,
     /// Columns of each descriptor to show (evenly spaced, first and last included).
     pub descriptor_columns: usize,
     /// Maximum principal curvature k₁.
@@ -206,6 +207,30 @@ pub fn spread(d: usize, count: usize) -> Vec<usize> {
         .collect()
 }
 
+/// Labels of a descriptor's columns where the sample grid is known: the HKS times
+/// t = … (computed as the descriptor computes them); empty otherwise.
+pub fn sample_labels(
+    kind: &crate::descriptor::DescriptorKind,
+    spectrum: &crate::spectrum::Spectrum,
+    mass: &[f64],
+) -> Vec<String> {
+    use crate::descriptor::DescriptorKind;
+    match kind {
+        DescriptorKind::Hks(p) => {
+            match crate::descriptor::spectral::prepare(spectrum, mass, p.zero_tolerance, "hks") {
+                Ok(prep) => p
+                    .times
+                    .times(&prep, p.samples)
+                    .iter()
+                    .map(|t| format!("t = {t:.4e}"))
+                    .collect(),
+                Err(_) => Vec::new(),
+            }
+        }
+        _ => Vec::new(),
+    }
+}
+
 /// The display fields of one shape with `n` vertices (parts of the wrong length are
 /// left out).
 pub fn fields_of(n: usize, f: &ShapeFields<'_>) -> Vec<DisplayField> {
@@ -221,14 +246,20 @@ pub fn fields_of(n: usize, f: &ShapeFields<'_>) -> Vec<DisplayField> {
             });
         }
     }
-    for (name, d) in &f.descriptors {
+    for (name, d, labels) in &f.descriptors {
         if d.nrows() != n {
             continue;
         }
         for j in spread(d.ncols(), f.descriptor_columns) {
+            let label = match labels.get(j) {
+                Some(l) if labels.len() == d.ncols() => {
+                    format!("{name} {l} (sample {} of {})", j + 1, d.ncols())
+                }
+                _ => format!("{name} sample {} of {}", j + 1, d.ncols()),
+            };
             out.push(DisplayField {
                 group: name.clone(),
-                label: format!("{name} sample {} of {}", j + 1, d.ncols()),
+                label,
                 values: (0..n).map(|r| d[(r, j)]).collect(),
             });
         }
@@ -321,6 +352,29 @@ mod tests {
     }
 
     #[test]
+    fn hks_labels_are_the_adaptive_times_of_the_descriptor() {
+        use crate::descriptor::{DescriptorKind, HksParams};
+        let mesh = crate::geometry::primitives::icosphere(1, 1.0).unwrap();
+        let (op, _) =
+            crate::operator::lbo::lbo(&mesh, &crate::operator::lbo::LboOptions::default()).unwrap();
+        let sp =
+            crate::spectrum::dense::smallest_eigenpairs_dense(&op.stiffness, &op.mass, 10).unwrap();
+        let hks = HksParams {
+            samples: 5,
+            ..HksParams::default()
+        };
+        let labels = sample_labels(&DescriptorKind::Hks(hks), &sp, &op.mass);
+        assert_eq!(labels.len(), 5);
+        // Thesis 4.2.1: t from 4 ln10/λ_max to 4 ln10/λ₂ (λ₁ = 0 is the zero mode).
+        let t0 = 4.0 * std::f64::consts::LN_10 / sp.values[9];
+        let t4 = 4.0 * std::f64::consts::LN_10 / sp.values[1];
+        assert_eq!(labels[0], format!("t = {t0:.4e}"));
+        assert_eq!(labels[4], format!("t = {t4:.4e}"));
+        let wks = DescriptorKind::Wks(Default::default());
+        assert!(sample_labels(&wks, &sp, &op.mass).is_empty());
+    }
+
+    #[test]
     fn fields_pick_eigenfunctions_and_spread_descriptor_columns() {
         assert_eq!(spread(100, 6), vec![0, 20, 40, 59, 79, 99]);
         assert_eq!(spread(3, 6), vec![0, 1, 2]);
@@ -330,7 +384,7 @@ mod tests {
         let f = ShapeFields {
             spectrum: Some((&vecs, &vals)),
             eigenfunctions: 5,
-            descriptors: vec![("hks".into(), &desc)],
+            descriptors: vec![("hks".into(), &desc, Vec::new())],
             descriptor_columns: 2,
             k1: Some(&[1.0, 2.0, 3.0, 4.0]),
             shift: Some(vec![1.0]), // wrong length: left out
