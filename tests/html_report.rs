@@ -177,6 +177,22 @@ fn experiment_report_in_the_browser() {
         "{:?}",
         a.at(bx + bw - 3, row)
     );
+    // A retrieved shape beside the query gets the same field, coloured too.
+    let h = "#only=viewer&field=eigenfunction&i=0&q=0&other=5";
+    let st2 = status_line(&dump_dom(&b, &page, h));
+    let two = screenshot(&b, &page, h);
+    let right = lit_pixels(&two, status_rect(&st2, "viewrect2"));
+    let coloured = right
+        .iter()
+        .filter(|&&(x, y)| {
+            let p = two.at(x, y);
+            p[0].max(p[1]).max(p[2]) as i32 - p[0].min(p[1]).min(p[2]) as i32 > 40
+        })
+        .count();
+    assert!(
+        right.len() * 20 > area && coloured * 2 > right.len(),
+        "{st2}"
+    );
     let (c, _) = shot(3);
     let differ = (0..a.px.len())
         .filter(|&k| {

@@ -30,7 +30,7 @@
       "blocked=" + (window.SP_BLOCKED || 0),
       "external=" + ext,
       "interactive_ms=" + (performance.now()).toFixed(1),
-      "viewrect=" + rect("view-a"), "barrect=" + rect("colorbar")];
+      "viewrect=" + rect("view-a"), "viewrect2=" + rect("view-b"), "barrect=" + rect("colorbar")];
     status.textContent = parts.join("; ") + (errors.length ? " — " + errors.join(" | ") : "");
   }
 
@@ -163,6 +163,7 @@
       viewer.setField(g != null ? (g || null) : init[0], intParam("i", init[1]));
     }
     setStatus("ready");
+    setStatus("ready"); // again: the rectangles as laid out with the final status text
   } catch (e) {
     errors.push(String(e && e.stack || e));
     setStatus("failed");

@@ -249,10 +249,10 @@ var SPViewer = (function () {
       return out;
     }
     function members(m, g) { return m ? m.fields.filter(function (f) { return f.group === g; }) : []; }
+    // Member i of group g: every shape of a page has the same fields in the same order
+    // (labels can differ: an HKS time depends on the shape's spectrum).
     function fieldOf(m, g, i) {
-      var a = members(mesh(state.a), g)[i];
-      if (!m || !a) return null;
-      return members(m, g).filter(function (f) { return f.label === a.label; })[0] || null;
+      return m ? members(m, g)[i] || null : null;
     }
     function fillSelect() {
       var gs = groups();
