@@ -208,7 +208,10 @@ pub fn spread(d: usize, count: usize) -> Vec<usize> {
 }
 
 /// Labels of a descriptor's columns where the sample grid is known: the HKS times
-/// t = … (computed as the descriptor computes them); empty otherwise.
+/// t (log-spaced in [4 ln10/λ_max, 4 ln10/λ_f], thesis 4.2.1), the WKS energies
+/// e = ln λ (linear in [ln λ_f, ln λ_max]) and the IWKS energies e = ∛λ (linear in
+/// [∛λ_f, ∛λ_max]), computed from the same prepared spectrum as the descriptors; empty
+/// for the others.
 pub fn sample_labels(
     kind: &crate::descriptor::DescriptorKind,
     spectrum: &crate::spectrum::Spectrum,
@@ -224,6 +227,34 @@ pub fn sample_labels(
                     .iter()
                     .map(|t| format!("t = {t:.4e}"))
                     .collect(),
+                Err(_) => Vec::new(),
+            }
+        }
+        DescriptorKind::Wks(p) => {
+            match crate::descriptor::spectral::prepare(spectrum, mass, p.zero_tolerance, "wks") {
+                Ok(prep) => {
+                    let e_max = match p.energy_range {
+                        crate::descriptor::WksEnergyRange::Thesis => prep.lambda_max.ln(),
+                        crate::descriptor::WksEnergyRange::AubryCode => prep.lambda_max.ln() / 1.02,
+                    };
+                    crate::descriptor::spectral::linspace(prep.lambda_f.ln(), e_max, p.energies)
+                        .iter()
+                        .map(|e| format!("e = ln λ = {e:.4}"))
+                        .collect()
+                }
+                Err(_) => Vec::new(),
+            }
+        }
+        DescriptorKind::Iwks(p) => {
+            match crate::descriptor::spectral::prepare(spectrum, mass, p.zero_tolerance, "iwks") {
+                Ok(prep) => crate::descriptor::spectral::linspace(
+                    prep.lambda_f.cbrt(),
+                    prep.lambda_max.cbrt(),
+                    p.energies,
+                )
+                .iter()
+                .map(|e| format!("e = ∛λ = {e:.4}"))
+                .collect(),
                 Err(_) => Vec::new(),
             }
         }
@@ -370,8 +401,28 @@ mod tests {
         let t4 = 4.0 * std::f64::consts::LN_10 / sp.values[1];
         assert_eq!(labels[0], format!("t = {t0:.4e}"));
         assert_eq!(labels[4], format!("t = {t4:.4e}"));
-        let wks = DescriptorKind::Wks(Default::default());
-        assert!(sample_labels(&wks, &sp, &op.mass).is_empty());
+        // WKS: e from ln λ₂ to ln λ_max; IWKS: from ∛λ₂ to ∛λ_max (thesis 2.3, 4.2.1).
+        let wks = DescriptorKind::Wks(crate::descriptor::WksParams {
+            energies: 3,
+            ..Default::default()
+        });
+        let w = sample_labels(&wks, &sp, &op.mass);
+        assert_eq!(w[0], format!("e = ln λ = {:.4}", sp.values[1].ln()));
+        assert_eq!(w[2], format!("e = ln λ = {:.4}", sp.values[9].ln()));
+        let iwks = DescriptorKind::Iwks(crate::descriptor::IwksParams {
+            energies: 3,
+            ..Default::default()
+        });
+        let w = sample_labels(&iwks, &sp, &op.mass);
+        assert_eq!(
+            w[1],
+            format!(
+                "e = ∛λ = {:.4}",
+                (sp.values[1].cbrt() + sp.values[9].cbrt()) / 2.0
+            )
+        );
+        let gps = DescriptorKind::Gps(Default::default());
+        assert!(sample_labels(&gps, &sp, &op.mass).is_empty());
     }
 
     #[test]
