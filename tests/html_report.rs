@@ -353,3 +353,45 @@ fn quickstart_report_in_the_browser() {
     let differ = a.px.iter().zip(&c.px).filter(|(x, y)| x != y).count();
     assert!(differ * 50 > lit.len());
 }
+
+#[test]
+fn two_datasets_get_a_page_each_and_a_top_page() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("md.toml");
+    std::fs::write(
+        &f,
+        "[experiment]\nname = \"md\"\n[[dataset]]\nname = \"a\"\nbuiltin = \"creatures-small\"\n\
+         [[dataset]]\nname = \"b\"\nbuiltin = \"creatures-small\"\nsample = { points = 200 }\n\
+         [operator]\nkind = \"mflo\"\nk = 12\nmflo = { neighbours = 8 }\n\
+         [descriptor]\nkind = \"hks\"\nshift = { enabled = false }\n[dictionary]\nsize = 4\n\
+         training = { models = 12, max_points_per_model = 50 }\n\
+         [distance]\nkind = \"euclidean\"\n[evaluation]\nresamples = 20\nflips = 20\n",
+    )
+    .unwrap();
+    let e = experiment::load(&f, &LoadOptions::default()).unwrap();
+    let out = dir.path().join("out");
+    let opts = RunOptions {
+        jobs: Some(2),
+        fail_fast: false,
+        cache_dir: dir.path().join("cache"),
+        out_dir: Some(out.clone()),
+        shard: None,
+        progress: false,
+    };
+    let o = experiment::run(&e, &opts).unwrap();
+    assert!(o.failures.is_empty(), "{:?}", o.failures);
+    let top = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(score_table(&top), csv_rows(&out.join("scores.csv")));
+    assert!(top.contains("href=\"a/index.html\"") && top.contains("href=\"b/index.html\""));
+    let all = csv_rows(&out.join("scores.csv"));
+    for ds in ["a", "b"] {
+        let page = std::fs::read_to_string(out.join(ds).join("index.html")).unwrap();
+        assert!(page.contains("From <a href=\"../scores.csv\""));
+        // Its table: the header and the rows of its dataset.
+        let col = all[0].iter().position(|h| h == "dataset").unwrap();
+        let mut want = vec![all[0].clone()];
+        want.extend(all[1..].iter().filter(|r| r[col] == ds).cloned());
+        assert_eq!(score_table(&page), want);
+        assert!(out.join(ds).join("thumbnails/00.png").is_file());
+    }
+}

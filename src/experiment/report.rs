@@ -738,8 +738,9 @@ fn dataset_page(
         let c = cell_col?;
         rows.iter().position(|r| r[c] == ci.to_string())
     };
+    let back = if prefix.is_empty() { "" } else { "../" };
     let mut table = HtmlTable {
-        file: "scores.csv".into(),
+        file: format!("{back}scores.csv"),
         header: scores.header.clone(),
         rows: rows.clone(),
         shown,
@@ -753,7 +754,6 @@ fn dataset_page(
             Some((f[prefix.len()..].to_string(), text))
         })
         .collect();
-    let back = if prefix.is_empty() { "" } else { "../" };
     let mut links: Vec<String> = files
         .iter()
         .filter(|f| {
