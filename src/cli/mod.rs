@@ -19,6 +19,7 @@ pub mod describe;
 pub mod sample;
 pub mod score;
 pub mod spectrum;
+pub mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -70,6 +71,8 @@ pub enum Command {
     Slurm(slurm::SlurmCommand),
     /// Eigenfunction errors of the point-cloud Laplacians (thesis Tables 7.1–7.3).
     Convergence(convergence::ConvergenceArgs),
+    /// Write a self-contained HTML 3D viewer of one shape coloured by its eigenfunctions, descriptors, curvature.
+    View(view::ViewArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -90,6 +93,7 @@ pub fn main() -> ExitCode {
         Command::Sample(a) => sample::run(a),
         Command::Slurm(cmd) => slurm::run(cmd),
         Command::Convergence(a) => convergence::run(a),
+        Command::View(a) => view::run(a),
     };
     match result {
         Ok(code) => code,
