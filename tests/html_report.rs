@@ -36,6 +36,7 @@ fn small_report(dir: &Path) -> PathBuf {
         out_dir: Some(dir.join("out")),
         shard: None,
         progress: false,
+        ..Default::default()
     };
     let o = experiment::run(&e, &opts).unwrap();
     assert!(o.failures.is_empty(), "{:?}", o.failures);
@@ -329,6 +330,7 @@ fn quickstart_report_in_the_browser() {
         out_dir: Some(out.clone()),
         shard: None,
         progress: false,
+        ..Default::default()
     };
     let o = experiment::run(&e, &opts).unwrap();
     assert!(o.failures.is_empty());
@@ -377,6 +379,7 @@ fn two_datasets_get_a_page_each_and_a_top_page() {
         out_dir: Some(out.clone()),
         shard: None,
         progress: false,
+        ..Default::default()
     };
     let o = experiment::run(&e, &opts).unwrap();
     assert!(o.failures.is_empty(), "{:?}", o.failures);
