@@ -11,8 +11,7 @@
 use super::linalg::{CHUNK, chunks, row_sq_norms, sq_dists_t, weighted_mean_var};
 use super::{Dictionary, DictionaryError, check_data, invalid, mat_serde};
 use crate::rng::Rng;
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatRef, Par};
+use faer::{Mat, MatRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -133,8 +132,11 @@ pub fn fit(
         reseeded: 0,
     };
     let mut labels: Vec<usize> = vec![usize::MAX; data.nrows()];
+    // Hamerly's bound: a lower bound on each point's distance to its second-closest
+    // centre (0: unknown, the point is assigned in full).
+    let mut lower: Vec<f64> = vec![0.0; data.nrows()];
     for _ in 0..params.max_iter {
-        let a = assign(data, &norms, &w, centres.as_ref());
+        let a = assign_bounded(data, &norms, &w, centres.as_ref(), &labels, &mut lower);
         info.inertia.push(a.inertia);
         info.iterations += 1;
         let same = a.labels == labels;
@@ -167,12 +169,32 @@ pub fn fit(
             }
         }
         let mut shift = 0.0;
-        for k in 0..params.k {
+        let mut moved = vec![0.0; params.k];
+        for (k, m) in moved.iter_mut().enumerate() {
+            let mut s2 = 0.0;
             for j in 0..data.ncols() {
                 let d = new[(k, j)] - centres[(k, j)];
-                shift += d * d;
+                s2 += d * d;
+            }
+            shift += s2;
+            *m = s2.sqrt();
+        }
+        // Moving the centres lowers the distance to a point's second-closest centre
+        // by at most the largest move among the other centres.
+        let (mut big, mut big_at, mut second) = (0.0, usize::MAX, 0.0);
+        for (k, &m) in moved.iter().enumerate() {
+            if m > big {
+                second = big;
+                big = m;
+                big_at = k;
+            } else if m > second {
+                second = m;
             }
         }
+        lower.par_iter_mut().zip(&labels).for_each(|(l, &a)| {
+            let by = if a == big_at { second } else { big };
+            *l = (*l - by).max(0.0);
+        });
         centres = new;
         if empty.is_empty() && (same || shift <= tol_abs) {
             info.converged = true;
@@ -228,8 +250,6 @@ pub(crate) fn assign(
             let dist = sq_dists_t(centres, &c_norms, x, &norms[s..e]);
             let mut labels = Vec::with_capacity(e - s);
             let mut dmin = Vec::with_capacity(e - s);
-            // one-hot weighted indicator, k × b, for the sums by GEMM
-            let mut ind = Mat::<f64>::zeros(k, e - s);
             let mut masses = vec![0.0; k];
             let mut inertia = 0.0;
             for i in 0..e - s {
@@ -242,20 +262,166 @@ pub(crate) fn assign(
                 }
                 labels.push(best);
                 dmin.push(col[best]);
-                ind[(best, i)] = w[s + i];
                 masses[best] += w[s + i];
                 inertia += w[s + i] * col[best];
             }
+            // Σ w_i x_i per cluster, column by column (a one-hot GEMM would cost as
+            // much as the distances).
             let mut sums = Mat::<f64>::zeros(k, d);
-            matmul(
-                sums.as_mut(),
-                Accum::Replace,
-                ind.as_ref(),
-                x,
-                1.0,
-                Par::Seq,
-            );
+            let ws = &w[s..e];
+            for j in 0..d {
+                let xc = x.col(j);
+                let mut sc = sums.col_mut(j);
+                match xc.try_as_col_major() {
+                    Some(c) => {
+                        for ((&l, &wi), &v) in labels.iter().zip(ws).zip(c.as_slice()) {
+                            sc[l] += wi * v;
+                        }
+                    }
+                    None => {
+                        for (i, (&l, &wi)) in labels.iter().zip(ws).enumerate() {
+                            sc[l] += wi * xc[i];
+                        }
+                    }
+                }
+            }
             (labels, dmin, sums, masses, inertia)
+        })
+        .collect();
+    let mut out = Assignment {
+        labels: Vec::with_capacity(data.nrows()),
+        dists: Vec::with_capacity(data.nrows()),
+        sums: Mat::zeros(k, d),
+        masses: vec![0.0; k],
+        inertia: 0.0,
+    };
+    for (l, dm, s, m, i) in parts {
+        out.labels.extend(l);
+        out.dists.extend(dm);
+        out.sums += s;
+        for (a, b) in out.masses.iter_mut().zip(m) {
+            *a += b;
+        }
+        out.inertia += i;
+    }
+    out
+}
+
+/// Relative slack on Hamerly's test: a point is assigned in full unless its distance
+/// to its centre is clearly below both bounds (the distances by GEMM carry a rounding
+/// error of ~1e-16 of the squared norms).
+const BOUND_SLACK: f64 = 1e-9;
+
+/// [`assign`] with Hamerly's bounds (Hamerly 2010, "Making k-means even faster"): a point
+/// keeps its centre `prev[i]` without computing its other distances when its distance
+/// to that centre is at most max(half the distance from that centre to the nearest
+/// other centre, `lower[i]`), since then no other centre is closer. Every other point
+/// gets all its distances (by GEMM, gathered) and a fresh `lower`. The labels are those
+/// of a full assignment (up to ties within rounding); the distances to the assigned
+/// centres are exact for every point, so the inertia is too.
+pub(crate) fn assign_bounded(
+    data: MatRef<'_, f64>,
+    norms: &[f64],
+    w: &[f64],
+    centres: MatRef<'_, f64>,
+    prev: &[usize],
+    lower: &mut [f64],
+) -> Assignment {
+    let k = centres.nrows();
+    let d = data.ncols();
+    let c_norms = row_sq_norms(centres);
+    // Half the distance from each centre to its nearest other centre.
+    let cc = sq_dists_t(centres, &c_norms, centres, &c_norms);
+    let half: Vec<f64> = (0..k)
+        .map(|a| {
+            (0..k)
+                .filter(|&b| b != a)
+                .map(|b| cc[(b, a)])
+                .fold(f64::INFINITY, f64::min)
+                .sqrt()
+                * 0.5
+        })
+        .collect();
+    let bounds: Vec<(usize, usize)> = chunks(data.nrows());
+    let mut lower_parts: Vec<&mut [f64]> = Vec::with_capacity(bounds.len());
+    let mut rest = lower;
+    for &(s, e) in &bounds {
+        let (head, tail) = rest.split_at_mut(e - s);
+        lower_parts.push(head);
+        rest = tail;
+    }
+    let parts: Vec<(Vec<usize>, Vec<f64>, Mat<f64>, Vec<f64>, f64)> = bounds
+        .into_par_iter()
+        .zip(lower_parts)
+        .map(|((s, e), low)| {
+            let b = e - s;
+            let x = data.subrows(s, b);
+            let mut labels: Vec<usize> = prev[s..e].to_vec();
+            // Exact squared distance of each point to its previous centre.
+            let mut dist = vec![0.0; b];
+            if labels.iter().any(|&l| l < k) {
+                for j in 0..d {
+                    let xc = x.col(j);
+                    let cj = centres.col(j);
+                    for (i, (o, &l)) in dist.iter_mut().zip(&labels).enumerate() {
+                        if l < k {
+                            let t = xc[i] - cj[l];
+                            *o += t * t;
+                        }
+                    }
+                }
+            }
+            let full: Vec<usize> = (0..b)
+                .filter(|&i| {
+                    let l = labels[i];
+                    if l >= k {
+                        return true;
+                    }
+                    let m = half[l].max(low[i]);
+                    dist[i].sqrt() * (1.0 + BOUND_SLACK) >= m
+                })
+                .collect();
+            if !full.is_empty() {
+                let g = Mat::from_fn(full.len(), d, |r, j| x[(full[r], j)]);
+                let gn: Vec<f64> = full.iter().map(|&i| norms[s + i]).collect();
+                let dd = sq_dists_t(centres, &c_norms, g.as_ref(), &gn);
+                for (r, &i) in full.iter().enumerate() {
+                    let col = dd.col(r);
+                    let mut best = 0;
+                    for j in 1..k {
+                        if col[j] < col[best] {
+                            best = j;
+                        }
+                    }
+                    let second = (0..k)
+                        .filter(|&j| j != best)
+                        .map(|j| col[j])
+                        .fold(f64::INFINITY, f64::min);
+                    labels[i] = best;
+                    dist[i] = col[best];
+                    low[i] = if second.is_finite() {
+                        second.sqrt() * (1.0 - BOUND_SLACK)
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            let mut masses = vec![0.0; k];
+            let mut inertia = 0.0;
+            for i in 0..b {
+                masses[labels[i]] += w[s + i];
+                inertia += w[s + i] * dist[i];
+            }
+            let mut sums = Mat::<f64>::zeros(k, d);
+            let ws = &w[s..e];
+            for j in 0..d {
+                let xc = x.col(j);
+                let mut sc = sums.col_mut(j);
+                for (i, (&l, &wi)) in labels.iter().zip(ws).enumerate() {
+                    sc[l] += wi * xc[i];
+                }
+            }
+            (labels, dist, sums, masses, inertia)
         })
         .collect();
     let mut out = Assignment {
@@ -320,22 +486,61 @@ fn candidate_dists(
 
 /// Squared distance of every row to row `c` of the data.
 fn dists_to(data: MatRef<'_, f64>, point: &[f64]) -> Vec<f64> {
+    dists_to_many(data, &[point.to_vec()])
+        .pop()
+        .unwrap_or_default()
+}
+
+/// Squared distances of every row to each of `points`, in one pass over the data: each
+/// row chunk's columns are read once for all points (a pass per point made k-means++
+/// memory-bound). Per entry the sum runs over the columns in order, as a loop per
+/// point would.
+fn dists_to_many(data: MatRef<'_, f64>, points: &[Vec<f64>]) -> Vec<Vec<f64>> {
     let n = data.nrows();
+    let t = points.len();
     let parts: Vec<Vec<f64>> = chunks(n)
         .into_par_iter()
         .map(|(s, e)| {
-            let mut out = vec![0.0; e - s];
-            for (j, &pj) in point.iter().enumerate() {
-                let col = data.col(j);
-                for (i, o) in out.iter_mut().enumerate() {
-                    let t = col[s + i] - pj;
-                    *o += t * t;
+            let b = e - s;
+            let mut acc = vec![0.0; t * b];
+            for j in 0..data.ncols() {
+                let colref = data.col(j).subrows(s, b);
+                match colref.try_as_col_major() {
+                    Some(c) => {
+                        let col = c.as_slice();
+                        for (p, a) in points.iter().zip(acc.chunks_exact_mut(b)) {
+                            let pj = p[j];
+                            for (o, &x) in a.iter_mut().zip(col) {
+                                let d = x - pj;
+                                *o += d * d;
+                            }
+                        }
+                    }
+                    None => {
+                        for (p, a) in points.iter().zip(acc.chunks_exact_mut(b)) {
+                            let pj = p[j];
+                            for (i, o) in a.iter_mut().enumerate() {
+                                let d = colref[i] - pj;
+                                *o += d * d;
+                            }
+                        }
+                    }
                 }
             }
-            out
+            acc
         })
         .collect();
-    parts.concat()
+    let mut out: Vec<Vec<f64>> = (0..t).map(|_| Vec::with_capacity(n)).collect();
+    let mut s = 0;
+    for (c, part) in chunks(n).iter().zip(&parts) {
+        let b = c.1 - c.0;
+        for (o, a) in out.iter_mut().zip(part.chunks_exact(b.max(1))) {
+            o.extend_from_slice(&a[..b]);
+        }
+        s += b;
+    }
+    debug_assert_eq!(s, n);
+    out
 }
 
 /// Greedy weighted k-means++ seeding.
@@ -377,7 +582,8 @@ fn plus_plus(
                 let cn: Vec<f64> = cands.iter().map(|&i| norms[i]).collect();
                 candidate_dists(cmat.as_ref(), &cn, data, norms)
             } else {
-                cands.iter().map(|&i| dists_to(data, &row(i))).collect()
+                let pts: Vec<Vec<f64>> = cands.iter().map(|&i| row(i)).collect();
+                dists_to_many(data, &pts)
             };
             for (t, &cand) in cands.iter().enumerate() {
                 let dc = &dist[t];
