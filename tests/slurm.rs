@@ -405,3 +405,37 @@ fn bad_options_are_named() {
         text(&o)
     );
 }
+
+#[test]
+fn two_submissions_at_once_share_the_cache_and_agree() {
+    if !slurm_up() {
+        return;
+    }
+    let fx = Fx::new();
+    // Two submissions of one experiment before either runs: both arrays compute the
+    // same entries into one cache, publishing by rename.
+    let a = fx.submit(&["--", "--hold"]);
+    let b = fx.submit(&["--", "--hold"]);
+    let mut ids = job_ids(&String::from_utf8_lossy(&a.stdout));
+    ids.extend(job_ids(&String::from_utf8_lossy(&b.stdout)));
+    assert_eq!(ids.len(), 4, "{}\n{}", text(&a), text(&b));
+    let r = Command::new("scontrol")
+        .arg("release")
+        .args(&ids)
+        .status()
+        .unwrap();
+    assert!(r.success());
+    wait(&ids);
+    for fin in [&ids[1], &ids[3]] {
+        let log =
+            std::fs::read_to_string(fx.p(&format!("out/slurm/logs/final-{fin}.out"))).unwrap();
+        assert!(!log.contains("failure"), "{log}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(fx.p("out/scores.csv")).unwrap(),
+        fx.local_scores()
+    );
+    // No entry is corrupt.
+    let v = fx.run(&["cache", "verify", "--cache", "cache"]);
+    assert!(v.status.success(), "{}", text(&v));
+}
