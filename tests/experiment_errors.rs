@@ -241,3 +241,31 @@ fn errors_in_several_cells_are_reported_once() {
     ));
     assert_eq!(e.len(), 1, "{e:?}");
 }
+
+#[test]
+fn bad_table_labels_name_experiment_tables() {
+    let body = |tables: &str| {
+        format!(
+            "[experiment]\npipeline = \"synthetic-test\"\ntables = {tables}\n[dataset]\npath = \"items\"\n"
+        )
+    };
+    let (_d, e) = errors(&body("[\"4.1\", \"Table 4.2\", \"fig-3\"]"));
+    assert_eq!(e.len(), 2, "{e:?}");
+    assert!(
+        e[0].contains(
+            "bad.toml:3: experiment.tables[1]: got \"Table 4.2\", expected a thesis table number"
+        ),
+        "{e:?}"
+    );
+    assert!(
+        e[1].contains("experiment.tables[2]: got \"fig-3\""),
+        "{e:?}"
+    );
+    // Not a list of strings: the key is named too.
+    let (_d, e) = errors(&body("\"4.1\""));
+    assert!(e[0].contains("bad.toml:3: experiment.tables"), "{e:?}");
+    assert!(e[0].contains("expected a sequence"), "{e:?}");
+    let (_d, e) = errors(&body("[4.1]"));
+    assert!(e[0].contains("experiment.tables"), "{e:?}");
+    assert!(e[0].contains("expected a string"), "{e:?}");
+}

@@ -478,6 +478,7 @@ pub fn write(
     let manifest = serde_json::json!({
         "schema_version": MANIFEST_SCHEMA_VERSION,
         "experiment": exp.name,
+        "tables": exp.tables,
         "file": exp.file.display().to_string(),
         "pipeline": exp.pipeline.name,
         "crate_version": env!("CARGO_PKG_VERSION"),

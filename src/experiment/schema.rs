@@ -366,6 +366,15 @@ fn path_of_span(
     None
 }
 
+/// `N.M` (a thesis table) or `fig-N.M` (a figure), N and M decimal numbers.
+fn is_table_label(label: &str) -> bool {
+    let number = label.strip_prefix("fig-").unwrap_or(label);
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    number
+        .split_once('.')
+        .is_some_and(|(chapter, n)| digits(chapter) && digits(n))
+}
+
 fn data_root(file: &Path, opts: &LoadOptions) -> (PathBuf, &'static str) {
     if let Some(r) = &opts.data_root {
         return (r.clone(), "--data-root");
@@ -506,6 +515,25 @@ fn parse_all(
             "experiment.name",
             "expected a non-empty name without slashes (it names the report folder)",
         );
+    }
+
+    // Thesis table labels: `4.1` (a table) or `fig-3.3` (a figure).
+    let tables_span = exp_raw
+        .as_ref()
+        .and_then(as_table)
+        .and_then(|t| t.get("tables"))
+        .map(|v| v.span())
+        .unwrap_or(0..0);
+    for (i, label) in exp.tables.iter().enumerate() {
+        if !is_table_label(label) {
+            cx.key_error(
+                tables_span.clone(),
+                &format!("experiment.tables[{i}]"),
+                format!(
+                    "got \"{label}\", expected a thesis table number such as \"4.1\" or a figure such as \"fig-3.3\""
+                ),
+            );
+        }
     }
 
     // Seeds.
