@@ -126,3 +126,99 @@ fn tables_reach_the_manifest_and_no_cache_key() {
         std::fs::read(dir.path().join("r2/scores.csv")).unwrap()
     );
 }
+
+/// Tables 4.7 and 5.4 are `[report] compare` over a kind axis, whose rows carry the
+/// options of their own kind only (`distance.pca-euclidean.dims` in one row,
+/// `distance.emr.*` in the other): those must not stop the rows from pairing.
+#[test]
+fn compare_over_a_kind_axis_pairs_the_rows() {
+    use shapeprint::geometry::primitives::{cylinder, icosphere, torus};
+    use shapeprint::shape::off::write_mesh_off;
+    let dir = tempfile::tempdir().unwrap();
+    let shapes = dir.path().join("shapes");
+    std::fs::create_dir(&shapes).unwrap();
+    let mut cla = String::from("PSB 1\n3 9\n\n");
+    for (c, name) in ["sphere", "torus", "cylinder"].iter().enumerate() {
+        cla.push_str(&format!("{name} 0 3\n"));
+        for i in 0..3 {
+            let f = i as f64;
+            let m = match c {
+                0 => icosphere(2, 1.0 + 0.1 * f).unwrap(),
+                1 => torus(1.0, 0.3 + 0.04 * f, 16, 8).unwrap(),
+                _ => cylinder(0.4, 2.0 + 0.3 * f, 10, 8, true).unwrap(),
+            };
+            let id = c * 3 + i;
+            std::fs::write(shapes.join(format!("s{id}.off")), write_mesh_off(&m)).unwrap();
+            cla.push_str(&format!("{id}\n"));
+        }
+        cla.push('\n');
+    }
+    std::fs::write(shapes.join("classes.cla"), cla).unwrap();
+    let f = dir.path().join("exp.toml");
+    std::fs::write(
+        &f,
+        "[experiment]\nname = \"cmp\"\ntables = [\"4.7\", \"5.4\"]\n\
+         [dataset]\npath = \"shapes\"\nclasses = \"classes.cla\"\n\
+         [operator]\nkind = [\"lbo\", \"klbo\"]\nk = 12\n\
+         [descriptor]\nkind = \"hks\"\nhks = { samples = 8 }\n\
+         [dictionary]\nsize = 2\ntraining = { models = [[0, 3, 6]] }\n\
+         [distance]\nkind = [\"pca-euclidean\", \"euclidean\"]\npca-euclidean = { dims = 3 }\n\
+         [evaluation]\nresamples = 10\nflips = 10\n\
+         [report]\ncompare = [{ axis = \"distance.kind\", base = \"pca-euclidean\", score = \"DCG\" }, \
+                              { axis = \"operator.kind\", base = \"lbo\", score = \"NN\" }]\n",
+    )
+    .unwrap();
+    let e = experiment::load(&f, &LoadOptions::default()).unwrap();
+    assert_eq!(e.cells.len(), 4);
+    let opts = RunOptions {
+        jobs: Some(1),
+        cache_dir: dir.path().join("cache"),
+        out_dir: Some(dir.path().join("r")),
+        progress: false,
+        ..Default::default()
+    };
+    let o = experiment::run(&e, &opts).unwrap();
+    assert!(o.failures.is_empty(), "{:?}", o.failures);
+    let read = |name: &str| -> Vec<std::collections::HashMap<String, String>> {
+        let mut r = csv::Reader::from_path(dir.path().join("r").join(name)).unwrap();
+        let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+        r.records()
+            .map(|rec| {
+                h.iter()
+                    .cloned()
+                    .zip(rec.unwrap().iter().map(String::from))
+                    .collect()
+            })
+            .collect()
+    };
+    let scores = read("scores.csv");
+    let score = |op: &str, dist: &str, s: &str| -> f64 {
+        let row = scores
+            .iter()
+            .find(|r| r["operator.kind"] == op && r["distance.kind"] == dist)
+            .unwrap();
+        row[s].parse().unwrap()
+    };
+    // One row per non-base value and per setting of the other parameters.
+    let by_distance = read("compare-distance_kind-DCG.csv");
+    assert_eq!(by_distance.len(), 2, "{by_distance:?}");
+    for r in &by_distance {
+        let op = &r["operator.kind"];
+        assert_eq!(r["distance.kind"], "euclidean");
+        let (b, x) = (
+            score(op, "pca-euclidean", "DCG"),
+            score(op, "euclidean", "DCG"),
+        );
+        let got: f64 = r["relative change %"].parse().unwrap();
+        assert!((got - 100.0 * (x - b) / b).abs() < 1e-9, "{r:?}");
+    }
+    let by_operator = read("compare-operator_kind-NN.csv");
+    assert_eq!(by_operator.len(), 2, "{by_operator:?}");
+    for r in &by_operator {
+        assert_eq!(r["operator.kind"], "klbo");
+        let d = &r["distance.kind"];
+        let (b, x) = (score("lbo", d, "NN"), score("klbo", d, "NN"));
+        let got: f64 = r["relative change %"].parse().unwrap();
+        assert!((got - 100.0 * (x - b) / b).abs() < 1e-9, "{r:?}");
+    }
+}

@@ -385,7 +385,21 @@ pub fn write(
             if *v == base {
                 continue;
             }
-            let others: Vec<&(String, String)> = p.iter().filter(|(k, _)| *k != c.axis).collect();
+            // On a `<section>.kind` axis, the options of the two kinds compared
+            // (`distance.emr.*` against `distance.pca-euclidean.*`) exist in one row
+            // each: they are not "other parameters".
+            let kind_prefix = c.axis.strip_suffix("kind");
+            let compared = |k: &str| {
+                k == c.axis
+                    || kind_prefix.is_some_and(|pre| {
+                        k.strip_prefix(pre).is_some_and(|rest| {
+                            [v.as_str(), base.as_str()].iter().any(|kind| {
+                                rest.strip_prefix(kind).is_some_and(|r| r.starts_with('.'))
+                            })
+                        })
+                    })
+            };
+            let others: Vec<&(String, String)> = p.iter().filter(|(k, _)| !compared(k)).collect();
             let score = |r: usize| {
                 rows[r]
                     .iter()
@@ -394,7 +408,7 @@ pub fn write(
             };
             let base_row = params_only.iter().position(|q| {
                 q.iter().any(|(k, v)| *k == c.axis && *v == base)
-                    && q.iter().filter(|(k, _)| *k != c.axis).collect::<Vec<_>>() == others
+                    && q.iter().filter(|(k, _)| !compared(k)).collect::<Vec<_>>() == others
             });
             let (Some(b), Some(x)) = (base_row.and_then(score), score(ri)) else {
                 continue;
