@@ -73,6 +73,49 @@ pub struct DescribeArgs {
     pub out: PathBuf,
 }
 
+/// Read a mesh and build its LBO or KLBO (with the operator stage's defaults), checking
+/// that `k` eigenpairs exist. Shared by `describe` and `view`.
+pub fn mesh_operator(
+    shape: &std::path::Path,
+    operator: OperatorArg,
+    unit_area: bool,
+    k: usize,
+) -> Result<(
+    shapeprint::shape::Mesh,
+    shapeprint::experiment::retrieval::operator::OperatorValue,
+)> {
+    let mesh = match read_shape(shape)? {
+        Shape::Mesh(m) => m,
+        Shape::Cloud(_) => bail!(
+            "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh",
+            shape.display(),
+            operator
+        ),
+    };
+    let op_params = OperatorParams {
+        kind: match operator {
+            OperatorArg::Lbo => OperatorKind::Lbo,
+            OperatorArg::Klbo => OperatorKind::Klbo,
+        },
+        unit_area,
+        klbo: match operator {
+            OperatorArg::Lbo => None,
+            OperatorArg::Klbo => Some(Default::default()),
+        },
+        ..OperatorParams::default()
+    };
+    let op = build(&mesh, &op_params)
+        .map_err(|e| anyhow::anyhow!("{}: building the operator: {e}", shape.display()))?;
+    let n = op.operator.mass.len();
+    if k < 2 || k > n {
+        bail!(
+            "--k {k} is out of range: the operator of {} has {n} rows (expected 2..={n})",
+            shape.display()
+        );
+    }
+    Ok((mesh, op))
+}
+
 fn options(set: &[String]) -> Result<serde_json::Value> {
     let mut m = serde_json::Map::new();
     for s in set {
@@ -114,36 +157,7 @@ pub fn run(a: DescribeArgs) -> Result<ExitCode> {
     params.log_normalization.enabled = a.log_normalize;
     params.validate()?;
 
-    let mesh = match read_shape(&a.shape)? {
-        Shape::Mesh(m) => m,
-        Shape::Cloud(_) => bail!(
-            "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh",
-            a.shape.display(),
-            a.operator
-        ),
-    };
-    let op_params = OperatorParams {
-        kind: match a.operator {
-            OperatorArg::Lbo => OperatorKind::Lbo,
-            OperatorArg::Klbo => OperatorKind::Klbo,
-        },
-        unit_area: !a.no_unit_area,
-        klbo: match a.operator {
-            OperatorArg::Lbo => None,
-            OperatorArg::Klbo => Some(Default::default()),
-        },
-        ..OperatorParams::default()
-    };
-    let op = build(&mesh, &op_params)
-        .map_err(|e| anyhow::anyhow!("{}: building the operator: {e}", a.shape.display()))?;
-    let n = op.operator.mass.len();
-    if a.k < 2 || a.k > n {
-        bail!(
-            "--k {} is out of range: the operator of {} has {n} rows (expected 2..={n})",
-            a.k,
-            a.shape.display()
-        );
-    }
+    let (_, op) = mesh_operator(&a.shape, a.operator, !a.no_unit_area, a.k)?;
     let (spectrum, _) = smallest_eigenpairs(
         &op.operator.stiffness,
         &op.operator.mass,

@@ -6,13 +6,11 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use shapeprint::descriptor::shift::curvature_shift;
 use shapeprint::descriptor::{DescriptorKind, DescriptorParams, ShiftParams};
-use shapeprint::experiment::retrieval::operator::{OperatorKind, OperatorParams, build};
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::geometry::mesh_check::{self, NonManifoldPolicy};
 use shapeprint::html::shapes::{DisplayShape, ShapeFields, fields_of, sample_labels, thumbnail};
 use shapeprint::html::{Page, ShapeEntry, build as build_page};
 use shapeprint::io_util::write_atomic;
-use shapeprint::shape::{Shape, read_shape};
 use shapeprint::spectrum::{EigenOptions, smallest_eigenpairs};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -69,36 +67,8 @@ fn name_of(d: DescriptorArg) -> &'static str {
 }
 
 pub fn run(a: ViewArgs) -> Result<ExitCode> {
-    let mesh = match read_shape(&a.shape)? {
-        Shape::Mesh(m) => m,
-        Shape::Cloud(_) => bail!(
-            "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh",
-            a.shape.display(),
-            a.operator
-        ),
-    };
-    let op_params = OperatorParams {
-        kind: match a.operator {
-            OperatorArg::Lbo => OperatorKind::Lbo,
-            OperatorArg::Klbo => OperatorKind::Klbo,
-        },
-        unit_area: !a.no_unit_area,
-        klbo: match a.operator {
-            OperatorArg::Lbo => None,
-            OperatorArg::Klbo => Some(Default::default()),
-        },
-        ..OperatorParams::default()
-    };
-    let op = build(&mesh, &op_params)
-        .map_err(|e| anyhow::anyhow!("{}: building the operator: {e}", a.shape.display()))?;
+    let (mesh, op) = super::describe::mesh_operator(&a.shape, a.operator, !a.no_unit_area, a.k)?;
     let n = op.operator.mass.len();
-    if a.k < 2 || a.k > n {
-        bail!(
-            "--k {} is out of range: the operator of {} has {n} rows (expected 2..={n})",
-            a.k,
-            a.shape.display()
-        );
-    }
     // The operator's vertices: the cleaned mesh, scaled like the operator's.
     let clean = mesh_check::clean(&mesh, NonManifoldPolicy::Keep)
         .with_context(|| format!("{}: cleaning", a.shape.display()))?;
@@ -142,7 +112,7 @@ pub fn run(a: ViewArgs) -> Result<ExitCode> {
     let h = shapeprint::geometry::curvature::curvatures(&shown)
         .ok()
         .map(|c| c.mean());
-    let klbo_weight = (op_params.kind == OperatorKind::Klbo).then(|| {
+    let klbo_weight = (a.operator == OperatorArg::Klbo).then(|| {
         op.operator
             .mass
             .iter()

@@ -243,7 +243,7 @@ pub(crate) fn assign(
     let k = centres.nrows();
     let d = data.ncols();
     let c_norms = row_sq_norms(centres);
-    let parts: Vec<(Vec<usize>, Vec<f64>, Mat<f64>, Vec<f64>, f64)> = chunks(data.nrows())
+    let parts: Vec<Part> = chunks(data.nrows())
         .into_par_iter()
         .map(|(s, e)| {
             let x = data.subrows(s, e - s);
@@ -288,9 +288,17 @@ pub(crate) fn assign(
             (labels, dmin, sums, masses, inertia)
         })
         .collect();
+    merge(parts, data.nrows(), k, d)
+}
+
+/// One chunk's (labels, distances, sums, masses, inertia).
+type Part = (Vec<usize>, Vec<f64>, Mat<f64>, Vec<f64>, f64);
+
+/// Join the chunks' assignments in chunk order (thread-count independent sums).
+fn merge(parts: Vec<Part>, n: usize, k: usize, d: usize) -> Assignment {
     let mut out = Assignment {
-        labels: Vec::with_capacity(data.nrows()),
-        dists: Vec::with_capacity(data.nrows()),
+        labels: Vec::with_capacity(n),
+        dists: Vec::with_capacity(n),
         sums: Mat::zeros(k, d),
         masses: vec![0.0; k],
         inertia: 0.0,
@@ -350,7 +358,7 @@ pub(crate) fn assign_bounded(
         lower_parts.push(head);
         rest = tail;
     }
-    let parts: Vec<(Vec<usize>, Vec<f64>, Mat<f64>, Vec<f64>, f64)> = bounds
+    let parts: Vec<Part> = bounds
         .into_par_iter()
         .zip(lower_parts)
         .map(|((s, e), low)| {
@@ -424,23 +432,7 @@ pub(crate) fn assign_bounded(
             (labels, dist, sums, masses, inertia)
         })
         .collect();
-    let mut out = Assignment {
-        labels: Vec::with_capacity(data.nrows()),
-        dists: Vec::with_capacity(data.nrows()),
-        sums: Mat::zeros(k, d),
-        masses: vec![0.0; k],
-        inertia: 0.0,
-    };
-    for (l, dm, s, m, i) in parts {
-        out.labels.extend(l);
-        out.dists.extend(dm);
-        out.sums += s;
-        for (a, b) in out.masses.iter_mut().zip(m) {
-            *a += b;
-        }
-        out.inertia += i;
-    }
-    out
+    merge(parts, data.nrows(), k, d)
 }
 
 /// Index `i` with cumulative weight first exceeding `target` among `p` (p ≥ 0, Σp > 0).
