@@ -523,15 +523,11 @@ fn dists_to_many(data: MatRef<'_, f64>, points: &[Vec<f64>]) -> Vec<Vec<f64>> {
         })
         .collect();
     let mut out: Vec<Vec<f64>> = (0..t).map(|_| Vec::with_capacity(n)).collect();
-    let mut s = 0;
-    for (c, part) in chunks(n).iter().zip(&parts) {
-        let b = c.1 - c.0;
-        for (o, a) in out.iter_mut().zip(part.chunks_exact(b.max(1))) {
-            o.extend_from_slice(&a[..b]);
+    for (&(s, e), part) in chunks(n).iter().zip(&parts) {
+        for (o, a) in out.iter_mut().zip(part.chunks_exact(e - s)) {
+            o.extend_from_slice(a);
         }
-        s += b;
     }
-    debug_assert_eq!(s, n);
     out
 }
 
