@@ -19,9 +19,13 @@ use super::kmeans::{self, KMeansParams};
 use super::linalg::{chunks, weighted_mean_var};
 use super::{Dictionary, DictionaryError, check_data, invalid, mat_serde};
 use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatRef, Par};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// Exponents below this (relative to a row's largest log-density) give a responsibility of
+/// exactly 0: e^−40 ≈ 4.2e−18, so even K = 38 such terms change a row's sum by less than ε.
+const EXP_CUTOFF: f64 = -40.0;
 
 /// Which posterior q_tk an encoding uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -196,76 +200,99 @@ pub fn sufficient_statistics(
             }
         })
         .collect();
-    let parts: Vec<GmmStats> = chunks(x.nrows())
+    let bounds = chunks(x.nrows());
+    let rows = bounds.iter().map(|&(s, e)| e - s).max().unwrap_or(0);
+    // Per-task scratch for [x − shift | (x − shift)²] (rows × 2D) and the K × rows
+    // log-densities, reused across the chunks a task processes: allocating them per
+    // chunk (megabytes each) cost a page fault per 4 KiB every EM iteration.
+    let parts: Vec<GmmStats> = bounds
         .into_par_iter()
-        .map(|(s, e)| {
-            let b = e - s;
-            // [x − shift | (x − shift)²], b × 2D.
-            let xx = Mat::from_fn(b, 2 * d, |i, j| {
-                if j < d {
-                    x[(s + i, j)] - shift[j]
-                } else {
-                    let t = x[(s + i, j - d)] - shift[j - d];
-                    t * t
+        .map_init(
+            || (vec![0.0; rows * 2 * d], vec![0.0; k * rows]),
+            |(xx_buf, l_buf), (s, e)| {
+                let b = e - s;
+                let xx_buf = &mut xx_buf[..b * 2 * d];
+                let (lin, sq) = xx_buf.split_at_mut(b * d);
+                for j in 0..d {
+                    let sh = shift[j];
+                    let dst = &mut lin[j * b..(j + 1) * b];
+                    let src = x.col(j).subrows(s, b);
+                    match src.try_as_col_major() {
+                        Some(c) => {
+                            for (o, &v) in dst.iter_mut().zip(c.as_slice()) {
+                                *o = v - sh;
+                            }
+                        }
+                        None => {
+                            for (i, o) in dst.iter_mut().enumerate() {
+                                *o = src[i] - sh;
+                            }
+                        }
+                    }
+                    for (o, &t) in sq[j * b..(j + 1) * b].iter_mut().zip(dst.iter()) {
+                        *o = t * t;
+                    }
                 }
-            });
-            let mut l = Mat::<f64>::zeros(k, b);
-            matmul(
-                l.as_mut(),
-                Accum::Replace,
-                coef.as_ref(),
-                xx.transpose(),
-                1.0,
-                Par::Seq,
-            );
-            let mut s0 = vec![0.0; k];
-            let mut ll = 0.0;
-            let mut mass = 0.0;
-            for i in 0..b {
-                let wi = w.map_or(1.0, |w| w[s + i]);
-                let mut col = l.col_mut(i);
-                let mut mx = f64::NEG_INFINITY;
-                for a in 0..k {
-                    col[a] += c[a];
-                    mx = mx.max(col[a]);
+                let xx = MatRef::from_column_major_slice(&xx_buf[..], b, 2 * d);
+                let l_buf = &mut l_buf[..k * b];
+                matmul(
+                    MatMut::from_column_major_slice_mut(&mut l_buf[..], k, b),
+                    Accum::Replace,
+                    coef.as_ref(),
+                    xx.transpose(),
+                    1.0,
+                    Par::Seq,
+                );
+                let mut s0 = vec![0.0; k];
+                let mut ll = 0.0;
+                let mut mass = 0.0;
+                for (i, col) in l_buf.chunks_exact_mut(k).enumerate() {
+                    let wi = w.map_or(1.0, |w| w[s + i]);
+                    let mut mx = f64::NEG_INFINITY;
+                    for (v, &ca) in col.iter_mut().zip(&c) {
+                        *v += ca;
+                        mx = mx.max(*v);
+                    }
+                    let mut sum = 0.0;
+                    for v in col.iter_mut() {
+                        // A term below e^−40 ≈ 4e−18 of the largest (which is 1) cannot
+                        // change the sum of at most a few hundred terms beyond round-off
+                        // (K·e^−40 < ε), so it is taken as 0 without an exponential:
+                        // libm's exp on such arguments was ~40 % of an EM iteration on
+                        // real descriptors, its underflow path below −708 far more.
+                        let t = *v - mx;
+                        let q = if t < EXP_CUTOFF { 0.0 } else { t.exp() };
+                        *v = q;
+                        sum += q;
+                    }
+                    ll += wi * (mx + sum.ln());
+                    mass += wi;
+                    let scale = wi / sum;
+                    for (v, s0a) in col.iter_mut().zip(s0.iter_mut()) {
+                        *v *= scale;
+                        *s0a += *v;
+                    }
                 }
-                let mut sum = 0.0;
-                for a in 0..k {
-                    // Below −700 the exponential is subnormal or zero: libm's slow
-                    // underflow path dominated EM on high-dimensional descriptors, and
-                    // such a term cannot change a sum whose largest term is 1.
-                    let t = col[a] - mx;
-                    let v = if t < -700.0 { 0.0 } else { t.exp() };
-                    col[a] = v;
-                    sum += v;
+                let mut s12 = Mat::<f64>::zeros(k, 2 * d);
+                matmul(
+                    s12.as_mut(),
+                    Accum::Replace,
+                    MatRef::from_column_major_slice(&l_buf[..], k, b),
+                    xx,
+                    1.0,
+                    Par::Seq,
+                );
+                let s1 = s12.subcols(0, d).to_owned();
+                let s2 = s12.subcols(d, d).to_owned();
+                GmmStats {
+                    mass,
+                    log_likelihood: ll,
+                    s0,
+                    s1,
+                    s2,
                 }
-                ll += wi * (mx + sum.ln());
-                mass += wi;
-                let scale = wi / sum;
-                for a in 0..k {
-                    col[a] *= scale;
-                    s0[a] += col[a];
-                }
-            }
-            let mut s12 = Mat::<f64>::zeros(k, 2 * d);
-            matmul(
-                s12.as_mut(),
-                Accum::Replace,
-                l.as_ref(),
-                xx.as_ref(),
-                1.0,
-                Par::Seq,
-            );
-            let s1 = s12.subcols(0, d).to_owned();
-            let s2 = s12.subcols(d, d).to_owned();
-            GmmStats {
-                mass,
-                log_likelihood: ll,
-                s0,
-                s1,
-                s2,
-            }
-        })
+            },
+        )
         .collect();
     let mut out = GmmStats {
         mass: 0.0,

@@ -8,7 +8,7 @@
 //! its current centre (largest weighted squared distance; ties to the lowest index), one
 //! distinct point per empty cluster.
 
-use super::linalg::{CHUNK, chunks, row_sq_norms, sq_dists_t, weighted_mean_var};
+use super::linalg::{CHUNK, chunks, col_rows, row_sq_norms, sq_dists_t, weighted_mean_var};
 use super::{Dictionary, DictionaryError, check_data, invalid, mat_serde};
 use crate::rng::Rng;
 use faer::{Mat, MatRef};
@@ -265,30 +265,32 @@ pub(crate) fn assign(
                 masses[best] += w[s + i];
                 inertia += w[s + i] * col[best];
             }
-            // Σ w_i x_i per cluster, column by column (a one-hot GEMM would cost as
-            // much as the distances).
-            let mut sums = Mat::<f64>::zeros(k, d);
-            let ws = &w[s..e];
-            for j in 0..d {
-                let xc = x.col(j);
-                let mut sc = sums.col_mut(j);
-                match xc.try_as_col_major() {
-                    Some(c) => {
-                        for ((&l, &wi), &v) in labels.iter().zip(ws).zip(c.as_slice()) {
-                            sc[l] += wi * v;
-                        }
-                    }
-                    None => {
-                        for (i, (&l, &wi)) in labels.iter().zip(ws).enumerate() {
-                            sc[l] += wi * xc[i];
-                        }
-                    }
-                }
-            }
+            let sums = cluster_sums(data, s, &labels, &w[s..e], k, &mut Vec::new());
             (labels, dmin, sums, masses, inertia)
         })
         .collect();
     merge(parts, data.nrows(), k, d)
+}
+
+/// Σ w_i x_i per cluster (k × D) over the rows `s..s + labels.len()`, column by column
+/// (a one-hot GEMM would cost as much as the distances).
+fn cluster_sums(
+    data: MatRef<'_, f64>,
+    s: usize,
+    labels: &[usize],
+    ws: &[f64],
+    k: usize,
+    tmp: &mut Vec<f64>,
+) -> Mat<f64> {
+    let d = data.ncols();
+    let mut sums = vec![0.0; k * d];
+    for (j, sc) in sums.chunks_exact_mut(k).enumerate() {
+        let xs = col_rows(data, j, s, labels.len(), tmp);
+        for ((&l, &wi), &v) in labels.iter().zip(ws).zip(xs) {
+            sc[l] += wi * v;
+        }
+    }
+    MatRef::from_column_major_slice(&sums, k, d).to_owned()
 }
 
 /// One chunk's (labels, distances, sums, masses, inertia).
@@ -363,17 +365,17 @@ pub(crate) fn assign_bounded(
         .zip(lower_parts)
         .map(|((s, e), low)| {
             let b = e - s;
-            let x = data.subrows(s, b);
+            let mut tmp = Vec::new();
             let mut labels: Vec<usize> = prev[s..e].to_vec();
             // Exact squared distance of each point to its previous centre.
             let mut dist = vec![0.0; b];
             if labels.iter().any(|&l| l < k) {
                 for j in 0..d {
-                    let xc = x.col(j);
+                    let xs = col_rows(data, j, s, b, &mut tmp);
                     let cj = centres.col(j);
-                    for (i, (o, &l)) in dist.iter_mut().zip(&labels).enumerate() {
+                    for ((o, &l), &v) in dist.iter_mut().zip(&labels).zip(xs) {
                         if l < k {
-                            let t = xc[i] - cj[l];
+                            let t = v - cj[l];
                             *o += t * t;
                         }
                     }
@@ -390,9 +392,18 @@ pub(crate) fn assign_bounded(
                 })
                 .collect();
             if !full.is_empty() {
-                let g = Mat::from_fn(full.len(), d, |r, j| x[(full[r], j)]);
+                // The rows to assign in full, gathered column by column.
+                let r = full.len();
+                let mut g_buf = vec![0.0; r * d];
+                for (j, gc) in g_buf.chunks_exact_mut(r).enumerate() {
+                    let xs = col_rows(data, j, s, b, &mut tmp);
+                    for (o, &i) in gc.iter_mut().zip(&full) {
+                        *o = xs[i];
+                    }
+                }
+                let g = MatRef::from_column_major_slice(&g_buf, r, d);
                 let gn: Vec<f64> = full.iter().map(|&i| norms[s + i]).collect();
-                let dd = sq_dists_t(centres, &c_norms, g.as_ref(), &gn);
+                let dd = sq_dists_t(centres, &c_norms, g, &gn);
                 for (r, &i) in full.iter().enumerate() {
                     let col = dd.col(r);
                     let mut best = 0;
@@ -420,15 +431,7 @@ pub(crate) fn assign_bounded(
                 masses[labels[i]] += w[s + i];
                 inertia += w[s + i] * dist[i];
             }
-            let mut sums = Mat::<f64>::zeros(k, d);
-            let ws = &w[s..e];
-            for j in 0..d {
-                let xc = x.col(j);
-                let mut sc = sums.col_mut(j);
-                for (i, (&l, &wi)) in labels.iter().zip(ws).enumerate() {
-                    sc[l] += wi * xc[i];
-                }
-            }
+            let sums = cluster_sums(data, s, &labels, &w[s..e], k, &mut tmp);
             (labels, dist, sums, masses, inertia)
         })
         .collect();
@@ -454,81 +457,145 @@ fn sample_index(p: &[f64], target: f64) -> usize {
 /// Row width from which k-means++ computes candidate distances by GEMM.
 const WIDE_ROWS: usize = 512;
 
-/// Squared distances of every row of the data to each candidate (rows of `c`), in
-/// fixed row chunks (parallel, thread-count independent).
+/// Squared distances of every row to each of `t` candidates, chunk-major: the rows
+/// `s..e` of chunk `(s, e)` (from `chunks(n)`) occupy `out[s·t .. e·t]`, as `t` runs of
+/// `e − s` distances, one run per candidate. Consumers reduce chunk by chunk, so this
+/// layout needs no transposition and the buffer is reused across k-means++ steps.
+struct CandidateDists {
+    t: usize,
+    out: Vec<f64>,
+}
+
+impl CandidateDists {
+    /// Distances of chunk `(s, e)` to candidate `c`.
+    fn run(&self, (s, e): (usize, usize), c: usize) -> &[f64] {
+        let b = e - s;
+        &self.out[s * self.t + c * b..s * self.t + (c + 1) * b]
+    }
+}
+
+/// The chunk blocks of a chunk-major buffer of `t` values per row, as mutable slices.
+fn chunk_blocks<'a>(out: &'a mut [f64], bounds: &[(usize, usize)], t: usize) -> Vec<&'a mut [f64]> {
+    let mut blocks = Vec::with_capacity(bounds.len());
+    let mut rest = out;
+    for &(s, e) in bounds {
+        let (head, tail) = rest.split_at_mut((e - s) * t);
+        blocks.push(head);
+        rest = tail;
+    }
+    blocks
+}
+
+/// Squared distances of every row of the data to each candidate (rows of `c`) by GEMM
+/// (‖x‖² + ‖c‖² − 2 x·c), into `dists` (chunk-major).
 fn candidate_dists(
     c: MatRef<'_, f64>,
     c_norms: &[f64],
     data: MatRef<'_, f64>,
     norms: &[f64],
-) -> Vec<Vec<f64>> {
-    let parts: Vec<Mat<f64>> = chunks(data.nrows())
+    bounds: &[(usize, usize)],
+    dists: &mut CandidateDists,
+) {
+    let t = c.nrows();
+    dists.t = t;
+    dists.out.resize(data.nrows() * t, 0.0);
+    chunk_blocks(&mut dists.out, bounds, t)
         .into_par_iter()
-        .map(|(s, e)| sq_dists_t(c, c_norms, data.subrows(s, e - s), &norms[s..e]))
-        .collect();
-    (0..c.nrows())
-        .map(|t| {
-            parts
-                .iter()
-                .flat_map(|p| (0..p.ncols()).map(move |i| p[(t, i)]))
-                .collect()
-        })
-        .collect()
-}
-
-/// Squared distance of every row to row `c` of the data.
-fn dists_to(data: MatRef<'_, f64>, point: &[f64]) -> Vec<f64> {
-    dists_to_many(data, &[point.to_vec()])
-        .pop()
-        .unwrap_or_default()
-}
-
-/// Squared distances of every row to each of `points`, in one pass over the data: each
-/// row chunk's columns are read once for all points (a pass per point made k-means++
-/// memory-bound). Per entry the sum runs over the columns in order, as a loop per
-/// point would.
-fn dists_to_many(data: MatRef<'_, f64>, points: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    let n = data.nrows();
-    let t = points.len();
-    let parts: Vec<Vec<f64>> = chunks(n)
-        .into_par_iter()
-        .map(|(s, e)| {
+        .zip(bounds)
+        .for_each(|(blk, &(s, e))| {
             let b = e - s;
-            let mut acc = vec![0.0; t * b];
-            for j in 0..data.ncols() {
-                let colref = data.col(j).subrows(s, b);
-                match colref.try_as_col_major() {
-                    Some(c) => {
-                        let col = c.as_slice();
-                        for (p, a) in points.iter().zip(acc.chunks_exact_mut(b)) {
-                            let pj = p[j];
-                            for (o, &x) in a.iter_mut().zip(col) {
-                                let d = x - pj;
-                                *o += d * d;
-                            }
-                        }
-                    }
-                    None => {
-                        for (p, a) in points.iter().zip(acc.chunks_exact_mut(b)) {
-                            let pj = p[j];
-                            for (i, o) in a.iter_mut().enumerate() {
-                                let d = colref[i] - pj;
-                                *o += d * d;
-                            }
-                        }
-                    }
+            let g = sq_dists_t(c, c_norms, data.subrows(s, b), &norms[s..e]);
+            for (ci, run) in blk.chunks_exact_mut(b).enumerate() {
+                for (i, o) in run.iter_mut().enumerate() {
+                    *o = g[(ci, i)];
                 }
             }
-            acc
-        })
-        .collect();
-    let mut out: Vec<Vec<f64>> = (0..t).map(|_| Vec::with_capacity(n)).collect();
-    for (&(s, e), part) in chunks(n).iter().zip(&parts) {
-        for (o, a) in out.iter_mut().zip(part.chunks_exact(e - s)) {
-            o.extend_from_slice(a);
+        });
+}
+
+/// Squared distance of every row to `point`.
+fn dists_to(data: MatRef<'_, f64>, point: &[f64]) -> Vec<f64> {
+    let bounds = chunks(data.nrows());
+    let mut dists = CandidateDists { t: 1, out: vec![] };
+    dists_to_many(
+        data,
+        std::slice::from_ref(&point.to_vec()),
+        &bounds,
+        &mut dists,
+    );
+    // One candidate: the chunk-major layout is the row order.
+    dists.out
+}
+
+/// Squared distances of every row to each of `points` into `dists` (chunk-major), in one
+/// pass over the data: each row chunk's columns are read once for all points (a pass per
+/// point made k-means++ memory-bound). Per entry the sum runs over the columns in
+/// order, as a loop per point would, so the vectorised kernels (no fused multiply-add)
+/// give the same bits as the scalar one.
+fn dists_to_many(
+    data: MatRef<'_, f64>,
+    points: &[Vec<f64>],
+    bounds: &[(usize, usize)],
+    dists: &mut CandidateDists,
+) {
+    let t = points.len();
+    dists.t = t;
+    dists.out.clear();
+    dists.out.resize(data.nrows() * t, 0.0);
+    chunk_blocks(&mut dists.out, bounds, t)
+        .into_par_iter()
+        .zip(bounds)
+        .for_each(|(acc, &(s, e))| {
+            let b = e - s;
+            let mut tmp = Vec::new();
+            for j in 0..data.ncols() {
+                let col = col_rows(data, j, s, b, &mut tmp);
+                accumulate_sq_diffs(acc, col, points, j);
+            }
+        });
+}
+
+/// acc[c·b + i] += (col[i] − points[c][j])² for every candidate c: the inner loop of
+/// `dists_to_many`, compiled for AVX-512 or AVX2 when the CPU has it (4–8 lanes instead
+/// of SSE2's 2; the operations and their order per entry are the same).
+fn accumulate_sq_diffs(acc: &mut [f64], col: &[f64], points: &[Vec<f64>], j: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked above).
+            unsafe { accumulate_avx512(acc, col, points, j) };
+            return;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            unsafe { accumulate_avx2(acc, col, points, j) };
+            return;
         }
     }
-    out
+    accumulate_generic(acc, col, points, j);
+}
+
+#[inline(always)]
+fn accumulate_generic(acc: &mut [f64], col: &[f64], points: &[Vec<f64>], j: usize) {
+    for (p, a) in points.iter().zip(acc.chunks_exact_mut(col.len())) {
+        let pj = p[j];
+        for (o, &x) in a.iter_mut().zip(col) {
+            let d = x - pj;
+            *o += d * d;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn accumulate_avx512(acc: &mut [f64], col: &[f64], points: &[Vec<f64>], j: usize) {
+    accumulate_generic(acc, col, points, j)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn accumulate_avx2(acc: &mut [f64], col: &[f64], points: &[Vec<f64>], j: usize) {
+    accumulate_generic(acc, col, points, j)
 }
 
 /// Greedy weighted k-means++ seeding.
@@ -551,54 +618,78 @@ fn plus_plus(
     for j in 0..d {
         centres[(0, j)] = data[(first, j)];
     }
+    let bounds = chunks(n);
     let mut closest = dists_to(data, &row(first));
+    let mut dists = CandidateDists { t: 0, out: vec![] };
+    let mut pot = vec![0.0; n];
     for c in 1..k {
-        let pot: Vec<f64> = (0..n).map(|i| w[i] * closest[i]).collect();
+        for ((p, &wi), &cl) in pot.iter_mut().zip(w).zip(&closest) {
+            *p = wi * cl;
+        }
         let total = chunked_sum(&pot);
-        let mut best: Option<(f64, usize, Vec<f64>)> = None;
+        let mut best: Option<(f64, usize, usize)> = None;
         if total > 0.0 {
-            // The candidates are drawn from the same potential, so all at once; their
-            // squared distances to every point by one GEMM (‖x‖² + ‖c‖² − 2 x·c).
+            // The candidates are drawn from the same potential, so all at once.
             let cands: Vec<usize> = (0..trials)
                 .map(|_| sample_index(&pot, rng.uniform() * total))
                 .collect();
             // Wide rows (signatures): one GEMM for all candidates. Narrow rows
             // (descriptors): GEMMs of a few candidates × ~100 columns are all overhead,
             // and the direct loop over columns is faster.
-            let dist: Vec<Vec<f64>> = if d >= WIDE_ROWS {
+            if d >= WIDE_ROWS {
                 let cmat = Mat::from_fn(cands.len(), d, |t, j| data[(cands[t], j)]);
                 let cn: Vec<f64> = cands.iter().map(|&i| norms[i]).collect();
-                candidate_dists(cmat.as_ref(), &cn, data, norms)
+                candidate_dists(cmat.as_ref(), &cn, data, norms, &bounds, &mut dists);
             } else {
                 let pts: Vec<Vec<f64>> = cands.iter().map(|&i| row(i)).collect();
-                dists_to_many(data, &pts)
-            };
+                dists_to_many(data, &pts, &bounds, &mut dists);
+            }
+            // Each candidate's potential Σ w_i min(closest_i, d_i), per chunk in
+            // parallel, then over the chunks in order.
+            let parts: Vec<Vec<f64>> = bounds
+                .par_iter()
+                .map(|&(s, e)| {
+                    (0..cands.len())
+                        .map(|t| {
+                            dists
+                                .run((s, e), t)
+                                .iter()
+                                .zip(&closest[s..e])
+                                .zip(&w[s..e])
+                                .map(|((&dc, &cl), &wi)| wi * cl.min(dc))
+                                .sum::<f64>()
+                        })
+                        .collect()
+                })
+                .collect();
             for (t, &cand) in cands.iter().enumerate() {
-                let dc = &dist[t];
-                let newc: Vec<f64> = closest.iter().zip(dc).map(|(a, b)| a.min(*b)).collect();
-                let p: Vec<f64> = (0..n).map(|i| w[i] * newc[i]).collect();
-                let pot_c = chunked_sum(&p);
+                let pot_c: f64 = parts.iter().map(|p| p[t]).sum();
                 if best.as_ref().is_none_or(|(bp, _, _)| pot_c < *bp) {
-                    best = Some((pot_c, cand, newc));
+                    best = Some((pot_c, t, cand));
                 }
             }
         }
-        let (cand, newc) = match best {
-            Some((_, cand, newc)) => (cand, newc),
+        let cand = match best {
+            Some((_, t, cand)) => {
+                for &(s, e) in &bounds {
+                    for (cl, &dc) in closest[s..e].iter_mut().zip(dists.run((s, e), t)) {
+                        *cl = cl.min(dc);
+                    }
+                }
+                cand
+            }
             None => {
                 // Every positive-weight point coincides with a centre: take the next
                 // not-yet-chosen positive-weight point (duplicates of a centre).
-                let cand = (0..n)
+                (0..n)
                     .find(|i| w[*i] > 0.0 && !chosen.contains(i))
-                    .unwrap_or(first);
-                (cand, closest.clone())
+                    .unwrap_or(first)
             }
         };
         chosen.push(cand);
         for j in 0..d {
             centres[(c, j)] = data[(cand, j)];
         }
-        closest = newc;
     }
     centres
 }

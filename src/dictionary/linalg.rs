@@ -82,3 +82,23 @@ pub(crate) fn weighted_mean_var(x: MatRef<'_, f64>, w: &[f64], total: f64) -> (V
     }
     (mean, var)
 }
+
+/// Rows `s..s + b` of column `j` of `x` as a slice: borrowed when the column is
+/// contiguous (every `Mat` and its row ranges), else copied into `tmp`.
+pub(crate) fn col_rows<'a>(
+    x: MatRef<'a, f64>,
+    j: usize,
+    s: usize,
+    b: usize,
+    tmp: &'a mut Vec<f64>,
+) -> &'a [f64] {
+    let c = x.col(j).subrows(s, b);
+    match c.try_as_col_major() {
+        Some(c) => c.as_slice(),
+        None => {
+            tmp.clear();
+            tmp.extend((0..b).map(|i| c[i]));
+            tmp
+        }
+    }
+}
