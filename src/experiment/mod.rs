@@ -7,12 +7,14 @@
 //! - [`pipelines`]: the stage lists (one registration line per stage).
 //! - [`plan`]: the graph, its keys and the miss reasons.
 //! - [`cache`]: the content-addressed store.
-//! - [`exec`]: the executor; [`report`]: the report folder and manifest.
+//! - [`exec`]: the executor; [`report`]: the report folder and manifest; [`control`]:
+//!   the shuffled-class-label control of a report.
 //!
 //! User documentation: `docs/experiments.md`.
 
 pub mod builtin;
 pub mod cache;
+pub mod control;
 pub mod exec;
 pub mod pipelines;
 pub mod plan;

@@ -261,6 +261,63 @@ pub fn write(
         }
     }
 
+    // The shuffled-label control (`[dataset] control`): its own files and a section of
+    // summary.md, never rows of scores.csv or of a compare table.
+    let mut control_md = String::new();
+    let mut control_notes: Vec<Option<String>> = vec![None; plan.datasets.len()];
+    for (di, ds) in plan.datasets.iter().enumerate() {
+        let Some(spec) = exp.datasets.get(di).and_then(|d| d.control.as_ref()) else {
+            continue;
+        };
+        let Some(c) = control_of(exp, plan, memo, di, &spec.shuffled_labels) else {
+            continue;
+        };
+        let axis_names: Vec<String> = exp
+            .axes
+            .iter()
+            .filter(|a| a.as_str() != "dataset")
+            .cloned()
+            .collect();
+        let axes = |ci: usize| -> Vec<(String, String)> {
+            axis_names
+                .iter()
+                .map(|k| {
+                    let v = exp.cells[ci]
+                        .axis_values
+                        .iter()
+                        .find(|(n, _)| n == k)
+                        .map(|(_, v)| scalar(v))
+                        .unwrap_or_default();
+                    (k.clone(), v)
+                })
+                .collect()
+        };
+        let section = c.markdown(&ds.name, &spec.shuffled_labels, &axis_names, &|ci| {
+            axes(ci).into_iter().map(|(_, v)| v).collect()
+        });
+        let folder = if plan.datasets.len() > 1 {
+            format!("{}/", ds.name)
+        } else {
+            String::new()
+        };
+        let csv_name = format!("{folder}control.csv");
+        let t = table_of(&c.csv_rows(&ds.name, &axes));
+        put(
+            Path::new(&csv_name),
+            &csv_bytes(&t).map_err(|e| PathError::new(out.join(&csv_name), e))?,
+        )?;
+        put(
+            Path::new(&format!("{folder}control.md")),
+            format!("# {} — control\n\n{section}", exp.name).as_bytes(),
+        )?;
+        control_md.push('\n');
+        control_md.push_str(&section);
+        control_notes[di] = Some(format!(
+            "Control with shuffled class labels (control.md, control.csv; not in the table above): {}",
+            c.verdict()
+        ));
+    }
+
     let scores = table_with_last(&rows, &result_names);
     put(
         Path::new("scores.csv"),
@@ -327,6 +384,7 @@ pub fn write(
             .collect();
         md.push_str(&format!("| {} |\n", cells.join(" | ")));
     }
+    md.push_str(&control_md);
     if !outcome.failures.is_empty() {
         md.push_str(&format!(
             "\n{} failure(s); see failures.csv. Cells with a failed input have no row.\n",
@@ -500,11 +558,12 @@ pub fn write(
         "cache": opts.cache_dir.display().to_string(),
         "jobs": opts.jobs,
         "axes": exp.axes,
-        "datasets": plan.datasets.iter().map(|d| serde_json::json!({
+        "datasets": plan.datasets.iter().enumerate().map(|(i, d)| serde_json::json!({
             "name": d.name, "folder": d.root.display().to_string(), "items": d.items.len(),
             "key": d.key,
             "classes": d.classes.as_ref().map(|p| p.display().to_string()),
             "poses": d.poses.as_ref().map(|p| p.display().to_string()),
+            "control": exp.datasets.get(i).and_then(|s| s.control.as_ref()),
         })).collect::<Vec<_>>(),
         "cells": cell_json,
         "stages": outcome.stats,
@@ -516,7 +575,16 @@ pub fn write(
     let bytes = serde_json::to_vec_pretty(&manifest).unwrap_or_default();
     put(Path::new("manifest.json"), &bytes)?;
     // The HTML pages last: they link every other file.
-    let (pages, extra_md) = write_html(exp, plan, memo, opts, &scores, out, &written);
+    let (pages, extra_md) = write_html(
+        exp,
+        plan,
+        memo,
+        opts,
+        &scores,
+        out,
+        &written,
+        &control_notes,
+    );
     if !extra_md.is_empty() {
         md.push_str(&extra_md);
         io_util::write_atomic(&out.join("summary.md"), md.as_bytes())?;
@@ -530,6 +598,40 @@ pub fn write(
         written.push(p);
     }
     Ok(written)
+}
+
+/// The shuffled-label control of dataset `di`: every cell's matrix (the score stage's
+/// values) against each seed's permutation of the labels.
+fn control_of(
+    exp: &Experiment,
+    plan: &Plan,
+    memo: &HashMap<usize, Value>,
+    di: usize,
+    seeds: &[u64],
+) -> Option<super::control::Control> {
+    use super::retrieval::score::{ScoreValue, ground_truth};
+    use crate::eval::significance::SignificanceConfig;
+    let score_s = exp.pipeline.stage_index("score")?;
+    let cells: Vec<(usize, &ScoreValue)> = (0..exp.cells.len())
+        .filter(|&ci| exp.cells[ci].dataset == di)
+        .filter_map(|ci| {
+            let id = plan.cell_nodes[ci][score_s].first()?;
+            Some((ci, memo.get(id)?.downcast_ref::<ScoreValue>()?))
+        })
+        .collect();
+    let (_, first) = cells.first()?;
+    let (a, _) = ground_truth(&plan.datasets[di]).ok()?;
+    let c = first.config;
+    let cfg = SignificanceConfig {
+        resamples: c[0] as usize,
+        flips: c[1] as usize,
+        seed: c[2] as u64,
+        level: c[3],
+        alpha: c[4],
+    };
+    let matrices: Vec<(usize, &crate::eval::matrix::Dissimilarity)> =
+        cells.iter().map(|(ci, v)| (*ci, &v.matrix)).collect();
+    Some(super::control::run_control(&matrices, &a, seeds, &cfg))
 }
 
 // ---- index.html ------------------------------------------------------------------------
@@ -918,6 +1020,7 @@ fn dataset_page(
 /// several) and, with several datasets, a top-level `index.html` linking to them; the
 /// thumbnails as `thumbnails/<stem>.png`. Also the "worst queries" section for
 /// summary.md (with those thumbnails).
+#[allow(clippy::too_many_arguments)]
 fn write_html(
     exp: &Experiment,
     plan: &Plan,
@@ -926,6 +1029,7 @@ fn write_html(
     scores: &Table,
     out: &Path,
     written: &[PathBuf],
+    control_notes: &[Option<String>],
 ) -> (Vec<(PathBuf, Vec<u8>)>, String) {
     let files: Vec<String> = written
         .iter()
@@ -935,7 +1039,10 @@ fn write_html(
     let mut pages = Vec::new();
     let mut md = String::new();
     for di in 0..plan.datasets.len() {
-        let page = dataset_page(exp, plan, memo, opts, scores, di, &files, out);
+        let mut page = dataset_page(exp, plan, memo, opts, scores, di, &files, out);
+        if let Some(Some(note)) = control_notes.get(di) {
+            page.notes.push(note.clone());
+        }
         let folder = if plan.datasets.len() > 1 {
             PathBuf::from(&plan.datasets[di].name)
         } else {

@@ -96,6 +96,20 @@ pub struct DatasetSpec {
     pub limit: Option<usize>,
     /// Whether the folder exists.
     pub present: bool,
+    /// `control`: the shuffled-class-label control of the report (none when absent).
+    pub control: Option<ControlSpec>,
+}
+
+/// `[dataset] control = { shuffled_labels = [0, 1] }`: besides the real scores, the
+/// report re-scores every cell's dissimilarity matrix of this dataset against the class
+/// labels permuted uniformly at random over the shapes (class sizes kept), once per
+/// seed, beside the exact chance levels (`eval::chance`). It enters no cache key: the
+/// control only re-scores matrices the run has anyway.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSpec {
+    /// Seeds of the label permutations (`Rng::seed_from(seed)`): one row set each.
+    pub shuffled_labels: Vec<u64>,
 }
 
 /// One cell of the expanded grid.
@@ -146,6 +160,7 @@ struct DatasetSection {
     classes: Option<String>,
     poses: Option<String>,
     limit: Option<usize>,
+    control: Option<ControlSpec>,
 }
 
 /// A validated experiment.
@@ -735,6 +750,44 @@ fn parse_all(
                 "expected a positive number of items",
             );
         }
+        if let Some(c) = &spec.control {
+            let key = format!("{prefix}.control");
+            if pipeline.stage_index("score").is_none() {
+                cx.key_error(
+                    span_of("control"),
+                    &key,
+                    format!(
+                        "the `{}` pipeline computes no retrieval scores: a shuffled-label control needs the `retrieval` pipeline",
+                        pipeline.name
+                    ),
+                );
+            } else if c.shuffled_labels.is_empty() {
+                cx.key_error(
+                    span_of("control"),
+                    &format!("{key}.shuffled_labels"),
+                    "expected at least one seed (a list of non-negative integers)",
+                );
+            } else if let Some((i, x)) = c
+                .shuffled_labels
+                .iter()
+                .enumerate()
+                .find(|(i, x)| c.shuffled_labels[..*i].contains(x))
+            {
+                cx.key_error(
+                    span_of("control"),
+                    &format!("{key}.shuffled_labels[{i}]"),
+                    format!("seed {x} is listed twice, expected distinct seeds"),
+                );
+            } else if spec.builtin.is_none() && spec.classes.is_none() {
+                cx.key_error(
+                    span_of("control"),
+                    &key,
+                    format!(
+                        "a shuffled-label control permutes the class labels: expected `{prefix}.classes` (a PSB .cla file)"
+                    ),
+                );
+            }
+        }
         if datasets.iter().any(|d: &DatasetSpec| d.name == name) {
             cx.key_error(
                 raw.span(),
@@ -751,6 +804,7 @@ fn parse_all(
             poses,
             limit: spec.limit,
             present,
+            control: spec.control.clone(),
         });
         ds_tables.push((stage_t, ov, raw.span()));
     }
