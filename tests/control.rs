@@ -84,7 +84,7 @@ fn control_rescores_cached_matrices_and_sits_beside_chance() {
     }
     assert_eq!(
         manifest["datasets"][0]["control"],
-        serde_json::json!({ "shuffled_labels": [0, 1] })
+        serde_json::json!({ "shuffled_labels": [0, 1], "permutations": 200 })
     );
 
     // (a) The real rows are byte-identical.
@@ -171,6 +171,16 @@ fn control_rescores_cached_matrices_and_sits_beside_chance() {
             let lo: f64 = r[col(&format!("{name}_lo"))].parse().unwrap();
             let hi: f64 = r[col(&format!("{name}_hi"))].parse().unwrap();
             assert!(lo <= want[s] + 1e-4 && want[s] <= hi + 1e-4, "{name} {r:?}");
+            // z = (score − chance) / sd over the reference permutations.
+            let sd: f64 = r[col(&format!("{name}_perm_sd"))].parse().unwrap();
+            let z: f64 = r[col(&format!("{name}_z"))].parse().unwrap();
+            if (want[s] - chance[s]).abs() > 1e-9 {
+                assert!(sd > 0.0, "{name} {r:?}");
+                assert!(
+                    (z - (want[s] - chance[s]) / sd).abs() < 0.01 + 1e-3 / sd,
+                    "{name} {r:?}"
+                );
+            }
         }
     }
     let control_md = std::fs::read_to_string(p("control", "control.md")).unwrap();
@@ -227,6 +237,11 @@ fn control_errors_name_the_key() {
     );
     let e = errors(dir, &exp("{ shuffled_labels = [-1] }"));
     assert!(e.contains("dataset.control"), "{e}");
+    let e = errors(dir, &exp("{ shuffled_labels = [0], permutations = 1 }"));
+    assert!(
+        e.contains("dataset.control.permutations: got 1, expected at least 2"),
+        "{e}"
+    );
     let e = errors(dir, &exp("true"));
     assert!(e.contains("dataset.control"), "{e}");
     // A folder dataset without a class file.

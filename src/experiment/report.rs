@@ -269,7 +269,7 @@ pub fn write(
         let Some(spec) = exp.datasets.get(di).and_then(|d| d.control.as_ref()) else {
             continue;
         };
-        let Some(c) = control_of(exp, plan, memo, di, &spec.shuffled_labels) else {
+        let Some(c) = control_of(exp, plan, memo, di, spec) else {
             continue;
         };
         let axis_names: Vec<String> = exp
@@ -607,7 +607,7 @@ fn control_of(
     plan: &Plan,
     memo: &HashMap<usize, Value>,
     di: usize,
-    seeds: &[u64],
+    spec: &super::schema::ControlSpec,
 ) -> Option<super::control::Control> {
     use super::retrieval::score::{ScoreValue, ground_truth};
     use crate::eval::significance::SignificanceConfig;
@@ -631,7 +631,13 @@ fn control_of(
     };
     let matrices: Vec<(usize, &crate::eval::matrix::Dissimilarity)> =
         cells.iter().map(|(ci, v)| (*ci, &v.matrix)).collect();
-    Some(super::control::run_control(&matrices, &a, seeds, &cfg))
+    Some(super::control::run_control(
+        &matrices,
+        &a,
+        &spec.shuffled_labels,
+        spec.permutations,
+        &cfg,
+    ))
 }
 
 // ---- index.html ------------------------------------------------------------------------

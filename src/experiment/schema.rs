@@ -110,6 +110,14 @@ pub struct DatasetSpec {
 pub struct ControlSpec {
     /// Seeds of the label permutations (`Rng::seed_from(seed)`): one row set each.
     pub shuffled_labels: Vec<u64>,
+    /// Further random permutations per cell whose scores give the standard deviation of
+    /// a shuffled score (ours, not from the thesis: 200).
+    #[serde(default = "default_permutations")]
+    pub permutations: usize,
+}
+
+fn default_permutations() -> usize {
+    200
 }
 
 /// One cell of the expanded grid.
@@ -777,6 +785,15 @@ fn parse_all(
                     span_of("control"),
                     &format!("{key}.shuffled_labels[{i}]"),
                     format!("seed {x} is listed twice, expected distinct seeds"),
+                );
+            } else if c.permutations < 2 {
+                cx.key_error(
+                    span_of("control"),
+                    &format!("{key}.permutations"),
+                    format!(
+                        "got {}, expected at least 2 (a standard deviation needs two)",
+                        c.permutations
+                    ),
                 );
             } else if spec.builtin.is_none() && spec.classes.is_none() {
                 cx.key_error(
