@@ -82,6 +82,54 @@ fn thesis_experiments_on_the_shared_data_find_their_class_files() {
     }
 }
 
+/// The files whose data is in `../shared/data` (SHREC'10, McGill, FAUST-5k) carry the
+/// shuffled-label control on every dataset (issue 9); this list is exactly those files.
+const WITH_CONTROL: [&str; 8] = [
+    "table-4.1-4.2-shrec10.toml",
+    "table-4.3-4.4-mcgill.toml",
+    "table-5.1-5.4-shrec10.toml",
+    "table-5.2-5.4-mcgill.toml",
+    "table-5.8-5.9-faust.toml",
+    "table-7.4-7.6-faust.toml",
+    "table-7.7-7.10-pc-shrec10.toml",
+    "table-7.8-7.10-pc-mcgill.toml",
+];
+
+#[test]
+fn experiments_on_the_data_here_carry_the_shuffled_label_control() {
+    let empty = tempfile::tempdir().unwrap();
+    let mut on_data_here = Vec::new();
+    for f in thesis_files() {
+        let e = load(&f, empty.path());
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        let here = e.datasets.iter().all(|d| {
+            d.folder.as_ref().is_some_and(|p| {
+                p.strip_prefix(empty.path())
+                    .ok()
+                    .and_then(|r| r.components().next())
+                    .is_some_and(|c| {
+                        ["shrec10", "mcgill", "faust-5k"]
+                            .contains(&c.as_os_str().to_string_lossy().as_ref())
+                    })
+            })
+        });
+        if here {
+            on_data_here.push(name.clone());
+        }
+        if WITH_CONTROL.contains(&name.as_str()) {
+            for d in &e.datasets {
+                let c = d
+                    .control
+                    .as_ref()
+                    .unwrap_or_else(|| panic!("{name}: dataset {} has no control", d.name));
+                assert_eq!(c.shuffled_labels, vec![0], "{name}: {}", d.name);
+                assert!(c.permutations >= 2);
+            }
+        }
+    }
+    assert_eq!(on_data_here, WITH_CONTROL, "files on the data here");
+}
+
 #[test]
 fn tables_reach_the_manifest_and_no_cache_key() {
     let dir = tempfile::tempdir().unwrap();
