@@ -264,3 +264,41 @@ fn control_errors_name_the_key() {
         "{e}"
     );
 }
+
+#[test]
+fn multi_dataset_control_goes_to_its_dataset_folder_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let f = dir.join("multi.toml");
+    std::fs::write(
+        &f,
+        format!(
+            "[experiment]\nname = \"multi\"\n\
+             [[dataset]]\nname = \"a\"\nbuiltin = \"creatures-small\"\ncontrol = {{ shuffled_labels = [4], permutations = 20 }}\n\
+             [[dataset]]\nname = \"b\"\nbuiltin = \"creatures-small\"\n{BODY}"
+        ),
+    )
+    .unwrap();
+    run(&f, dir, "out");
+    let out = dir.join("out");
+    let (h, rows) = records(&out.join("a/control.csv"));
+    let labels = h.iter().position(|x| x == "labels").unwrap();
+    let ds = h.iter().position(|x| x == "dataset").unwrap();
+    assert_eq!(rows.len(), 3, "chance + 2 cells");
+    assert_eq!(rows[1][labels], "shuffled(seed 4)");
+    assert!(rows.iter().all(|r| r[ds] == "a"));
+    assert!(!out.join("b/control.csv").exists());
+    assert!(!out.join("control.csv").exists());
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("## Control: shuffled class labels (a)"), "{md}");
+    assert!(!md.contains("## Control: shuffled class labels (b)"));
+    assert!(
+        std::fs::read_to_string(out.join("a/control.md"))
+            .unwrap()
+            .contains("over 20 further random label permutations")
+    );
+    let html = std::fs::read_to_string(out.join("a/index.html")).unwrap();
+    assert!(html.contains("Control with shuffled class labels"));
+    let html_b = std::fs::read_to_string(out.join("b/index.html")).unwrap();
+    assert!(!html_b.contains("Control with shuffled class labels"));
+}
