@@ -28,7 +28,7 @@ use rayon::prelude::*;
 pub const CHANCE: &str = "chance";
 
 /// Seed of the streams whose draws seed the reference permutations (one stream each).
-const REFERENCE_SEED: u64 = 0x5eed_c0;
+const REFERENCE_SEED: u64 = 0x5eed_c0de;
 
 /// The `labels` value of the rows of one seed.
 pub fn shuffled_label(seed: u64) -> String {
