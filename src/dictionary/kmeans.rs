@@ -513,6 +513,50 @@ fn candidate_dists(
         });
 }
 
+/// Largest row count for which k-means++ seeds from the n × n Gram matrix.
+const GRAM_MAX_ROWS: usize = 8192;
+
+/// The n × n squared distances ‖x_i‖² + ‖x_j‖² − 2 x_i·x_j (clamped at 0, exactly 0 on
+/// the diagonal), by row chunks in parallel (one sequential GEMM each, so the result does
+/// not depend on the thread count).
+fn gram_dist_matrix(data: MatRef<'_, f64>, norms: &[f64], bounds: &[(usize, usize)]) -> Mat<f64> {
+    let n = data.nrows();
+    let blocks: Vec<Mat<f64>> = bounds
+        .par_iter()
+        .map(|&(s, e)| sq_dists_t(data, norms, data.subrows(s, e - s), &norms[s..e]))
+        .collect();
+    let mut g = Mat::<f64>::zeros(n, n);
+    for (&(s, _), blk) in bounds.iter().zip(&blocks) {
+        for c in 0..blk.ncols() {
+            g.col_mut(s + c).copy_from(blk.col(c));
+            g[(s + c, s + c)] = 0.0;
+        }
+    }
+    g
+}
+
+/// The candidates' distances (columns of the symmetric distance matrix `g`) into `dists`.
+fn gram_dists(
+    g: &Mat<f64>,
+    cands: &[usize],
+    bounds: &[(usize, usize)],
+    dists: &mut CandidateDists,
+) {
+    let t = cands.len();
+    dists.t = t;
+    dists.out.resize(g.nrows() * t, 0.0);
+    for (blk, &(s, e)) in chunk_blocks(&mut dists.out, bounds, t)
+        .into_iter()
+        .zip(bounds)
+    {
+        for (run, &c) in blk.chunks_exact_mut(e - s).zip(cands) {
+            for (o, &v) in run.iter_mut().zip(g.col(c).subrows(s, e - s).iter()) {
+                *o = v;
+            }
+        }
+    }
+}
+
 /// Squared distance of every row to `point`.
 fn dists_to(data: MatRef<'_, f64>, point: &[f64]) -> Vec<f64> {
     let bounds = chunks(data.nrows());
@@ -619,7 +663,15 @@ fn plus_plus(
         centres[(0, j)] = data[(first, j)];
     }
     let bounds = chunks(n);
-    let mut closest = dists_to(data, &row(first));
+    // Few wide rows (signatures for EMR's anchors): the Gram matrix once by one GEMM,
+    // then every candidate's distances are a row of it; the GEMMs of a few candidates per
+    // step re-read all the data each step (k steps) at a small fraction of GEMM speed.
+    let gram = (d >= WIDE_ROWS && n <= GRAM_MAX_ROWS && n <= 2 * trials * k)
+        .then(|| gram_dist_matrix(data, norms, &bounds));
+    let mut closest = match &gram {
+        Some(g) => g.col(first).iter().copied().collect(),
+        None => dists_to(data, &row(first)),
+    };
     let mut dists = CandidateDists { t: 0, out: vec![] };
     let mut pot = vec![0.0; n];
     for c in 1..k {
@@ -636,7 +688,9 @@ fn plus_plus(
             // Wide rows (signatures): one GEMM for all candidates. Narrow rows
             // (descriptors): GEMMs of a few candidates × ~100 columns are all overhead,
             // and the direct loop over columns is faster.
-            if d >= WIDE_ROWS {
+            if let Some(g) = &gram {
+                gram_dists(g, &cands, &bounds, &mut dists);
+            } else if d >= WIDE_ROWS {
                 let cmat = Mat::from_fn(cands.len(), d, |t, j| data[(cands[t], j)]);
                 let cn: Vec<f64> = cands.iter().map(|&i| norms[i]).collect();
                 candidate_dists(cmat.as_ref(), &cn, data, norms, &bounds, &mut dists);
