@@ -16,6 +16,7 @@ pub mod distance;
 pub mod encoding;
 pub mod eval;
 pub mod experiment;
+pub mod figure;
 pub mod geometry;
 pub mod html;
 pub mod io_util;
