@@ -16,6 +16,7 @@ macro_rules! outln {
 
 pub mod convergence;
 pub mod describe;
+pub mod figure;
 pub mod sample;
 pub mod score;
 pub mod spectrum;
@@ -73,6 +74,9 @@ pub enum Command {
     Convergence(convergence::ConvergenceArgs),
     /// Write a self-contained HTML 3D viewer of one shape coloured by its eigenfunctions, descriptors, curvature.
     View(view::ViewArgs),
+    /// Thesis figures that are analyses: eigen-scaling (Fig. 3.3), gmm-residuals (Figs. 4.3/4.4).
+    #[command(subcommand)]
+    Figure(figure::FigureCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -94,6 +98,7 @@ pub fn main() -> ExitCode {
         Command::Slurm(cmd) => slurm::run(cmd),
         Command::Convergence(a) => convergence::run(a),
         Command::View(a) => view::run(a),
+        Command::Figure(cmd) => figure::run(cmd),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,880 @@
+//! `shapeprint figure`: thesis figures that are analyses of one class or one shape rather
+//! than retrieval scores. `eigen-scaling` (Figure 3.3) and `gmm-residuals` (Figures
+//! 4.3/4.4); the numerics are in `shapeprint::figure`, see docs/figures.md.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use rayon::prelude::*;
+use shapeprint::descriptor::{DescriptorKind, DescriptorParams, ShiftParams};
+use shapeprint::experiment::plan::model_id;
+use shapeprint::experiment::retrieval::tagged;
+use shapeprint::figure::{
+    EigenScalingParams, EigenScalingResult, GmmResidualParams, GmmResidualResult, Histogram,
+    eigen_scaling, gmm_residuals,
+};
+use shapeprint::io_util::{create_dir_all, write_atomic};
+use shapeprint::report::csv::{field, num};
+use shapeprint::report::svg::{Axes, Series, line_grid};
+use shapeprint::shape::classes::read_cla;
+use shapeprint::spectrum::{EigenOptions, smallest_eigenpairs};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::IsTerminal as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use super::describe::{OperatorArg, mesh_operator};
+
+#[derive(Debug, Subcommand)]
+pub enum FigureCommand {
+    /// Figure 3.3: same-class eigenvalue differences under none / five power / ln / log10
+    /// scalings, each fitted by a normal distribution, with E2 (eq. 3.2).
+    ///
+    /// Writes OUT/eigen-scaling.csv, OUT/eigen-scaling-histograms.csv,
+    /// OUT/eigenvalues.csv, OUT/table.md and OUT/eigen-scaling.svg.
+    EigenScaling(EigenScalingArgs),
+    /// Figures 4.3/4.4: histograms of randomly chosen descriptor columns of one shape
+    /// fitted by 1-D GMMs with 1..10 components, and the residual R (eq. 4.13).
+    ///
+    /// Writes OUT/residuals.csv, OUT/residuals-mean.csv, OUT/gmm-curves.csv,
+    /// OUT/table.md, OUT/gmm-histograms.svg and OUT/gmm-residuals.svg.
+    GmmResiduals(GmmResidualsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EigenScalingArgs {
+    /// Dataset folder (shape files named by model id, e.g. SHREC's T12.off).
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// PSB class file (.cla) naming the models by id.
+    #[arg(long, value_name = "FILE.cla")]
+    pub classes: PathBuf,
+    /// The class whose shapes are compared (the thesis uses SHREC'10's ants).
+    #[arg(long, default_value = "ants")]
+    pub class: String,
+    /// Number of LBO eigenvalues per shape (thesis: 300).
+    #[arg(long, default_value_t = 300)]
+    pub k: usize,
+    /// Histogram bins (not from the thesis).
+    #[arg(long, default_value_t = 50)]
+    pub bins: usize,
+    /// Leading eigenvalues left out (λ₁ ≈ 0).
+    #[arg(long, default_value_t = 1)]
+    pub skip_first: usize,
+    /// Keep the files' scale (default: unit surface area, as the pipeline).
+    #[arg(long)]
+    pub no_unit_area: bool,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FigureDescriptor {
+    Hks,
+    Sihks,
+    Wks,
+    Iwks,
+    /// HKS, SI-HKS, WKS and IWKS (the four rows of Figure 4.3).
+    All,
+}
+
+#[derive(Debug, Args)]
+pub struct GmmResidualsArgs {
+    /// Mesh file (the thesis uses "the first model of the database").
+    #[arg(long, value_name = "FILE")]
+    pub shape: PathBuf,
+    #[arg(long, value_enum, default_value_t = FigureDescriptor::All)]
+    pub descriptor: FigureDescriptor,
+    /// Component counts: a range `1..10` (inclusive) or a list `1,2,5,10`.
+    #[arg(long, default_value = "1..10")]
+    pub components: String,
+    /// Number of randomly chosen descriptor columns.
+    #[arg(long, default_value_t = 5)]
+    pub features: usize,
+    /// Explicit 0-based column indices instead of random ones (comma-separated).
+    #[arg(long, value_name = "I,J,...")]
+    pub feature_index: Option<String>,
+    /// Seed of the column draw and the GMM fits (HKS uses it, SI-HKS seed+1, WKS
+    /// seed+2, IWKS seed+3).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Histogram bins (not from the thesis).
+    #[arg(long, default_value_t = 50)]
+    pub bins: usize,
+    /// The component count whose fitted curves are drawn (Figure 4.3: 5); must be one of
+    /// --components.
+    #[arg(long, default_value_t = 5)]
+    pub curve_components: usize,
+    /// Number of LBO eigenpairs (thesis: 300).
+    #[arg(long, default_value_t = 300)]
+    pub k: usize,
+    /// No curvature shift (default: the pipeline's shift, m = 0.3, eq. 4.1).
+    #[arg(long)]
+    pub no_shift: bool,
+    /// Keep the file's scale (default: unit surface area, as the pipeline).
+    #[arg(long)]
+    pub no_unit_area: bool,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+pub fn run(cmd: FigureCommand) -> Result<ExitCode> {
+    match cmd {
+        FigureCommand::EigenScaling(a) => run_eigen_scaling(a),
+        FigureCommand::GmmResiduals(a) => run_gmm_residuals(a),
+    }
+}
+
+fn progress(total: usize, name: &str) -> indicatif::ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new(total as u64);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {msg} ETA {eta}")
+    {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb.set_prefix(name.to_string());
+    pb
+}
+
+/// The shape files of a folder by model id (OFF / OBJ / PLY).
+fn files_by_id(dir: &Path) -> Result<BTreeMap<u64, PathBuf>> {
+    let rd = std::fs::read_dir(dir).with_context(|| format!("{}: reading the folder", dir.display()))?;
+    let mut out: BTreeMap<u64, PathBuf> = BTreeMap::new();
+    for e in rd {
+        let p = e.with_context(|| format!("{}: reading the folder", dir.display()))?.path();
+        let ext = p
+            .extension()
+            .map(|x| x.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        if !p.is_file() || !["off", "obj", "ply"].contains(&ext.as_str()) {
+            continue;
+        }
+        if let Some(id) = model_id(&p)
+            && let Some(prev) = out.insert(id, p.clone())
+        {
+            bail!(
+                "{} and {} both have model id {id}",
+                prev.display(),
+                p.display()
+            );
+        }
+    }
+    Ok(out)
+}
+
+fn lines_csv(header: &[&str], rows: &[Vec<String>]) -> Vec<u8> {
+    let mut s = header.join(",");
+    s.push('\n');
+    for r in rows {
+        s.push_str(&r.iter().map(|c| field(c)).collect::<Vec<_>>().join(","));
+        s.push('\n');
+    }
+    s.into_bytes()
+}
+
+fn write(out: &Path, name: &str, bytes: &[u8]) -> Result<()> {
+    let p = out.join(name);
+    write_atomic(&p, bytes).with_context(|| format!("writing {}", p.display()))?;
+    Ok(())
+}
+
+/// A histogram as a step polyline (x, height) with heights `h`, x mapped by `fx`.
+fn steps(hist: &Histogram, h: &[f64], fx: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+    let w = hist.width();
+    let mut pts = vec![(fx(hist.lo), 0.0)];
+    for (j, &y) in h.iter().enumerate() {
+        let a = hist.lo + j as f64 * w;
+        pts.push((fx(a), y));
+        pts.push((fx(a + w), y));
+    }
+    pts.push((fx(hist.hi), 0.0));
+    pts
+}
+
+fn eigen_class_spectra(a: &EigenScalingArgs) -> Result<(Vec<u64>, Vec<Vec<f64>>)> {
+    let cla = read_cla(&a.classes)?;
+    let Some(class) = cla.classes.iter().find(|c| c.name == a.class) else {
+        let names: Vec<&str> = cla.classes.iter().map(|c| c.name.as_str()).collect();
+        bail!(
+            "{}: no class `{}` (classes: {})",
+            a.classes.display(),
+            a.class,
+            names.join(", ")
+        );
+    };
+    let files = files_by_id(&a.data)?;
+    let mut paths = Vec::with_capacity(class.models.len());
+    for &id in &class.models {
+        let p = files.get(&id).with_context(|| {
+            format!(
+                "{}: class `{}` lists model {id}, which has no shape file in {}",
+                a.classes.display(),
+                a.class,
+                a.data.display()
+            )
+        })?;
+        paths.push((id, p.clone()));
+    }
+    let pb = progress(paths.len(), "eigenpairs");
+    let spectra: Vec<Result<Vec<f64>>> = paths
+        .par_iter()
+        .map(|(_, p)| {
+            let (_, op) = mesh_operator(p, OperatorArg::Lbo, !a.no_unit_area, a.k)?;
+            let (s, _) = smallest_eigenpairs(
+                &op.operator.stiffness,
+                &op.operator.mass,
+                a.k,
+                &EigenOptions::default(),
+            )
+            .with_context(|| format!("{}: eigensolver", p.display()))?;
+            pb.inc(1);
+            Ok(s.values)
+        })
+        .collect();
+    pb.finish_and_clear();
+    let spectra = spectra.into_iter().collect::<Result<Vec<_>>>()?;
+    Ok((paths.iter().map(|(id, _)| *id).collect(), spectra))
+}
+
+fn run_eigen_scaling(a: EigenScalingArgs) -> Result<ExitCode> {
+    let params = EigenScalingParams {
+        bins: a.bins,
+        skip_first: a.skip_first,
+        ..EigenScalingParams::default()
+    };
+    params.validate().context("--bins")?;
+    let (ids, spectra) = eigen_class_spectra(&a)?;
+    let r = eigen_scaling(&spectra, &params)
+        .with_context(|| format!("class `{}` of {}", a.class, a.classes.display()))?;
+    create_dir_all(&a.out)?;
+
+    let mut rows = Vec::new();
+    for (id, s) in ids.iter().zip(&spectra) {
+        for (i, v) in s.iter().enumerate() {
+            rows.push(vec![id.to_string(), (i + 1).to_string(), num(*v)]);
+        }
+    }
+    write(&a.out, "eigenvalues.csv", &lines_csv(&["model", "index", "eigenvalue"], &rows))?;
+
+    let rank = ranks(&r.scalings.iter().map(|s| s.e2).collect::<Vec<_>>());
+    let rows: Vec<Vec<String>> = r
+        .scalings
+        .iter()
+        .zip(&rank)
+        .map(|(s, rk)| {
+            vec![
+                s.scaling.name(),
+                s.scaling.exponent().map(num).unwrap_or_default(),
+                s.count.to_string(),
+                num(s.mean),
+                num(s.std),
+                num(s.e2),
+                rk.to_string(),
+            ]
+        })
+        .collect();
+    write(
+        &a.out,
+        "eigen-scaling.csv",
+        &lines_csv(&["scaling", "exponent", "differences", "mean", "std", "e2", "rank"], &rows),
+    )?;
+    let mut rows = Vec::new();
+    for s in &r.scalings {
+        let h = &s.histogram;
+        for j in 0..h.bins() {
+            rows.push(vec![
+                s.scaling.name(),
+                j.to_string(),
+                num(h.lo + j as f64 * h.width()),
+                num(h.lo + (j + 1) as f64 * h.width()),
+                num(h.centre(j)),
+                h.counts[j].to_string(),
+                num(s.density[j]),
+                num(s.fitted[j]),
+            ]);
+        }
+    }
+    write(
+        &a.out,
+        "eigen-scaling-histograms.csv",
+        &lines_csv(
+            &["scaling", "bin", "lo", "hi", "centre", "count", "density", "normal_density"],
+            &rows,
+        ),
+    )?;
+    write(&a.out, "table.md", eigen_table(&a, &r, &rank).as_bytes())?;
+    write(&a.out, "eigen-scaling.svg", eigen_svg(&r).as_bytes())?;
+    let best = r.best().map(|b| r.scalings[b].scaling.name()).unwrap_or_default();
+    eprintln!(
+        "class `{}`: {} shapes, {} differences per scaling; smallest E2: {best} → {}",
+        a.class,
+        r.shapes,
+        r.scalings.first().map_or(0, |s| s.count),
+        a.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// 1-based ranks by ascending value (ties: first listed first).
+fn ranks(v: &[f64]) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = vec![0; v.len()];
+    for (k, &i) in idx.iter().enumerate() {
+        r[i] = k + 1;
+    }
+    r
+}
+
+fn eigen_table(a: &EigenScalingArgs, r: &EigenScalingResult, rank: &[usize]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# Thesis Figure 3.3: same-class eigenvalue differences\n\n\
+         Class `{}` of `{}` ({} shapes, {} ordered pairs), LBO, k = {}, {}; indices {}..{} \
+         (λ₁ dropped: {}); {} bins; {} (a, b, i) dropped for a non-positive eigenvalue.\n",
+        a.class,
+        a.classes.display(),
+        r.shapes,
+        r.ordered_pairs,
+        a.k,
+        if a.no_unit_area { "file scale" } else { "unit area" },
+        a.skip_first + 1,
+        a.k,
+        a.skip_first,
+        a.bins,
+        r.non_positive_dropped
+    );
+    let _ = writeln!(s, "| scaling | differences | σ | E2 (eq. 3.2) | rank |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|");
+    for (x, rk) in r.scalings.iter().zip(rank) {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.4e} | {:.4} | {} |",
+            x.scaling.name(),
+            x.count,
+            x.std,
+            x.e2,
+            rk
+        );
+    }
+    let name = |i: usize| r.scalings[i].scaling.name();
+    let best = r.best().map(name).unwrap_or_default();
+    let cube = r.scalings.iter().position(|x| x.scaling.name() == "x^(1/3)");
+    let _ = writeln!(s, "\n## Against the thesis\n");
+    let _ = writeln!(s, "| thesis (Figure 3.3, section 3.2) | ours | agrees |");
+    let _ = writeln!(s, "|---|---|---|");
+    let _ = writeln!(
+        s,
+        "| the cube root has the smallest E2 of the eight scalings | smallest: {best}{} | {} |",
+        cube.map(|c| format!(" (cube root ranks {} of {})", rank[c], r.scalings.len()))
+            .unwrap_or_default(),
+        if best == "x^(1/3)" { "yes" } else { "no" }
+    );
+    let power_max = r
+        .scalings
+        .iter()
+        .filter(|x| matches!(x.scaling, shapeprint::figure::Scaling::Power(_)))
+        .map(|x| x.e2)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let log_min = r
+        .scalings
+        .iter()
+        .filter(|x| {
+            matches!(
+                x.scaling,
+                shapeprint::figure::Scaling::Ln | shapeprint::figure::Scaling::Log10
+            )
+        })
+        .map(|x| x.e2)
+        .fold(f64::INFINITY, f64::min);
+    if power_max.is_finite() && log_min.is_finite() {
+        let _ = writeln!(
+            s,
+            "| the power scalings have a smaller error than the logarithms | largest power E2 {power_max:.4}, smallest log E2 {log_min:.4} | {} |",
+            if power_max < log_min { "yes" } else { "no" }
+        );
+    }
+    s
+}
+
+fn eigen_svg(r: &EigenScalingResult) -> String {
+    // Standardised units z = (d − μ)/σ, heights × σ: every panel's normal is N(0, 1).
+    let panels: Vec<(Axes, Vec<Series>)> = r
+        .scalings
+        .iter()
+        .map(|x| {
+            let (mu, sd) = (x.mean, x.std);
+            let h: Vec<f64> = x.density.iter().map(|d| d * sd).collect();
+            let hist = steps(&x.histogram, &h, |v| (v - mu) / sd);
+            let (z0, z1) = ((x.histogram.lo - mu) / sd, (x.histogram.hi - mu) / sd);
+            let curve: Vec<(f64, f64)> = (0..=200)
+                .map(|t| {
+                    let z = z0 + (z1 - z0) * t as f64 / 200.0;
+                    (z, (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt())
+                })
+                .collect();
+            let ymax = h.iter().copied().fold(0.4, f64::max) * 1.05;
+            (
+                Axes {
+                    title: format!("{}: E2 = {:.4}", x.scaling.name(), x.e2),
+                    x_label: "(difference − μ) / σ".into(),
+                    y_label: "density × σ".into(),
+                    x_range: (z0, z1),
+                    y_range: (0.0, ymax),
+                },
+                vec![
+                    Series {
+                        label: "histogram".into(),
+                        points: hist,
+                    },
+                    Series {
+                        label: "normal fit".into(),
+                        points: curve,
+                    },
+                ],
+            )
+        })
+        .collect();
+    line_grid(
+        &panels,
+        &["histogram (density)".into(), "fitted normal".into()],
+    )
+}
+
+fn parse_components(s: &str) -> Result<Vec<usize>> {
+    let s = s.trim();
+    let bad = || format!("--components {s}: expected `A..B` (inclusive) or `A,B,...`");
+    let v: Vec<usize> = if let Some((a, b)) = s.split_once("..") {
+        let a: usize = a.trim().parse().with_context(bad)?;
+        let b: usize = b.trim().trim_start_matches('=').parse().with_context(bad)?;
+        if a == 0 || b < a {
+            bail!("{}", bad());
+        }
+        (a..=b).collect()
+    } else {
+        s.split(',')
+            .map(|x| x.trim().parse::<usize>())
+            .collect::<Result<_, _>>()
+            .with_context(bad)?
+    };
+    if v.is_empty() || v.contains(&0) {
+        bail!("{}: component counts must be >= 1", bad());
+    }
+    Ok(v)
+}
+
+fn descriptor_name(d: FigureDescriptor) -> &'static str {
+    match d {
+        FigureDescriptor::Hks => "hks",
+        FigureDescriptor::Sihks => "sihks",
+        FigureDescriptor::Wks => "wks",
+        FigureDescriptor::Iwks => "iwks",
+        FigureDescriptor::All => "all",
+    }
+}
+
+fn descriptor_offset(d: FigureDescriptor) -> u64 {
+    match d {
+        FigureDescriptor::Hks | FigureDescriptor::All => 0,
+        FigureDescriptor::Sihks => 1,
+        FigureDescriptor::Wks => 2,
+        FigureDescriptor::Iwks => 3,
+    }
+}
+
+fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
+    let components = parse_components(&a.components)?;
+    if !components.contains(&a.curve_components) {
+        bail!(
+            "--curve-components {} is not one of --components {}",
+            a.curve_components,
+            a.components
+        );
+    }
+    let features = match &a.feature_index {
+        None => None,
+        Some(s) => Some(
+            s.split(',')
+                .map(|x| x.trim().parse::<usize>())
+                .collect::<Result<Vec<_>, _>>()
+                .with_context(|| format!("--feature-index {s}: expected I,J,... (0-based)"))?,
+        ),
+    };
+    let params = GmmResidualParams {
+        features,
+        random_features: a.features,
+        seed: a.seed,
+        components: components.clone(),
+        bins: a.bins,
+        ..GmmResidualParams::default()
+    };
+    params.validate()?;
+    let kinds: Vec<FigureDescriptor> = match a.descriptor {
+        FigureDescriptor::All => vec![
+            FigureDescriptor::Hks,
+            FigureDescriptor::Sihks,
+            FigureDescriptor::Wks,
+            FigureDescriptor::Iwks,
+        ],
+        d => vec![d],
+    };
+    let (_, op) = mesh_operator(&a.shape, OperatorArg::Lbo, !a.no_unit_area, a.k)?;
+    let (spectrum, _) = smallest_eigenpairs(
+        &op.operator.stiffness,
+        &op.operator.mass,
+        a.k,
+        &EigenOptions::default(),
+    )
+    .with_context(|| format!("{}: eigensolver", a.shape.display()))?;
+    let pb = progress(kinds.len(), "gmm fits");
+    let mut results: Vec<(&'static str, GmmResidualResult)> = Vec::new();
+    for &kind in &kinds {
+        let name = descriptor_name(kind);
+        pb.set_message(name);
+        let signature: DescriptorKind = tagged(name, None).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut dp = DescriptorParams::new(signature);
+        if a.no_shift {
+            dp.shift = ShiftParams::disabled();
+        }
+        let d = dp
+            .compute(&spectrum, Some(&op.k1), &op.operator.mass)
+            .with_context(|| format!("{}: {name}", a.shape.display()))?;
+        // Each signature draws its own columns (seed + 0, 1, 2, 3 for HKS, SI-HKS, WKS,
+        // IWKS), the same whether run alone or with `all`.
+        let p = GmmResidualParams {
+            seed: a.seed.wrapping_add(descriptor_offset(kind)),
+            ..params.clone()
+        };
+        let r = gmm_residuals(d.as_ref(), &p)
+            .with_context(|| format!("{}: {name}", a.shape.display()))?;
+        results.push((name, r));
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    create_dir_all(&a.out)?;
+
+    let mut rows = Vec::new();
+    let mut curves = Vec::new();
+    let mut means = Vec::new();
+    for (name, r) in &results {
+        for (fi, fits) in r.fits.iter().enumerate() {
+            let h = &r.histograms[fi];
+            for f in fits {
+                rows.push(vec![
+                    name.to_string(),
+                    f.feature.to_string(),
+                    f.components.to_string(),
+                    num(f.residual),
+                    num(f.residual_prob),
+                    num(f.log_likelihood),
+                    f.iterations.to_string(),
+                    f.converged.to_string(),
+                ]);
+                for j in 0..h.bins() {
+                    curves.push(vec![
+                        name.to_string(),
+                        f.feature.to_string(),
+                        f.components.to_string(),
+                        j.to_string(),
+                        num(h.lo + j as f64 * h.width()),
+                        num(h.lo + (j + 1) as f64 * h.width()),
+                        num(h.centre(j)),
+                        h.counts[j].to_string(),
+                        num(f.expected[j]),
+                    ]);
+                }
+            }
+        }
+        for (c, k) in r.components.iter().enumerate() {
+            means.push(vec![
+                name.to_string(),
+                k.to_string(),
+                num(r.mean_residual[c]),
+                num(r.mean_residual_prob[c]),
+            ]);
+        }
+    }
+    write(
+        &a.out,
+        "residuals.csv",
+        &lines_csv(
+            &[
+                "descriptor",
+                "feature",
+                "components",
+                "r",
+                "r_prob",
+                "log_likelihood",
+                "iterations",
+                "converged",
+            ],
+            &rows,
+        ),
+    )?;
+    write(
+        &a.out,
+        "residuals-mean.csv",
+        &lines_csv(&["descriptor", "components", "mean_r", "mean_r_prob"], &means),
+    )?;
+    write(
+        &a.out,
+        "gmm-curves.csv",
+        &lines_csv(
+            &[
+                "descriptor",
+                "feature",
+                "components",
+                "bin",
+                "lo",
+                "hi",
+                "centre",
+                "count",
+                "expected",
+            ],
+            &curves,
+        ),
+    )?;
+    write(&a.out, "table.md", gmm_table(&a, &results).as_bytes())?;
+    write(
+        &a.out,
+        "gmm-histograms.svg",
+        gmm_hist_svg(&results, a.curve_components).as_bytes(),
+    )?;
+    write(&a.out, "gmm-residuals.svg", gmm_residual_svg(&results).as_bytes())?;
+    for (name, r) in &results {
+        let last = r.mean_residual.last().copied().unwrap_or(f64::NAN);
+        eprintln!(
+            "{}: {name}: {} vertices, columns {:?}, mean R {:.4} ({} components) … {:.4} ({} components)",
+            a.shape.display(),
+            r.vertices,
+            r.features,
+            r.mean_residual[0],
+            r.components[0],
+            last,
+            r.components.last().copied().unwrap_or(0)
+        );
+    }
+    eprintln!("→ {}", a.out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The thesis's value for the residual plateau (section 4.4.1).
+const THESIS_PLATEAU: f64 = 0.002;
+
+fn gmm_table(a: &GmmResidualsArgs, results: &[(&'static str, GmmResidualResult)]) -> String {
+    let mut s = String::new();
+    let v = results.first().map_or(0, |r| r.1.vertices);
+    let _ = writeln!(
+        s,
+        "# Thesis Figures 4.3/4.4: GMM fit residuals\n\n\
+         Shape `{}` ({v} vertices), LBO, k = {}, {}, curvature shift {}; {} bins; seed {}.\n\
+         R = Σ|δᵢ|/v with the histogram in counts (eq. 4.13); R/v is the same with the \
+         histogram first normalised to probabilities (see docs/figures.md).\n",
+        a.shape.display(),
+        a.k,
+        if a.no_unit_area { "file scale" } else { "unit area" },
+        if a.no_shift { "off" } else { "m = 0.3" },
+        a.bins,
+        a.seed
+    );
+    let comps = &results[0].1.components;
+    let _ = write!(s, "| descriptor (columns) | quantity |");
+    for c in comps {
+        let _ = write!(s, " K={c} |");
+    }
+    let _ = write!(s, "\n|---|---|");
+    for _ in comps {
+        let _ = write!(s, "---:|");
+    }
+    s.push('\n');
+    for (name, r) in results {
+        let cols: Vec<String> = r.features.iter().map(|f| f.to_string()).collect();
+        let _ = write!(s, "| {name} ({}) | mean R |", cols.join(", "));
+        for m in &r.mean_residual {
+            let _ = write!(s, " {m:.4} |");
+        }
+        let _ = write!(s, "\n| {name} | mean R/v |");
+        for m in &r.mean_residual_prob {
+            let _ = write!(s, " {m:.2e} |");
+        }
+        s.push('\n');
+    }
+    let _ = writeln!(s, "\n## Against the thesis\n");
+    let _ = writeln!(
+        s,
+        "Thesis (Figure 4.4): the error decreases with the number of components and \
+         stabilises at ≈ {THESIS_PLATEAU} from about 5 components. \"Stabilises\" is read \
+         here as: mean R at K ≥ 5 never exceeds 1.5 × its minimum over K ≥ 5; \"≈ 0.002\" as \
+         within a factor 2 (0.001–0.004).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| descriptor | mean R, first K | mean R at K=5 | min mean R (K) | stable from K=5 | R ≈ 0.002 | R/v ≈ 0.002 |"
+    );
+    let _ = writeln!(s, "|---|---:|---:|---:|---|---|---|");
+    for (name, r) in results {
+        let at = |k: usize| r.components.iter().position(|&c| c == k);
+        let (imin, min) = r
+            .mean_residual
+            .iter()
+            .copied()
+            .enumerate()
+            .fold((0, f64::INFINITY), |acc, (i, x)| if x < acc.1 { (i, x) } else { acc });
+        let tail: Vec<(f64, f64)> = r
+            .components
+            .iter()
+            .zip(r.mean_residual.iter().zip(&r.mean_residual_prob))
+            .filter(|(c, _)| **c >= 5)
+            .map(|(_, (a, b))| (*a, *b))
+            .collect();
+        let stable = if tail.is_empty() {
+            "n/a (no K ≥ 5)".to_string()
+        } else {
+            let tmin = tail.iter().map(|t| t.0).fold(f64::INFINITY, f64::min);
+            let tmax = tail.iter().map(|t| t.0).fold(0.0, f64::max);
+            yes_no(tmax <= 1.5 * tmin).into()
+        };
+        let near = |x: f64| (THESIS_PLATEAU / 2.0..=THESIS_PLATEAU * 2.0).contains(&x);
+        let (r_ok, rp_ok) = if tail.is_empty() {
+            ("n/a", "n/a")
+        } else {
+            (
+                yes_no(tail.iter().all(|t| near(t.0))),
+                yes_no(tail.iter().all(|t| near(t.1))),
+            )
+        };
+        let _ = writeln!(
+            s,
+            "| {name} | {:.4} | {} | {min:.4} (K={}) | {stable} | {r_ok} | {rp_ok} |",
+            r.mean_residual[0],
+            at(5).map(|i| format!("{:.4}", r.mean_residual[i])).unwrap_or("n/a".into()),
+            r.components[imin]
+        );
+    }
+    s
+}
+
+fn yes_no(b: bool) -> &'static str {
+    if b { "yes" } else { "no" }
+}
+
+fn gmm_hist_svg(results: &[(&'static str, GmmResidualResult)], curve_k: usize) -> String {
+    let mut panels = Vec::new();
+    for (name, r) in results {
+        let ci = r.components.iter().position(|&c| c == curve_k).unwrap_or(0);
+        for (fi, h) in r.histograms.iter().enumerate() {
+            let counts: Vec<f64> = h.counts.iter().map(|&c| c as f64).collect();
+            let fit = &r.fits[fi][ci];
+            let curve: Vec<(f64, f64)> = (0..h.bins()).map(|j| (h.centre(j), fit.expected[j])).collect();
+            let ymax = counts
+                .iter()
+                .chain(&fit.expected)
+                .copied()
+                .fold(1.0, f64::max)
+                * 1.05;
+            panels.push((
+                Axes {
+                    title: format!("{name} column {}: R = {:.3}", fit.feature, fit.residual),
+                    x_label: "descriptor value".into(),
+                    y_label: "vertices per bin".into(),
+                    x_range: (h.lo, h.hi),
+                    y_range: (0.0, ymax),
+                },
+                vec![
+                    Series {
+                        label: "histogram".into(),
+                        points: steps(h, &counts, |x| x),
+                    },
+                    Series {
+                        label: format!("GMM, {curve_k} components"),
+                        points: curve,
+                    },
+                ],
+            ));
+        }
+    }
+    line_grid(
+        &panels,
+        &[
+            "histogram (counts)".into(),
+            format!("GMM with {curve_k} components, v·width·p(midpoint)"),
+        ],
+    )
+}
+
+fn gmm_residual_svg(results: &[(&'static str, GmmResidualResult)]) -> String {
+    let nf = results.first().map_or(0, |r| r.1.features.len());
+    let panels: Vec<(Axes, Vec<Series>)> = results
+        .iter()
+        .map(|(name, r)| {
+            let mut series: Vec<Series> = r
+                .fits
+                .iter()
+                .map(|fits| Series {
+                    label: format!("column {}", fits[0].feature),
+                    points: fits.iter().map(|f| (f.components as f64, f.residual)).collect(),
+                })
+                .collect();
+            series.push(Series {
+                label: "mean".into(),
+                points: r
+                    .components
+                    .iter()
+                    .zip(&r.mean_residual)
+                    .map(|(&c, &m)| (c as f64, m))
+                    .collect(),
+            });
+            let ymax = r
+                .fits
+                .iter()
+                .flatten()
+                .map(|f| f.residual)
+                .fold(0.0, f64::max)
+                .max(1e-9)
+                * 1.05;
+            let (c0, c1) = (
+                *r.components.iter().min().unwrap_or(&1) as f64,
+                *r.components.iter().max().unwrap_or(&1) as f64,
+            );
+            (
+                Axes {
+                    title: format!("{name}: R (eq. 4.13)"),
+                    x_label: "GMM components".into(),
+                    y_label: "R".into(),
+                    x_range: (c0, c1.max(c0 + 1.0)),
+                    y_range: (0.0, ymax),
+                },
+                series,
+            )
+        })
+        .collect();
+    let mut labels: Vec<String> = (1..=nf).map(|i| format!("random column {i}")).collect();
+    labels.push("mean over the columns (thesis: black line)".into());
+    line_grid(&panels, &labels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn component_lists_parse() {
+        assert_eq!(parse_components("1..4").unwrap(), vec![1, 2, 3, 4]);
+        assert_eq!(parse_components("2..=3").unwrap(), vec![2, 3]);
+        assert_eq!(parse_components("1, 5,10").unwrap(), vec![1, 5, 10]);
+        assert!(parse_components("0..3").is_err());
+        assert!(parse_components("4..2").is_err());
+        assert!(parse_components("a").is_err());
+    }
+
+    #[test]
+    fn ranks_ascending() {
+        assert_eq!(ranks(&[0.3, 0.1, 0.2]), vec![3, 1, 2]);
+    }
+}
