@@ -235,7 +235,11 @@ fn gmm_residuals_on_a_builtin_creature() {
 }
 
 fn shared_data() -> Option<PathBuf> {
-    let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/shrec10"));
+    // `../shared/data` relative to the crate; SHAPEPRINT_DATA overrides it (as in
+    // tests/operators.rs), e.g. for a worktree that is not a sibling of `shared/`.
+    let root = std::env::var("SHAPEPRINT_DATA")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data").to_owned());
+    let p = PathBuf::from(root).join("shrec10");
     if p.join("test.cla").is_file() {
         Some(p)
     } else {
