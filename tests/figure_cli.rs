@@ -31,7 +31,11 @@ fn read_csv(p: &Path) -> Vec<BTreeMap<String, String>> {
         .map(|l| {
             let cells: Vec<&str> = l.split(',').collect();
             assert_eq!(cells.len(), header.len(), "{}: {l}", p.display());
-            header.iter().cloned().zip(cells.iter().map(|c| c.to_string())).collect()
+            header
+                .iter()
+                .cloned()
+                .zip(cells.iter().map(|c| c.to_string()))
+                .collect()
         })
         .collect()
 }
@@ -56,7 +60,8 @@ fn e2_by_hand(d: &[f64], bins: usize) -> f64 {
     for (j, cj) in c.iter().enumerate() {
         let h = cj / (n * w);
         let x = lo + (j as f64 + 0.5) * w;
-        let fx = (-(x - mu).powi(2) / (2.0 * var)).exp() / (2.0 * std::f64::consts::PI * var).sqrt();
+        let fx =
+            (-(x - mu).powi(2) / (2.0 * var)).exp() / (2.0 * std::f64::consts::PI * var).sqrt();
         num += (h - fx).powi(2);
         den += h * h;
     }
@@ -83,7 +88,9 @@ fn eigen_scaling_on_the_builtin_creatures() {
     let names: Vec<&str> = rows.iter().map(|r| r["scaling"].as_str()).collect();
     assert_eq!(
         names,
-        ["none", "x^(1/2)", "x^(1/3)", "x^(1/4)", "x^(1/5)", "x^(2/3)", "ln", "log10"]
+        [
+            "none", "x^(1/2)", "x^(1/3)", "x^(1/4)", "x^(1/5)", "x^(2/3)", "ln", "log10"
+        ]
     );
     let mut ranks: Vec<usize> = rows.iter().map(|r| r["rank"].parse().unwrap()).collect();
     ranks.sort();
@@ -93,11 +100,21 @@ fn eigen_scaling_on_the_builtin_creatures() {
     let ev = read_csv(&out.join("eigenvalues.csv"));
     let mut by_model: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
     for r in &ev {
-        by_model.entry(r["model"].parse().unwrap()).or_default().push(f(r, "eigenvalue"));
+        by_model
+            .entry(r["model"].parse().unwrap())
+            .or_default()
+            .push(f(r, "eigenvalue"));
     }
-    assert_eq!(by_model.keys().copied().collect::<Vec<_>>(), vec![4, 5, 6, 7]);
+    assert_eq!(
+        by_model.keys().copied().collect::<Vec<_>>(),
+        vec![4, 5, 6, 7]
+    );
     let spectra: Vec<&Vec<f64>> = by_model.values().collect();
-    assert!(spectra.iter().all(|s| s.len() == 30 && s[0].abs() < 1e-8 && s[1] > 0.0));
+    assert!(
+        spectra
+            .iter()
+            .all(|s| s.len() == 30 && s[0].abs() < 1e-8 && s[1] > 0.0)
+    );
     let scalings: [(&str, fn(f64) -> f64); 8] = [
         ("none", |x| x),
         ("x^(1/2)", f64::sqrt),
@@ -122,12 +139,18 @@ fn eigen_scaling_on_the_builtin_creatures() {
         assert_eq!(row["differences"], d.len().to_string());
         let want = e2_by_hand(&d, 20);
         let got = f(row, "e2");
-        assert!((got - want).abs() < 1e-9 * want.max(1.0), "{name}: {got} vs {want}");
+        assert!(
+            (got - want).abs() < 1e-9 * want.max(1.0),
+            "{name}: {got} vs {want}"
+        );
     }
     let hist = read_csv(&out.join("eigen-scaling-histograms.csv"));
     assert_eq!(hist.len(), 8 * 20);
     let table = std::fs::read_to_string(out.join("table.md")).unwrap();
-    assert!(table.contains("the cube root has the smallest E2"), "{table}");
+    assert!(
+        table.contains("the cube root has the smallest E2"),
+        "{table}"
+    );
     let svg = std::fs::read_to_string(out.join("eigen-scaling.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("x^(1/3): E2 = "));
 }
@@ -147,7 +170,10 @@ fn eigen_scaling_errors_name_the_file_and_class() {
         .unwrap();
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("classes.cla") && e.contains("no class `ants`") && e.contains("biped"), "{e}");
+    assert!(
+        e.contains("classes.cla") && e.contains("no class `ants`") && e.contains("biped"),
+        "{e}"
+    );
     std::fs::remove_file(data.join("05.off")).unwrap();
     let o = bin()
         .args(["figure", "eigen-scaling", "--data"])
@@ -216,7 +242,11 @@ fn gmm_residuals_on_a_builtin_creature() {
     assert_eq!(means.len(), 3);
     for m in &means {
         let k = &m["components"];
-        let rs: Vec<f64> = res.iter().filter(|r| &r["components"] == k).map(|r| f(r, "r")).collect();
+        let rs: Vec<f64> = res
+            .iter()
+            .filter(|r| &r["components"] == k)
+            .map(|r| f(r, "r"))
+            .collect();
         let want = rs.iter().sum::<f64>() / rs.len() as f64;
         assert!((f(m, "mean_r") - want).abs() < 1e-12);
     }
@@ -272,7 +302,10 @@ fn eigen_scaling_on_shrec10_ants() {
     let rows = read_csv(&out.join("eigen-scaling.csv"));
     assert_eq!(rows.len(), 8);
     // 20 ants, 380 ordered pairs, indices 2..300.
-    assert!(rows.iter().all(|r| r["differences"] == (380 * 299).to_string()));
+    assert!(
+        rows.iter()
+            .all(|r| r["differences"] == (380 * 299).to_string())
+    );
 }
 
 /// SHREC'10 ants with k = 40: fast enough to run by default when the data is present.
@@ -292,7 +325,10 @@ fn eigen_scaling_on_shrec10_ants_small_k() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rows = read_csv(&out.join("eigen-scaling.csv"));
-    assert!(rows.iter().all(|r| r["differences"] == (380 * 39).to_string()));
+    assert!(
+        rows.iter()
+            .all(|r| r["differences"] == (380 * 39).to_string())
+    );
     let ev = read_csv(&out.join("eigenvalues.csv"));
     assert_eq!(ev.len(), 20 * 40);
 }

@@ -10,7 +10,7 @@ use shapeprint::experiment::plan::model_id;
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::figure::{
     EigenScalingParams, EigenScalingResult, GmmResidualParams, GmmResidualResult, Histogram,
-    eigen_scaling, gmm_residuals,
+    eigen_scaling, gmm_residuals, normal_sample_floor,
 };
 use shapeprint::io_util::{create_dir_all, write_atomic};
 use shapeprint::report::csv::{field, num};
@@ -132,9 +132,9 @@ fn progress(total: usize, name: &str) -> indicatif::ProgressBar {
         return indicatif::ProgressBar::hidden();
     }
     let pb = indicatif::ProgressBar::new(total as u64);
-    if let Ok(style) =
-        indicatif::ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {msg} ETA {eta}")
-    {
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{prefix:>12} [{bar:30}] {pos}/{len} {msg} ETA {eta}",
+    ) {
         pb.set_style(style.progress_chars("=> "));
     }
     pb.set_prefix(name.to_string());
@@ -143,10 +143,13 @@ fn progress(total: usize, name: &str) -> indicatif::ProgressBar {
 
 /// The shape files of a folder by model id (OFF / OBJ / PLY).
 fn files_by_id(dir: &Path) -> Result<BTreeMap<u64, PathBuf>> {
-    let rd = std::fs::read_dir(dir).with_context(|| format!("{}: reading the folder", dir.display()))?;
+    let rd =
+        std::fs::read_dir(dir).with_context(|| format!("{}: reading the folder", dir.display()))?;
     let mut out: BTreeMap<u64, PathBuf> = BTreeMap::new();
     for e in rd {
-        let p = e.with_context(|| format!("{}: reading the folder", dir.display()))?.path();
+        let p = e
+            .with_context(|| format!("{}: reading the folder", dir.display()))?
+            .path();
         let ext = p
             .extension()
             .map(|x| x.to_string_lossy().to_lowercase())
@@ -259,7 +262,11 @@ fn run_eigen_scaling(a: EigenScalingArgs) -> Result<ExitCode> {
             rows.push(vec![id.to_string(), (i + 1).to_string(), num(*v)]);
         }
     }
-    write(&a.out, "eigenvalues.csv", &lines_csv(&["model", "index", "eigenvalue"], &rows))?;
+    write(
+        &a.out,
+        "eigenvalues.csv",
+        &lines_csv(&["model", "index", "eigenvalue"], &rows),
+    )?;
 
     let rank = ranks(&r.scalings.iter().map(|s| s.e2).collect::<Vec<_>>());
     let rows: Vec<Vec<String>> = r
@@ -281,7 +288,18 @@ fn run_eigen_scaling(a: EigenScalingArgs) -> Result<ExitCode> {
     write(
         &a.out,
         "eigen-scaling.csv",
-        &lines_csv(&["scaling", "exponent", "differences", "mean", "std", "e2", "rank"], &rows),
+        &lines_csv(
+            &[
+                "scaling",
+                "exponent",
+                "differences",
+                "mean",
+                "std",
+                "e2",
+                "rank",
+            ],
+            &rows,
+        ),
     )?;
     let mut rows = Vec::new();
     for s in &r.scalings {
@@ -303,13 +321,25 @@ fn run_eigen_scaling(a: EigenScalingArgs) -> Result<ExitCode> {
         &a.out,
         "eigen-scaling-histograms.csv",
         &lines_csv(
-            &["scaling", "bin", "lo", "hi", "centre", "count", "density", "normal_density"],
+            &[
+                "scaling",
+                "bin",
+                "lo",
+                "hi",
+                "centre",
+                "count",
+                "density",
+                "normal_density",
+            ],
             &rows,
         ),
     )?;
     write(&a.out, "table.md", eigen_table(&a, &r, &rank).as_bytes())?;
     write(&a.out, "eigen-scaling.svg", eigen_svg(&r).as_bytes())?;
-    let best = r.best().map(|b| r.scalings[b].scaling.name()).unwrap_or_default();
+    let best = r
+        .best()
+        .map(|b| r.scalings[b].scaling.name())
+        .unwrap_or_default();
     eprintln!(
         "class `{}`: {} shapes, {} differences per scaling; smallest E2: {best} → {}",
         a.class,
@@ -343,7 +373,11 @@ fn eigen_table(a: &EigenScalingArgs, r: &EigenScalingResult, rank: &[usize]) -> 
         r.shapes,
         r.ordered_pairs,
         a.k,
-        if a.no_unit_area { "file scale" } else { "unit area" },
+        if a.no_unit_area {
+            "file scale"
+        } else {
+            "unit area"
+        },
         a.skip_first + 1,
         a.k,
         a.skip_first,
@@ -365,7 +399,10 @@ fn eigen_table(a: &EigenScalingArgs, r: &EigenScalingResult, rank: &[usize]) -> 
     }
     let name = |i: usize| r.scalings[i].scaling.name();
     let best = r.best().map(name).unwrap_or_default();
-    let cube = r.scalings.iter().position(|x| x.scaling.name() == "x^(1/3)");
+    let cube = r
+        .scalings
+        .iter()
+        .position(|x| x.scaling.name() == "x^(1/3)");
     let _ = writeln!(s, "\n## Against the thesis\n");
     let _ = writeln!(s, "| thesis (Figure 3.3, section 3.2) | ours | agrees |");
     let _ = writeln!(s, "|---|---|---|");
@@ -416,7 +453,10 @@ fn eigen_svg(r: &EigenScalingResult) -> String {
             let curve: Vec<(f64, f64)> = (0..=200)
                 .map(|t| {
                     let z = z0 + (z1 - z0) * t as f64 / 200.0;
-                    (z, (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt())
+                    (
+                        z,
+                        (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt(),
+                    )
                 })
                 .collect();
             let ymax = h.iter().copied().fold(0.4, f64::max) * 1.05;
@@ -620,7 +660,10 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
     write(
         &a.out,
         "residuals-mean.csv",
-        &lines_csv(&["descriptor", "components", "mean_r", "mean_r_prob"], &means),
+        &lines_csv(
+            &["descriptor", "components", "mean_r", "mean_r_prob"],
+            &means,
+        ),
     )?;
     write(
         &a.out,
@@ -646,7 +689,11 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         "gmm-histograms.svg",
         gmm_hist_svg(&results, a.curve_components).as_bytes(),
     )?;
-    write(&a.out, "gmm-residuals.svg", gmm_residual_svg(&results).as_bytes())?;
+    write(
+        &a.out,
+        "gmm-residuals.svg",
+        gmm_residual_svg(&results).as_bytes(),
+    )?;
     for (name, r) in &results {
         let last = r.mean_residual.last().copied().unwrap_or(f64::NAN);
         eprintln!(
@@ -678,7 +725,11 @@ fn gmm_table(a: &GmmResidualsArgs, results: &[(&'static str, GmmResidualResult)]
          histogram first normalised to probabilities (see docs/figures.md).\n",
         a.shape.display(),
         a.k,
-        if a.no_unit_area { "file scale" } else { "unit area" },
+        if a.no_unit_area {
+            "file scale"
+        } else {
+            "unit area"
+        },
         if a.no_shift { "off" } else { "m = 0.3" },
         a.bins,
         a.seed
@@ -705,6 +756,15 @@ fn gmm_table(a: &GmmResidualsArgs, results: &[(&'static str, GmmResidualResult)]
         }
         s.push('\n');
     }
+    if let Ok((floor, sd)) = normal_sample_floor(v, a.bins, 200, a.seed) {
+        let _ = writeln!(
+            s,
+            "\nSampling floor: R of {v} standard-normal values against their own fitted \
+             normal (a correctly specified model), {} bins, 200 trials: {floor:.4} ± {sd:.4}. \
+             A fit at this level is as good as {v} samples allow.",
+            a.bins
+        );
+    }
     let _ = writeln!(s, "\n## Against the thesis\n");
     let _ = writeln!(
         s,
@@ -720,12 +780,15 @@ fn gmm_table(a: &GmmResidualsArgs, results: &[(&'static str, GmmResidualResult)]
     let _ = writeln!(s, "|---|---:|---:|---:|---|---|---|");
     for (name, r) in results {
         let at = |k: usize| r.components.iter().position(|&c| c == k);
-        let (imin, min) = r
-            .mean_residual
-            .iter()
-            .copied()
-            .enumerate()
-            .fold((0, f64::INFINITY), |acc, (i, x)| if x < acc.1 { (i, x) } else { acc });
+        let (imin, min) =
+            r.mean_residual
+                .iter()
+                .copied()
+                .enumerate()
+                .fold(
+                    (0, f64::INFINITY),
+                    |acc, (i, x)| if x < acc.1 { (i, x) } else { acc },
+                );
         let tail: Vec<(f64, f64)> = r
             .components
             .iter()
@@ -753,7 +816,9 @@ fn gmm_table(a: &GmmResidualsArgs, results: &[(&'static str, GmmResidualResult)]
             s,
             "| {name} | {:.4} | {} | {min:.4} (K={}) | {stable} | {r_ok} | {rp_ok} |",
             r.mean_residual[0],
-            at(5).map(|i| format!("{:.4}", r.mean_residual[i])).unwrap_or("n/a".into()),
+            at(5)
+                .map(|i| format!("{:.4}", r.mean_residual[i]))
+                .unwrap_or("n/a".into()),
             r.components[imin]
         );
     }
@@ -771,7 +836,9 @@ fn gmm_hist_svg(results: &[(&'static str, GmmResidualResult)], curve_k: usize) -
         for (fi, h) in r.histograms.iter().enumerate() {
             let counts: Vec<f64> = h.counts.iter().map(|&c| c as f64).collect();
             let fit = &r.fits[fi][ci];
-            let curve: Vec<(f64, f64)> = (0..h.bins()).map(|j| (h.centre(j), fit.expected[j])).collect();
+            let curve: Vec<(f64, f64)> = (0..h.bins())
+                .map(|j| (h.centre(j), fit.expected[j]))
+                .collect();
             let ymax = counts
                 .iter()
                 .chain(&fit.expected)
@@ -818,7 +885,10 @@ fn gmm_residual_svg(results: &[(&'static str, GmmResidualResult)]) -> String {
                 .iter()
                 .map(|fits| Series {
                     label: format!("column {}", fits[0].feature),
-                    points: fits.iter().map(|f| (f.components as f64, f.residual)).collect(),
+                    points: fits
+                        .iter()
+                        .map(|f| (f.components as f64, f.residual))
+                        .collect(),
                 })
                 .collect();
             series.push(Series {

@@ -141,7 +141,10 @@ impl EigenScalingParams {
             }
         }
         if self.bins < 2 {
-            return Err(invalid("bins", format!("must be at least 2, got {}", self.bins)));
+            return Err(invalid(
+                "bins",
+                format!("must be at least 2, got {}", self.bins),
+            ));
         }
         Ok(())
     }
@@ -181,11 +184,8 @@ pub struct EigenScalingResult {
 impl EigenScalingResult {
     /// Index (into `scalings`) of the smallest E2.
     pub fn best(&self) -> Option<usize> {
-        (0..self.scalings.len()).min_by(|&a, &b| {
-            self.scalings[a]
-                .e2
-                .total_cmp(&self.scalings[b].e2)
-        })
+        (0..self.scalings.len())
+            .min_by(|&a, &b| self.scalings[a].e2.total_cmp(&self.scalings[b].e2))
     }
 }
 
@@ -250,7 +250,11 @@ pub fn scaled_differences(
 
 /// Histogram and normal fit of the values; E2 = ‖H − F‖₂ / ‖H‖₂ with H the density
 /// heights and F the ML normal's density at the bin centres.
-pub fn normal_fit_error(values: &[f64], bins: usize, what: &str) -> Result<(f64, f64, f64, Histogram, Vec<f64>, Vec<f64>), FigureError> {
+pub fn normal_fit_error(
+    values: &[f64],
+    bins: usize,
+    what: &str,
+) -> Result<(f64, f64, f64, Histogram, Vec<f64>, Vec<f64>), FigureError> {
     let n = values.len() as f64;
     let mean = values.iter().sum::<f64>() / n;
     let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
@@ -357,12 +361,14 @@ mod tests {
         // E2² = ∫(h − f)² / ∫h² with h = 1/2, i.e.
         // E2² = 2 [1/2 − erf(√(3/2)) + √3/(2√π) · erf(√3)].
         let n = 400_000;
-        let x: Vec<f64> = (0..n).map(|j| -1.0 + 2.0 * (j as f64 + 0.5) / n as f64).collect();
+        let x: Vec<f64> = (0..n)
+            .map(|j| -1.0 + 2.0 * (j as f64 + 0.5) / n as f64)
+            .collect();
         let (e2, mean, std, ..) = normal_fit_error(&x, 400, "u").unwrap();
         let pi = std::f64::consts::PI;
-        let truth =
-            (2.0 * (0.5 - erf(1.5f64.sqrt()) + 3f64.sqrt() / (2.0 * pi.sqrt()) * erf(3f64.sqrt())))
-                .sqrt();
+        let truth = (2.0
+            * (0.5 - erf(1.5f64.sqrt()) + 3f64.sqrt() / (2.0 * pi.sqrt()) * erf(3f64.sqrt())))
+        .sqrt();
         assert!(mean.abs() < 1e-12);
         assert!((std - (1.0f64 / 3.0).sqrt()).abs() < 1e-6);
         assert!((e2 - truth).abs() < 1e-4, "E2 = {e2}, analytic {truth}");
@@ -429,7 +435,9 @@ mod tests {
         let names: Vec<String> = Scaling::thesis().iter().map(|s| s.name()).collect();
         assert_eq!(
             names,
-            ["none", "x^(1/2)", "x^(1/3)", "x^(1/4)", "x^(1/5)", "x^(2/3)", "ln", "log10"]
+            [
+                "none", "x^(1/2)", "x^(1/3)", "x^(1/4)", "x^(1/5)", "x^(2/3)", "ln", "log10"
+            ]
         );
         assert_eq!(Scaling::Power(0.7).name(), "x^0.7");
     }
@@ -438,7 +446,10 @@ mod tests {
     fn identical_spectra_are_a_typed_degenerate_error() {
         let ev = vec![vec![0.0, 1.0, 2.0, 3.0]; 3];
         let e = eigen_scaling(&ev, &EigenScalingParams::default()).unwrap_err();
-        assert!(matches!(e, FigureError::Degenerate { count: 18, .. }), "{e}");
+        assert!(
+            matches!(e, FigureError::Degenerate { count: 18, .. }),
+            "{e}"
+        );
     }
 
     #[test]
@@ -450,11 +461,19 @@ mod tests {
         ));
         assert!(matches!(
             eigen_scaling(&[vec![0.0, 1.0, 2.0], vec![0.0, 1.0]], &p),
-            Err(FigureError::SpectrumLength { shape: 1, len: 2, .. })
+            Err(FigureError::SpectrumLength {
+                shape: 1,
+                len: 2,
+                ..
+            })
         ));
         assert!(matches!(
             eigen_scaling(&[vec![0.0, 1.0, 2.0], vec![0.0, f64::NAN, 2.0]], &p),
-            Err(FigureError::NonFinite { index: 1, col: 1, .. })
+            Err(FigureError::NonFinite {
+                index: 1,
+                col: 1,
+                ..
+            })
         ));
         assert!(matches!(
             eigen_scaling(&[vec![0.0, -1.0], vec![0.0, 0.0]], &p),
@@ -487,7 +506,15 @@ mod tests {
             .collect();
         let r = eigen_scaling(&ev, &EigenScalingParams::default()).unwrap();
         let best = r.best().unwrap();
-        assert_eq!(r.scalings[best].scaling.name(), "x^(1/3)", "{:?}", r.scalings.iter().map(|s| (s.scaling.name(), s.e2)).collect::<Vec<_>>());
+        assert_eq!(
+            r.scalings[best].scaling.name(),
+            "x^(1/3)",
+            "{:?}",
+            r.scalings
+                .iter()
+                .map(|s| (s.scaling.name(), s.e2))
+                .collect::<Vec<_>>()
+        );
         for s in &r.scalings {
             assert!(s.mean.abs() < 1e-9 * s.std.max(1.0));
             assert_eq!(s.count, 12 * 11 * 79);

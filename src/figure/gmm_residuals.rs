@@ -77,7 +77,10 @@ impl GmmResidualParams {
             ));
         }
         if self.bins < 2 {
-            return Err(invalid("bins", format!("must be at least 2, got {}", self.bins)));
+            return Err(invalid(
+                "bins",
+                format!("must be at least 2, got {}", self.bins),
+            ));
         }
         match &self.features {
             Some(f) if f.is_empty() => {
@@ -145,6 +148,47 @@ pub fn residual(hist: &Histogram, expected: &[f64]) -> f64 {
         .map(|(&c, e)| (c as f64 - e).abs())
         .sum::<f64>()
         / v
+}
+
+/// The sampling floor of R: the mean and standard deviation of R over `trials` samples
+/// of `v` standard-normal values, each histogrammed in `bins` bins over its range and
+/// compared with its own maximum-likelihood normal (a correctly specified one-component
+/// model). A fit whose R is at this level is as good as `v` samples allow; with v ≈ 1000
+/// and 50 bins it is ≈ 0.15, shrinking like 1/√v.
+pub fn normal_sample_floor(
+    v: usize,
+    bins: usize,
+    trials: usize,
+    seed: u64,
+) -> Result<(f64, f64), FigureError> {
+    if v < 2 || bins < 2 || trials == 0 {
+        return Err(invalid(
+            "floor",
+            format!("needs v >= 2, bins >= 2, trials >= 1 (got {v}, {bins}, {trials})"),
+        ));
+    }
+    let rs: Vec<f64> = (0..trials)
+        .into_par_iter()
+        .map(|t| {
+            let mut rng = Rng::stream(seed, t as u64);
+            let x: Vec<f64> = (0..v).map(|_| rng.normal()).collect();
+            let n = v as f64;
+            let mu = x.iter().sum::<f64>() / n;
+            let var = x.iter().map(|a| (a - mu) * (a - mu)).sum::<f64>() / n;
+            match Histogram::of(&x, bins) {
+                Some(h) => {
+                    let e: Vec<f64> = (0..bins)
+                        .map(|j| n * h.width() * normal_pdf(h.centre(j), mu, var))
+                        .collect();
+                    residual(&h, &e)
+                }
+                None => f64::NAN,
+            }
+        })
+        .collect();
+    let m = rs.iter().sum::<f64>() / trials as f64;
+    let sd = (rs.iter().map(|r| (r - m) * (r - m)).sum::<f64>() / trials as f64).sqrt();
+    Ok((m, sd))
 }
 
 /// One GMM fit of one column.
@@ -233,13 +277,13 @@ pub fn gmm_residuals(
                 ..params.gmm.clone()
             };
             let x = Mat::from_fn(v, 1, |i, _| columns[fi][i]);
-            let model = gp
-                .fit(x.as_ref(), None, params.seed)
-                .map_err(|source| FigureError::Gmm {
-                    feature,
-                    components,
-                    source,
-                })?;
+            let model =
+                gp.fit(x.as_ref(), None, params.seed)
+                    .map_err(|source| FigureError::Gmm {
+                        feature,
+                        components,
+                        source,
+                    })?;
             let h = &histograms[fi];
             let scale = v as f64 * h.width();
             let expected: Vec<f64> = (0..h.bins())
@@ -309,7 +353,11 @@ mod tests {
         let dens = (-0.125f64).exp() / (2.0 * std::f64::consts::PI * 0.25).sqrt();
         let e = 4.0 * 0.5 * dens;
         let want = 2.0 * (2.0 - e).abs() / 4.0;
-        assert!((r.fits[0][0].residual - want).abs() < 1e-9, "{} vs {want}", r.fits[0][0].residual);
+        assert!(
+            (r.fits[0][0].residual - want).abs() < 1e-9,
+            "{} vs {want}",
+            r.fits[0][0].residual
+        );
         assert!((want - 0.295_873).abs() < 1e-5);
         assert!((r.fits[0][0].residual_prob - want / 4.0).abs() < 1e-9);
         assert_eq!(r.histograms[0].counts, vec![2, 2]);
@@ -402,6 +450,18 @@ mod tests {
     }
 
     #[test]
+    fn sampling_floor_shrinks_like_one_over_root_v() {
+        // For large expected counts E_i, E|c_i − E_i| ≈ √(2 E_i / π), so R ∝ 1/√v:
+        // quadrupling v halves the floor (up to the bins' changing occupancy).
+        let (a, sa) = normal_sample_floor(1000, 50, 64, 1).unwrap();
+        let (b, _) = normal_sample_floor(4000, 50, 64, 1).unwrap();
+        assert!(a > 0.1 && a < 0.2, "{a}");
+        assert!(sa < 0.05, "{sa}");
+        assert!((a / b - 2.0).abs() < 0.3, "{a} / {b}");
+        assert!(normal_sample_floor(1, 50, 1, 0).is_err());
+    }
+
+    #[test]
     fn errors_name_the_feature() {
         let d = Mat::from_fn(10, 3, |i, j| if j == 1 { 2.0 } else { i as f64 });
         let p = GmmResidualParams {
@@ -416,12 +476,21 @@ mod tests {
         };
         assert!(matches!(
             gmm_residuals(d.as_ref(), &p),
-            Err(FigureError::FeatureIndex { index: 3, columns: 3 })
+            Err(FigureError::FeatureIndex {
+                index: 3,
+                columns: 3
+            })
         ));
         let p = GmmResidualParams {
             components: vec![0, 1],
             ..GmmResidualParams::default()
         };
-        assert!(matches!(p.validate(), Err(FigureError::InvalidParam { field: "components", .. })));
+        assert!(matches!(
+            p.validate(),
+            Err(FigureError::InvalidParam {
+                field: "components",
+                ..
+            })
+        ));
     }
 }

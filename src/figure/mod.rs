@@ -16,7 +16,7 @@ pub use eigen_scaling::{
 };
 pub use gmm_residuals::{
     FeatureFit, GmmResidualParams, GmmResidualResult, gmm_residuals, normal_mixture_density,
-    residual,
+    normal_sample_floor, residual,
 };
 
 use crate::dictionary::DictionaryError;
@@ -163,6 +163,9 @@ mod tests {
     #[test]
     fn normal_pdf_at_zero() {
         assert!((normal_pdf(0.0, 0.0, 1.0) - 0.398_942_280_401_432_7).abs() < 1e-15);
-        assert!((normal_pdf(3.0, 1.0, 4.0) - 0.398_942_280_401_432_7 / 2.0 * (-0.5f64).exp()).abs() < 1e-15);
+        assert!(
+            (normal_pdf(3.0, 1.0, 4.0) - 0.398_942_280_401_432_7 / 2.0 * (-0.5f64).exp()).abs()
+                < 1e-15
+        );
     }
 }
