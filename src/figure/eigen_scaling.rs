@@ -61,9 +61,16 @@ impl Scaling {
     pub fn apply(&self, x: f64) -> f64 {
         match *self {
             Scaling::Identity => x,
-            Scaling::Power(p) if p == 1.0 / 3.0 => x.cbrt(),
-            Scaling::Power(p) if p == 0.5 => x.sqrt(),
-            Scaling::Power(p) => x.powf(p),
+            // cbrt / sqrt for the exact exponents (correctly rounded, unlike powf).
+            Scaling::Power(p) => {
+                if p == 1.0 / 3.0 {
+                    x.cbrt()
+                } else if p == 0.5 {
+                    x.sqrt()
+                } else {
+                    x.powf(p)
+                }
+            }
             Scaling::Ln => x.ln(),
             Scaling::Log10 => x.log10(),
         }
