@@ -7,13 +7,19 @@
 //! ```text
 //! cargo bench --bench encoding -- [--out DIR] [--check-only] [--quick]
 //! python3 benches/encoding/peer.py DIR          # same arrays, scikit-learn / NumPy
+//! cargo bench --bench encoding -- --real NPYDIR # GMM fit on real descriptors
+//! python3 benches/encoding/peer.py --real NPYDIR
 //! python3 benches/encoding/sklearn_check.py DIR # GMM, KMeans, PCA agreement
 //! ```
 //!
 //! DIR defaults to `target/encoding-bench`. `--quick` shrinks the GMM training set to
 //! 29 × 2,000 rows. Data are synthetic (seeded): GMM training descriptors from a random
 //! 38-component diagonal mixture in 100-D, one 10,000 × 100 "shape", and 1200 signatures
-//! of 7600 values (2KD for K = 38, D = 100) in 60 classes of 20.
+//! of 7600 values (2KD for K = 38, D = 100) in 60 classes of 20. The synthetic mixture is
+//! well separated (its k-means and EM stop after 2 iterations), so `--real NPYDIR` fits
+//! the same GMM to real descriptors instead: every `.npy` in NPYDIR, concatenated (e.g.
+//! `shapeprint describe MESH --descriptor hks --out NPYDIR/NAME.npy` for the 29 training
+//! shapes of an experiment).
 
 use faer::Mat;
 use shapeprint::dictionary::{Dictionary, DictionaryModel, GmmParams, KMeansParams, gmm, kmeans};
@@ -120,8 +126,100 @@ fn check_data(dir: &Path) {
     println!("check data written to {}", dir.display());
 }
 
+/// A C-order `<f8` 2-D `.npy` file (what `shapeprint describe --out X.npy` writes).
+fn read_npy(path: &Path) -> Mat<f64> {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        b.starts_with(b"\x93NUMPY"),
+        "{}: not a .npy file",
+        path.display()
+    );
+    let (hlen, start) = if b[6] == 1 {
+        (u16::from_le_bytes([b[8], b[9]]) as usize, 10)
+    } else {
+        (u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as usize, 12)
+    };
+    let header = std::str::from_utf8(&b[start..start + hlen]).expect("npy header");
+    assert!(
+        header.contains("'<f8'") && header.contains("'fortran_order': False"),
+        "{}: expected C-order <f8, got {header}",
+        path.display()
+    );
+    let shape = &header[header.find("'shape': (").expect("npy shape") + 10..];
+    let dims: Vec<usize> = shape[..shape.find(')').expect("npy shape")]
+        .split(',')
+        .filter_map(|t| t.trim().parse().ok())
+        .collect();
+    let (r, c) = (dims[0], dims[1]);
+    let data = &b[start + hlen..];
+    Mat::from_fn(r, c, |i, j| {
+        let o = 8 * (i * c + j);
+        f64::from_le_bytes(data[o..o + 8].try_into().expect("8 bytes"))
+    })
+}
+
+/// `--real DIR`: the GMM fit (defaults, K = 38) on the concatenated rows of every `.npy`
+/// in DIR (sorted by name), e.g. the HKS of the 29 training shapes of an experiment.
+fn real_gmm(dir: &Path) {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .expect("--real DIR")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "npy"))
+        .collect();
+    files.sort();
+    let parts: Vec<Mat<f64>> = files.iter().map(|f| read_npy(f)).collect();
+    let d = parts[0].ncols();
+    let n: usize = parts.iter().map(|p| p.nrows()).sum();
+    let mut x = Mat::<f64>::zeros(n, d);
+    let mut at = 0;
+    for p in &parts {
+        x.subrows_mut(at, p.nrows()).copy_from(p);
+        at += p.nrows();
+    }
+    println!("real descriptors: {} files, {n} × {d}", files.len());
+    let (km, t_km) = time(|| {
+        kmeans::fit(
+            x.as_ref(),
+            None,
+            &KMeansParams {
+                k: 38,
+                ..Default::default()
+            },
+            0,
+        )
+        .unwrap()
+    });
+    println!(
+        "real: kmeans init (k-means++ + {} Lloyd iterations): {:.3} s",
+        km.info.iterations, t_km
+    );
+    let (g, t_fit) = time(|| GmmParams::default().fit(x.as_ref(), None, 0).unwrap());
+    println!(
+        "real: GMM fit K=38: {:.3} s, {} EM iterations (converged {}), mean log-lik {:.6}",
+        t_fit,
+        g.info.iterations,
+        g.info.converged,
+        g.info.log_likelihood.last().unwrap()
+    );
+    let shift: Vec<f64> = g.mixture_mean();
+    let mut per_iter = vec![];
+    for _ in 0..3 {
+        let (_, t) = time(|| g.statistics(x.as_ref(), None, &shift, gmm::Posterior::Standard));
+        per_iter.push(t);
+    }
+    println!(
+        "real: GMM one EM iteration: median {:.3} s {:?}",
+        median(per_iter.clone()),
+        per_iter
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--real") {
+        real_gmm(Path::new(args.get(i + 1).expect("--real DIR")));
+        return;
+    }
     let quick = args.iter().any(|a| a == "--quick");
     let check_only = args.iter().any(|a| a == "--check-only");
     let dir = args

@@ -2,7 +2,8 @@
 """Peer timings for `cargo bench --bench encoding` on the same arrays (scikit-learn/NumPy).
 
 Usage: python3 benches/encoding/peer.py DIR   (DIR = the bench's --out, default
-target/encoding-bench). Development only; never a runtime dependency of shapeprint.
+target/encoding-bench), or peer.py --real NPYDIR (the GMM fit on the concatenated .npy
+descriptors in NPYDIR, beside `cargo bench --bench encoding -- --real NPYDIR`). Development only; never a runtime dependency of shapeprint.
 
 - GMM: sklearn GaussianMixture(38, covariance_type='diag', random_state=0) on
   gmm_train.npy: full fit (k-means init, default tol 1e-3, max_iter 100), and one EM
@@ -79,7 +80,28 @@ def emr(x, anchors=100, s=5, alpha=0.99):
     return 1 - f / f.max(1, keepdims=True)
 
 
+def real(d):
+    import glob
+    x = np.concatenate([np.load(f) for f in sorted(glob.glob(f"{d}/*.npy"))])
+    print(f"real descriptors: {x.shape}")
+    _, t_km, _ = timed(lambda: KMeans(38, n_init=1, random_state=0).fit(x))
+    print(f"sklearn real: KMeans(38, n_init=1): {t_km:.3f} s")
+    gm = GaussianMixture(38, covariance_type="diag", random_state=0)
+    _, t_fit, _ = timed(lambda: gm.fit(x))
+    print(f"sklearn real: GMM fit K=38: {t_fit:.3f} s, {gm.n_iter_} EM iterations, "
+          f"converged {gm.converged_}, mean log-lik {gm.score(x):.6f}")
+
+    def one_iter():
+        _, log_resp = gm._e_step(x)
+        gm._m_step(x, log_resp)
+    _, t_it, ts = timed(one_iter, 3)
+    print(f"sklearn real: GMM one EM iteration: median {t_it:.3f} s {ts}")
+
+
 def main():
+    if len(sys.argv) > 2 and sys.argv[1] == "--real":
+        real(sys.argv[2])
+        return
     d = sys.argv[1] if len(sys.argv) > 1 else "target/encoding-bench"
     x = np.load(f"{d}/gmm_train.npy")
     gm = GaussianMixture(38, covariance_type="diag", random_state=0)

@@ -2,8 +2,8 @@
 # Rerun every thesis experiment (issue 9): each experiments/thesis/*.toml through
 # `shapeprint run` (cached stages are reused), skipping the files whose data is absent
 # (`shapeprint validate` exit status 3), then the Laplacian convergence tables 7.1-7.3
-# (`shapeprint convergence`, not a TOML pipeline), then Table 6.1 if the PRoNTo
-# submissions are present. Reports go to reports/thesis/<file stem>/.
+# (`shapeprint convergence`, not a TOML pipeline), Figures 3.3 and 4.3/4.4 (`shapeprint
+# figure`), then Table 6.1 if the PRoNTo submissions are present. Reports go to reports/thesis/<file stem>/.
 #
 # Usage: experiments/thesis/run-all.sh [--dry-run] [--data-root DIR] [--jobs N]
 #                                      [--cache DIR] [--out DIR] [--bin PATH]
@@ -96,6 +96,32 @@ for shape in rectangle sphere icosahedron; do
         failed+=("$stem (convergence failed)")
     fi
 done
+
+# Figure 3.3 (same-class eigenvalue differences of SHREC'10's ants under eight scalings)
+# and Figures 4.3 / 4.4 (GMM fit residuals of five descriptor columns of the first model):
+# `shapeprint figure`, not a TOML pipeline (docs/figures.md).
+s10="$data_root/shrec10"
+if [ -f "$s10/test.cla" ] && [ -f "$s10/T0.off" ]; then
+    for fig in fig-3.3 fig-4.3-4.4; do
+        if [ $fig = fig-3.3 ]; then
+            args=(eigen-scaling --data "$s10" --classes "$s10/test.cla" --class ants)
+        else
+            args=(gmm-residuals --shape "$s10/T0.off" --descriptor all)
+        fi
+        if [ $dry_run -eq 1 ]; then
+            ran+=("$fig (would run: $bin figure ${args[*]} --out $out_root/$fig)")
+            continue
+        fi
+        t0=$(date +%s)
+        if "$bin" figure "${args[@]}" --out "$out_root/$fig"; then
+            ran+=("$fig ($(( $(date +%s) - t0 )) s)")
+        else
+            failed+=("$fig (figure failed)")
+        fi
+    done
+else
+    skipped+=("fig-3.3, fig-4.3-4.4 (need $s10/test.cla and $s10/T0.off)")
+fi
 
 # Table 6.1 / Figures 6.5-6.10: the SHREC'17 PRoNTo participants' matrices, scored by
 # `shapeprint score`. Expected layout (not on this machine): <data root>/pronto-runs/
