@@ -110,6 +110,17 @@ pub fn fit(
     params: &KMeansParams,
     seed: u64,
 ) -> Result<KMeansModel, DictionaryError> {
+    fit_impl(data, weights, params, seed, true)
+}
+
+/// `fit`; `allow_gram = false` forces the explicit path (the tests compare the two).
+fn fit_impl(
+    data: MatRef<'_, f64>,
+    weights: Option<&[f64]>,
+    params: &KMeansParams,
+    seed: u64,
+    allow_gram: bool,
+) -> Result<KMeansModel, DictionaryError> {
     params.validate()?;
     let (w, total) = check_data(data, weights)?;
     let positive = w.iter().filter(|&&v| v > 0.0).count();
@@ -121,9 +132,21 @@ pub fn fit(
     }
     let norms = row_sq_norms(data);
     let mut rng = Rng::seed_from(seed);
-    let mut centres = plus_plus(data, &norms, &w, params, &mut rng);
+    let (n, d) = (data.nrows(), data.ncols());
+    // Few wide rows (signatures for EMR's anchors): the n × n distance matrix once by
+    // one GEMM; seeding and Lloyd then work on it (see `lloyd_gram`). Explicit
+    // distances would re-read all the data by skinny GEMMs at every seeding step and
+    // every iteration.
+    let gram =
+        (allow_gram && d >= WIDE_ROWS && n <= GRAM_MAX_ROWS && n <= 2 * trials(params) * params.k)
+            .then(|| gram_dist_matrix(data, &norms, &chunks(n)));
     let (_, var) = weighted_mean_var(data, &w, total);
     let tol_abs = params.tol * var.iter().sum::<f64>() / var.len() as f64;
+    if let Some(g) = &gram {
+        let seeds = plus_plus(data, &norms, &w, params, &mut rng, Some(g));
+        return Ok(lloyd_gram(data, &w, g, &seeds, params, tol_abs));
+    }
+    let mut centres = plus_plus(data, &norms, &w, params, &mut rng, None).1;
 
     let mut info = KMeansInfo {
         iterations: 0,
@@ -517,19 +540,31 @@ fn candidate_dists(
 const GRAM_MAX_ROWS: usize = 8192;
 
 /// The n × n squared distances ‖x_i‖² + ‖x_j‖² − 2 x_i·x_j (clamped at 0, exactly 0 on
-/// the diagonal), by row chunks in parallel (one sequential GEMM each, so the result does
-/// not depend on the thread count).
+/// the diagonal, symmetric): for each row chunk `s..e`, its distances to the rows `0..e`
+/// by one sequential GEMM (half the products of the full matrix), the chunks in parallel,
+/// so the result does not depend on the thread count.
 fn gram_dist_matrix(data: MatRef<'_, f64>, norms: &[f64], bounds: &[(usize, usize)]) -> Mat<f64> {
     let n = data.nrows();
     let blocks: Vec<Mat<f64>> = bounds
         .par_iter()
-        .map(|&(s, e)| sq_dists_t(data, norms, data.subrows(s, e - s), &norms[s..e]))
+        .map(|&(s, e)| {
+            sq_dists_t(
+                data.subrows(0, e),
+                &norms[..e],
+                data.subrows(s, e - s),
+                &norms[s..e],
+            )
+        })
         .collect();
     let mut g = Mat::<f64>::zeros(n, n);
     for (&(s, _), blk) in bounds.iter().zip(&blocks) {
         for c in 0..blk.ncols() {
-            g.col_mut(s + c).copy_from(blk.col(c));
-            g[(s + c, s + c)] = 0.0;
+            let col = s + c;
+            for r in 0..col {
+                let v = blk[(r, c)];
+                g[(r, col)] = v;
+                g[(col, r)] = v;
+            }
         }
     }
     g
@@ -649,11 +684,10 @@ fn plus_plus(
     w: &[f64],
     params: &KMeansParams,
     rng: &mut Rng,
-) -> Mat<f64> {
+    gram: Option<&Mat<f64>>,
+) -> (Vec<usize>, Mat<f64>) {
     let (n, d, k) = (data.nrows(), data.ncols(), params.k);
-    let trials = params
-        .local_trials
-        .unwrap_or(2 + (k as f64).ln().floor() as usize);
+    let trials = trials(params);
     let row = |i: usize| -> Vec<f64> { (0..d).map(|j| data[(i, j)]).collect() };
     let total_w: f64 = w.iter().sum();
     let first = sample_index(w, rng.uniform() * total_w);
@@ -663,12 +697,8 @@ fn plus_plus(
         centres[(0, j)] = data[(first, j)];
     }
     let bounds = chunks(n);
-    // Few wide rows (signatures for EMR's anchors): the Gram matrix once by one GEMM,
-    // then every candidate's distances are a row of it; the GEMMs of a few candidates per
-    // step re-read all the data each step (k steps) at a small fraction of GEMM speed.
-    let gram = (d >= WIDE_ROWS && n <= GRAM_MAX_ROWS && n <= 2 * trials * k)
-        .then(|| gram_dist_matrix(data, norms, &bounds));
-    let mut closest = match &gram {
+    // With the distance matrix every candidate's distances are a column of it.
+    let mut closest = match gram {
         Some(g) => g.col(first).iter().copied().collect(),
         None => dists_to(data, &row(first)),
     };
@@ -688,7 +718,7 @@ fn plus_plus(
             // Wide rows (signatures): one GEMM for all candidates. Narrow rows
             // (descriptors): GEMMs of a few candidates × ~100 columns are all overhead,
             // and the direct loop over columns is faster.
-            if let Some(g) = &gram {
+            if let Some(g) = gram {
                 gram_dists(g, &cands, &bounds, &mut dists);
             } else if d >= WIDE_ROWS {
                 let cmat = Mat::from_fn(cands.len(), d, |t, j| data[(cands[t], j)]);
@@ -745,7 +775,169 @@ fn plus_plus(
             centres[(c, j)] = data[(cand, j)];
         }
     }
-    centres
+    (chosen, centres)
+}
+
+/// k-means++'s candidates per step: `local_trials`, else 2 + ⌊ln k⌋ as in scikit-learn.
+fn trials(params: &KMeansParams) -> usize {
+    params
+        .local_trials
+        .unwrap_or(2 + (params.k as f64).ln().floor() as usize)
+}
+
+/// A centre as a convex combination Σ_j a_j x_j of data rows (j, a_j), Σ a_j = 1.
+type Combination = Vec<(usize, f64)>;
+
+/// Lloyd iterations on the n × n squared-distance matrix `g` (kernel k-means with the
+/// Euclidean kernel), from seeds that are data rows. A centre c = Σ_j a_j x_j (Σ a = 1)
+/// is kept as its coefficients, and for every point
+///
+/// ‖x_i − c‖² = Σ_j a_j ‖x_i − x_j‖² − s,  s = ½ Σ_{j,l} a_j a_l ‖x_j − x_l‖²,
+///
+/// so an assignment costs n² instead of n·k·D, and the move of a centre is
+/// ‖c′ − c‖² = Σ_j a′_j ‖x_j − c‖² − s′. The same iteration as the explicit loop in `fit`
+/// (labels, reseeding of empty clusters with the farthest points, the convergence test),
+/// so the two agree up to round-off (tested); the explicit centres Σ_j a_j x_j are formed
+/// once at the end.
+fn lloyd_gram(
+    data: MatRef<'_, f64>,
+    w: &[f64],
+    g: &Mat<f64>,
+    seeds: &(Vec<usize>, Mat<f64>),
+    params: &KMeansParams,
+    tol_abs: f64,
+) -> KMeansModel {
+    let (n, d, k) = (data.nrows(), data.ncols(), params.k);
+    let bounds = chunks(n);
+    // q[i·k + c] = Σ_j a_cj ‖x_i − x_j‖²; s[c] = ½ Σ_j a_cj q[j·k + c].
+    let distances = |centres: &[Combination]| -> (Vec<f64>, Vec<f64>) {
+        let mut q = vec![0.0; n * k];
+        let mut blocks = Vec::with_capacity(bounds.len());
+        let mut rest = &mut q[..];
+        for &(s, e) in &bounds {
+            let (head, tail) = rest.split_at_mut((e - s) * k);
+            blocks.push(head);
+            rest = tail;
+        }
+        blocks
+            .into_par_iter()
+            .zip(&bounds)
+            .for_each(|(blk, &(s, _))| {
+                for (r, row) in blk.chunks_exact_mut(k).enumerate() {
+                    let gi = g.col(s + r);
+                    for (c, comb) in centres.iter().enumerate() {
+                        row[c] = comb.iter().map(|&(j, a)| a * gi[j]).sum();
+                    }
+                }
+            });
+        let half: Vec<f64> = centres
+            .iter()
+            .enumerate()
+            .map(|(c, comb)| 0.5 * comb.iter().map(|&(j, a)| a * q[j * k + c]).sum::<f64>())
+            .collect();
+        (q, half)
+    };
+    let dist = |q: &[f64], half: &[f64], i: usize, c: usize| (q[i * k + c] - half[c]).max(0.0);
+    let mut centres: Vec<Combination> = seeds.0.iter().map(|&p| vec![(p, 1.0)]).collect();
+    let (mut q, mut half) = distances(&centres);
+    let mut info = KMeansInfo {
+        iterations: 0,
+        converged: false,
+        inertia: vec![],
+        reseeded: 0,
+    };
+    let mut labels: Vec<usize> = vec![usize::MAX; n];
+    let assign = |q: &[f64], half: &[f64]| -> (Vec<usize>, Vec<f64>, Vec<f64>, f64) {
+        let mut lab = Vec::with_capacity(n);
+        let mut dmin = Vec::with_capacity(n);
+        let mut masses = vec![0.0; k];
+        let mut inertia = 0.0;
+        for i in 0..n {
+            let mut best = 0;
+            let mut bd = dist(q, half, i, 0);
+            for c in 1..k {
+                let v = dist(q, half, i, c);
+                if v < bd {
+                    best = c;
+                    bd = v;
+                }
+            }
+            lab.push(best);
+            dmin.push(bd);
+            masses[best] += w[i];
+            inertia += w[i] * bd;
+        }
+        (lab, dmin, masses, inertia)
+    };
+    for _ in 0..params.max_iter {
+        let (lab, dmin, masses, inertia) = assign(&q, &half);
+        info.inertia.push(inertia);
+        info.iterations += 1;
+        let same = lab == labels;
+        labels = lab;
+        let mut new: Vec<Combination> = vec![vec![]; k];
+        for (i, &l) in labels.iter().enumerate() {
+            if w[i] > 0.0 {
+                new[l].push((i, w[i] / masses[l]));
+            }
+        }
+        let empty: Vec<usize> = (0..k).filter(|&c| masses[c] <= 0.0).collect();
+        if !empty.is_empty() {
+            let mut order: Vec<usize> = (0..n).filter(|&i| w[i] > 0.0).collect();
+            order.sort_by(|&p, &r| {
+                (w[r] * dmin[r])
+                    .total_cmp(&(w[p] * dmin[p]))
+                    .then(p.cmp(&r))
+            });
+            for (slot, &c) in empty.iter().enumerate() {
+                let p = order[slot.min(order.len() - 1)];
+                new[c] = vec![(p, 1.0)];
+                info.reseeded += 1;
+            }
+        }
+        let (q_new, half_new) = distances(&new);
+        let shift: f64 = (0..k)
+            .map(|c| {
+                let moved: f64 = new[c].iter().map(|&(j, a)| a * dist(&q, &half, j, c)).sum();
+                (moved - half_new[c]).max(0.0)
+            })
+            .sum();
+        centres = new;
+        q = q_new;
+        half = half_new;
+        if empty.is_empty() && (same || shift <= tol_abs) {
+            info.converged = true;
+            break;
+        }
+    }
+    // The final assignment to the final centres, as the explicit path's last `assign`.
+    let (lab, dmin, masses, inertia) = assign(&q, &half);
+    info.inertia.push(inertia);
+    let mut explicit = Mat::<f64>::zeros(k, d);
+    let mut tmp = Vec::new();
+    for j in 0..d {
+        let xs = col_rows(data, j, 0, n, &mut tmp);
+        for (c, comb) in centres.iter().enumerate() {
+            explicit[(c, j)] = comb.iter().map(|&(i, a)| a * xs[i]).sum();
+        }
+    }
+    let mut radii = vec![0.0; k];
+    for (i, &l) in lab.iter().enumerate() {
+        radii[l] += w[i] * dmin[i];
+    }
+    for c in 0..k {
+        radii[c] = if masses[c] > 0.0 {
+            (radii[c] / masses[c]).sqrt()
+        } else {
+            0.0
+        };
+    }
+    KMeansModel {
+        centres: explicit,
+        radii,
+        masses,
+        info,
+    }
 }
 
 /// Sum in fixed chunks, then in chunk order (thread-count independent).
@@ -755,4 +947,89 @@ pub(crate) fn chunked_sum(v: &[f64]) -> f64 {
         .collect::<Vec<_>>()
         .iter()
         .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Wide rows in three loose groups (signature-like: D ≥ `WIDE_ROWS`, few rows).
+    fn wide(n: usize, d: usize, seed: u64) -> Mat<f64> {
+        let mut r = Rng::seed_from(seed);
+        Mat::from_fn(n, d, |i, j| {
+            ((i % 3) as f64) * ((j % 7) as f64) * 0.3 + r.normal()
+        })
+    }
+
+    /// The Gram-matrix path (seeding and Lloyd on the n × n distances) against the
+    /// explicit path on the same data and seed: same labels and iterations, centres and
+    /// inertia equal to round-off. Weighted, with zero weights, and with more centres than
+    /// natural groups (so clusters empty out and are reseeded).
+    #[test]
+    fn gram_path_agrees_with_the_explicit_path() {
+        for (n, k, weighted) in [(60, 12, false), (90, 20, true)] {
+            let x = wide(n, WIDE_ROWS + 88, 7);
+            let w: Vec<f64> = (0..n)
+                .map(|i| {
+                    if i % 11 == 0 {
+                        0.0
+                    } else {
+                        0.5 + (i % 5) as f64
+                    }
+                })
+                .collect();
+            let weights = weighted.then_some(&w[..]);
+            let p = KMeansParams {
+                k,
+                max_iter: 50,
+                tol: 1e-4,
+                local_trials: None,
+            };
+            assert!(n <= 2 * trials(&p) * k, "the test must take the Gram path");
+            let g = fit_impl(x.as_ref(), weights, &p, 3, true).unwrap();
+            let e = fit_impl(x.as_ref(), weights, &p, 3, false).unwrap();
+            assert_eq!(g.info.iterations, e.info.iterations);
+            assert_eq!(g.info.converged, e.info.converged);
+            assert_eq!(g.info.reseeded, e.info.reseeded);
+            assert_eq!(g.masses, e.masses);
+            for (a, b) in g.info.inertia.iter().zip(&e.info.inertia) {
+                assert!(
+                    (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                    "inertia {a} vs {b}"
+                );
+            }
+            let scale = e.centres.norm_max();
+            for c in 0..k {
+                for j in 0..x.ncols() {
+                    let (a, b) = (g.centres[(c, j)], e.centres[(c, j)]);
+                    assert!(
+                        (a - b).abs() <= 1e-9 * scale,
+                        "centre ({c}, {j}): {a} vs {b}"
+                    );
+                }
+            }
+            // Squared radii to the rounding of ‖x‖² + ‖c‖² − 2x·c, which the explicit path
+            // carries (a singleton cluster's radius is exactly 0 on the Gram path only).
+            let big = row_sq_norms(x.as_ref()).into_iter().fold(0.0, f64::max);
+            for (a, b) in g.radii.iter().zip(&e.radii) {
+                assert!((a * a - b * b).abs() <= 1e-12 * big, "radius {a} vs {b}");
+            }
+        }
+    }
+
+    /// The distance matrix against direct sums of squared differences.
+    #[test]
+    fn gram_distances_are_the_squared_distances() {
+        let x = wide(70, 600, 1);
+        let norms = row_sq_norms(x.as_ref());
+        let g = gram_dist_matrix(x.as_ref(), &norms, &chunks(70));
+        for i in 0..70 {
+            for j in 0..70 {
+                let direct: f64 = (0..600).map(|c| (x[(i, c)] - x[(j, c)]).powi(2)).sum();
+                assert!((g[(i, j)] - direct).abs() <= 1e-9 * direct.max(1.0));
+                assert_eq!(g[(i, j)], g[(j, i)]);
+            }
+            assert_eq!(g[(i, i)], 0.0);
+        }
+    }
 }
