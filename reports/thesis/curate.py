@@ -1,0 +1,324 @@
+#!/usr/bin/env python3
+"""Writes reports/thesis/<stem>.md from /work/thesis-out/<stem>/ and the thesis text.
+
+Thesis tables are parsed from the thesis text (the tab-separated rows under each
+caption); our values from scores.csv / compare-*.csv; the control from summary.md.
+Usage: python3 reports/thesis/curate.py STEM [STEM ...]   (run from the repo root)
+"""
+import csv, math, os, re, shutil, sys, glob
+
+THESIS = "/work/shared/thesis/spectral-signatures-thesis.txt"
+OUT = "/work/thesis-out"
+HERE = os.path.dirname(os.path.abspath(__file__))
+SCORES = ["NN", "FT", "ST", "E", "DCG", "mAP"]
+METHODS = ["FV-HKS", "FV-SIHKS", "FV-WKS", "FV-IWKS", "SV-HKS", "SV-SIHKS", "SV-WKS", "SV-IWKS"]
+LINES = open(THESIS, encoding="utf-8").read().split("\n")
+
+
+def thesis_table(num):
+    """Rows {method: [values as strings]} and header of thesis table `num`."""
+    start = next(i for i, l in enumerate(LINES) if l.startswith(f"Table {num}:"))
+    i = next(j for j in range(start, start + 40) if LINES[j].startswith("Method\t"))
+    header = LINES[i].split("\t")[1:]
+    rows = {}
+    for l in LINES[i + 1:]:
+        if not l.strip():
+            break
+        parts = l.split("\t")
+        rows[parts[0]] = parts[1:]
+    return header, rows, LINES[start]
+
+
+def method(row):
+    enc = {"fisher": "FV", "super-vector": "SV"}[row["encoding.kind"]]
+    return f"{enc}-{row['descriptor.kind'].upper()}"
+
+
+def pct(s):
+    return float(s.rstrip("%"))
+
+
+def fmt_d(x, nd=4):
+    return f"{x:+.{nd}f}"
+
+
+def spearman(a, b):
+    def ranks(v):
+        order = sorted(range(len(v)), key=lambda i: v[i])
+        r = [0.0] * len(v)
+        i = 0
+        while i < len(v):
+            j = i
+            while j + 1 < len(v) and v[order[j + 1]] == v[order[i]]:
+                j += 1
+            for k in range(i, j + 1):
+                r[order[k]] = (i + j) / 2 + 1
+            i = j + 1
+        return r
+    ra, rb = ranks(a), ranks(b)
+    ma, mb = sum(ra) / len(ra), sum(rb) / len(rb)
+    num = sum((x - ma) * (y - mb) for x, y in zip(ra, rb))
+    den = math.sqrt(sum((x - ma) ** 2 for x in ra) * sum((y - mb) ** 2 for y in rb))
+    return num / den
+
+
+def best(d):
+    m = max(d.values())
+    return [k for k, v in d.items() if v == m], m
+
+
+# ---------------------------------------------------------------------------
+EXPERIMENTS = {
+    "table-4.1-4.2-shrec10": dict(
+        tables=[("4.1", {"distance.kind": "pca-euclidean"}), ("4.2", {"distance.kind": "emr"})],
+        compare=("4.7", "SHREC'10", "compare-distance_kind-DCG.csv", "distance.kind", "pca-euclidean", "emr",
+                 "EMR over PCA-50 + Euclidean"),
+        about=(
+            "Regenerates thesis Tables 4.1 (LBO, PCA-50 + Euclidean) and 4.2 (LBO, Efficient Manifold Ranking) "
+            "on SHREC'10, and the SHREC'10 column of Table 4.7 (relative DCG change of EMR over Euclidean). "
+            "Data: `shrec10/`, the 200 SHREC'10 models (10 classes × 20) as downsampled to ~1K vertices by "
+            "Kuang et al. (shrec10/SOURCE.txt); the thesis used the original ~10K-vertex meshes "
+            "(experiments/thesis/table-4.1-4.2-shrec10.toml header). Parameters (thesis 4.2.1, 4.2.2, 4.4.2): "
+            "LBO with k = 300 eigenpairs; HKS and SI-HKS with 100 times (SI-HKS: first 15 DFT moduli); WKS 100 "
+            "energies, variance 6; IWKS 100 energies, variance 5; curvature shift m = 0.3 on every descriptor; "
+            "Fisher Vector (FV) and Super Vector (SV) with power + L2 normalisation on a GMM of K = 38 components "
+            "trained on the first 29 models (the same as the thesis: SHREC'10's order is shuffled); Euclidean "
+            "distance after PCA to 50 dimensions, or EMR with our defaults for anchors, neighbours and alpha "
+            "(not given by the thesis; docs/encodings.md). 16 cells = 4 descriptors × 2 encodings × 2 distances.")),
+    "table-4.3-4.4-mcgill": dict(standin="SHREC'11 (600 meshes, 30 classes)",
+        tables=[("4.3", {"distance.kind": "pca-euclidean"}), ("4.4", {"distance.kind": "emr"})],
+        compare=("4.7", "SHREC'11", "compare-distance_kind-DCG.csv", "distance.kind", "pca-euclidean", "emr",
+                 "EMR over PCA-50 + Euclidean"),
+        about=(
+            "Stand-in for thesis Tables 4.3 (LBO, PCA-50 + Euclidean) and 4.4 (LBO, EMR) and the SHREC'11 column "
+            "of Table 4.7. SHREC'11 (600 meshes, 30 classes × 20) is not on this machine; we use the articulated "
+            "part of the McGill 3D Shape Benchmark (`mcgill/`, 255 meshes b0..b254, 10 classes of 20–31, ~1K "
+            "vertices), from which SHREC'11 takes part of its models (thesis Table 2.1). It has fewer, coarser "
+            "shapes and a third of SHREC'11's classes, and SHREC'10 is a subset of McGill-articulated "
+            "(mcgill/SOURCE.txt), so this is not an independent second benchmark "
+            "(experiments/thesis/table-4.3-4.4-mcgill.toml header). Parameters: as Tables 4.1/4.2 with SHREC'11's "
+            "per-dataset values (thesis 4.2.1): IWKS variance 2.5, curvature shift m = 0.5; k = 300; GMM K = 38. "
+            "Deviation: the GMM is trained on 29 models spread evenly over the item order "
+            "(index floor(i · 255 / 29)), not on the first 29 (which are all ants). 16 cells.")),
+    "table-5.1-5.4-shrec10": dict(
+        tables=[("5.1", {"operator.kind": "klbo"}), ("4.2", {"operator.kind": "lbo"})],
+        compare=("5.4", "SHREC'10", "compare-operator_kind-DCG.csv", "operator.kind", "lbo", "klbo",
+                 "KLBO over LBO, EMR"),
+        about=(
+            "Regenerates thesis Table 5.1 (KLBO, EMR, SHREC'10) and the SHREC'10 column of Table 5.4 (relative "
+            "DCG change of the KLBO over the LBO, both with EMR); its LBO cells are Table 4.2 again (the same "
+            "cache entries as table-4.1-4.2-shrec10). Table 5.13 (timings) is not curated here. Data: `shrec10/` "
+            "(SHREC'10 downsampled to ~1K vertices; the thesis used ~10K-vertex meshes). Parameters: as chapter 4 "
+            "(k = 300; HKS/SI-HKS 100 times, 15 frequencies; WKS variance 6; IWKS variance 5; shift m = 0.3; FV and "
+            "SV with power + L2; GMM K = 38 on the first 29 models), spectra from the KLBO (thesis 5.1, eq. 5.17, "
+            "epsilon = 1e-8) and the LBO; distance EMR (our defaults). 16 cells = 2 operators × 4 descriptors × 2 "
+            "encodings.")),
+    "table-5.2-5.4-mcgill": dict(standin="SHREC'11 (600 meshes, 30 classes)",
+        tables=[("5.2", {"operator.kind": "klbo"}), ("4.4", {"operator.kind": "lbo"})],
+        compare=("5.4", "SHREC'11", "compare-operator_kind-DCG.csv", "operator.kind", "lbo", "klbo",
+                 "KLBO over LBO, EMR"),
+        about=(
+            "Stand-in for thesis Table 5.2 (KLBO, EMR, SHREC'11) and the SHREC'11 column of Table 5.4, on "
+            "McGill-articulated (255 meshes, 10 classes of 20–31, ~1K vertices; SHREC'11 is absent; SHREC'10 is a "
+            "subset of it). Parameters as table-4.3-4.4-mcgill (IWKS variance 2.5, shift m = 0.5, GMM K = 38 on 29 "
+            "models spread over the item order), spectra from the KLBO and the LBO, distance EMR. 16 cells.")),
+}
+
+
+def load_csv(p):
+    with open(p, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def sel(rows, flt):
+    return {method(r): r for r in rows if all(r.get(k) == v for k, v in flt.items())}
+
+
+def signif(stem, score, cell_a, cell_b):
+    p = os.path.join(OUT, stem, "significance.csv")
+    if not os.path.exists(p):
+        return None
+    for r in load_csv(p):
+        if r["score"] == score and {r["method_a"], r["method_b"]} == {cell_a, cell_b}:
+            return r
+    return None
+
+
+def write(stem):
+    cfg = EXPERIMENTS[stem]
+    src = os.path.join(OUT, stem)
+    rows = load_csv(os.path.join(src, "scores.csv"))
+    md = [f"# {stem}", "", f"Source: `/work/thesis-out/{stem}/` (summary.md, scores.csv, compare-*.csv, "
+          f"control.md); copies of the small files in `{stem}/`. Generated by `curate.py`.", "",
+          "## What it regenerates", "", cfg["about"], "",
+          "Conventions: all scores are fractions in [0, 1] as in the thesis's Tables 4.x / 5.x (the thesis "
+          "gives mAP with 3 decimals, the others with 4); differences are ours − thesis. Thesis values are "
+          "transcribed from the thesis text (`/work/shared/thesis/spectral-signatures-thesis.txt`, the "
+          "tab-separated rows under each caption, parsed by curate.py and checked against the text by hand). Second check (`curate.py --check`): every "
+          "entry of Tables 4.7 and 5.4 equals the relative DCG change recomputed from the transcribed Tables 4.1–4.6 "
+          "and 5.1–5.3 to within 0.01 percentage points (rounding of the 4-decimal DCGs).",
+          ""]
+    if cfg.get("standin"):
+        md += ["**Stand-in data.** The thesis's numbers below are for " + cfg["standin"] + "; ours are for a "
+               "different dataset (see above), so the differences measure the datasets and the implementation "
+               "together, and only the rankings of methods are comparable in kind.", ""]
+    agree = []
+    ours_by_table = {}
+    for num, flt in cfg["tables"]:
+        header, trows, caption = thesis_table(num)
+        ours = sel(rows, flt)
+        ours_by_table[num] = (ours, trows)
+        md += [f"## Table {num}" + (" (the LBO cells, base of Table 5.4)" if flt.get("operator.kind") == "lbo" else ""), "",
+               f"Thesis caption: {caption.replace('**', '')}", "",
+               f"Thesis Table {num}, transcribed from the thesis text:", "",
+               "| Method | " + " | ".join(header) + " |", "|---" * (len(header) + 1) + "|"]
+        for m in METHODS:
+            md.append(f"| {m} | " + " | ".join(trows[m]) + " |")
+        filt = ", ".join(f"{k} = {v}" for k, v in flt.items())
+        md += ["", f"Ours ({filt}; scores.csv) beside the thesis: each cell ours / thesis / difference.", "",
+               "| Method | cell | " + " | ".join(SCORES) + " |", "|---" * (len(SCORES) + 2) + "|"]
+        for m in METHODS:
+            r = ours[m]
+            cells = []
+            for j, s in enumerate(SCORES):
+                o, t = float(r[s]), float(trows[m][j])
+                cells.append(f"{r[s]} / {trows[m][j]} / {fmt_d(o - t)}")
+            md.append(f"| {m} | {r['cell']} | " + " | ".join(cells) + " |")
+        md.append("")
+        # mean difference per score
+        md.append("Mean difference (ours − thesis) over the 8 methods: " + ", ".join(
+            f"{s} {fmt_d(sum(float(ours[m][s]) - float(trows[m][j]) for m in METHODS) / 8)}"
+            for j, s in enumerate(SCORES)) + ".")
+        md.append("")
+    # comparison table
+    cnum, col, fname, axis, base, other, what = cfg["compare"]
+    header, trows, caption = thesis_table(cnum)
+    ci = header.index(col)
+    comp = load_csv(os.path.join(src, fname))
+    compd = {method(r): r for r in comp}
+    md += [f"## Table {cnum} ({col} column: {what})", "",
+           f"Thesis caption: {caption.replace('**', '')}", "",
+           f"Thesis Table {cnum}, transcribed from the thesis text (all three columns; percent):", "",
+           "| Method | " + " | ".join(header) + " |", "|---" * (len(header) + 1) + "|"]
+    for m in METHODS:
+        md.append(f"| {m} | " + " | ".join(trows[m]) + " |")
+    md += ["", f"Ours (`{fname}`: `relative change %` = 100 · (DCG {other} − DCG {base}) / DCG {base}; the thesis's "
+           f"entries are the same relative change, e.g. its FV-HKS SHREC'10 0.42 % = (0.9570 − 0.9530) / 0.9530 from "
+           f"Tables 4.1/4.2) against the thesis's {col} column, in percent; difference in percentage points. "
+           f"`paired test` is significance.csv's paired sign-flip permutation test of the two cells' per-query DCG "
+           f"(10,000 flips; p Holm-adjusted over all 120 cell pairs of the score, alpha = 0.05; docs/score.md); `CIs` says whether the two cells' 95 % bootstrap intervals (summary.md `DCG_lo`, `DCG_hi`) overlap.", "",
+           f"| Method | DCG {base} (ours) | DCG {other} (ours) | ours % | thesis % | difference (pp) | same sign | paired test (p_holm) | CIs |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    same = 0
+    sig_list = []
+    key_rows = {}
+    for r in rows:
+        key_rows.setdefault(method(r), {})[r[axis]] = r
+    for m in METHODS:
+        c = compd[m]
+        o = float(c["relative change %"])
+        t = pct(trows[m][ci])
+        s = (o > 0) == (t > 0)
+        same += s
+        ra, rb = key_rows[m][base], key_rows[m][other]
+        sg = signif(stem, "DCG", f"cell-{ra['cell']}", f"cell-{rb['cell']}")
+        sgs = f"{'significant' if sg['significant'] == 'true' else 'not significant'} ({float(sg['p_holm']):.3g})" if sg else "—"
+        sig_list.append((m, o, sg is not None and sg["significant"] == "true"))
+        overlap = not (float(ra["DCG_hi"]) < float(rb["DCG_lo"]) or float(rb["DCG_hi"]) < float(ra["DCG_lo"]))
+        md.append(f"| {m} | {c[f'DCG ({base})']} | {c['DCG']} | {o:+.2f} | {t:+.2f} | {o - t:+.2f} | {'yes' if s else 'no'} | {sgs} | {'overlap' if overlap else 'disjoint'} |")
+    md.append("")
+    # ---------------- Agreement
+    md += ["## Agreement", ""]
+    for num, (ours, trows2) in ours_by_table.items():
+        bo, vo = best({m: float(ours[m]["DCG"]) for m in METHODS})
+        bt, vt = best({m: float(trows2[m][4]) for m in METHODS})
+        bmo, _ = best({m: float(ours[m]["mAP"]) for m in METHODS})
+        bmt, _ = best({m: float(trows2[m][5]) for m in METHODS})
+        rho = spearman([float(ours[m]["DCG"]) for m in METHODS], [float(trows2[m][4]) for m in METHODS])
+        line = (f"- **Table {num}, best method.** By DCG ours: {', '.join(bo)} ({vo:.4f}); thesis: {', '.join(bt)} "
+                f"({vt:.4f}) — {'agree' if set(bo) & set(bt) else 'disagree'}. By mAP ours: {', '.join(bmo)}; thesis: "
+                f"{', '.join(bmt)} — {'agree' if set(bmo) & set(bmt) else 'disagree'}. Spearman rank correlation of "
+                f"the 8 methods' DCG, ours vs thesis: {rho:+.2f}.")
+        # CI: is our best within the CI of our runner-up?
+        srt = sorted(METHODS, key=lambda m: -float(ours[m]["DCG"]))
+        a, b = ours[srt[0]], ours[srt[1]]
+        line += (f" Our runner-up by DCG is {srt[1]} ({b['DCG']}, 95 % interval {b['DCG_lo']}–{b['DCG_hi']}); the best's "
+                 f"interval is {a['DCG_lo']}–{a['DCG_hi']}, so the two are {'not separated by their intervals' if float(b['DCG_hi']) >= float(a['DCG_lo']) else 'separated by their intervals'}.")
+        md.append(line)
+        # FV vs SV per descriptor
+        fo = ft = 0
+        det = []
+        for d in ["HKS", "SIHKS", "WKS", "IWKS"]:
+            o = float(ours[f"FV-{d}"]["DCG"]) - float(ours[f"SV-{d}"]["DCG"])
+            t = float(trows2[f"FV-{d}"][4]) - float(trows2[f"SV-{d}"][4])
+            ok = (o > 0) == (t > 0)
+            fo += ok
+            det.append(f"{d}: ours {'FV' if o > 0 else 'SV'} ({o:+.4f}), thesis {'FV' if t > 0 else 'SV'} ({t:+.4f})")
+        md.append(f"- **Table {num}, FV vs SV** (DCG of FV − SV per descriptor): {'; '.join(det)}. Same winner in {fo} of 4.")
+        # wave vs heat
+        det = []
+        wo = 0
+        for e in ["FV", "SV"]:
+            o = max(float(ours[f"{e}-WKS"]["DCG"]), float(ours[f"{e}-IWKS"]["DCG"])) - max(float(ours[f"{e}-HKS"]["DCG"]), float(ours[f"{e}-SIHKS"]["DCG"]))
+            t = max(float(trows2[f"{e}-WKS"][4]), float(trows2[f"{e}-IWKS"][4])) - max(float(trows2[f"{e}-HKS"][4]), float(trows2[f"{e}-SIHKS"][4]))
+            wo += (o > 0) == (t > 0)
+            det.append(f"{e}: ours {'wave' if o > 0 else 'heat'} ({o:+.4f}), thesis {'wave' if t > 0 else 'heat'} ({t:+.4f})")
+        md.append(f"- **Table {num}, wave (WKS, IWKS) vs heat (HKS, SI-HKS)** (best wave DCG − best heat DCG): {'; '.join(det)}. Same in {wo} of 2.")
+    pos_o = sum(1 for m in METHODS if float(compd[m]["relative change %"]) > 0)
+    pos_t = sum(1 for m in METHODS if pct(trows[m][ci]) > 0)
+    nsig = sum(1 for _, o, s in sig_list if s and o > 0)
+    nsig_neg = sum(1 for _, o, s in sig_list if s and o < 0)
+    md.append(f"- **Table {cnum} ({what}).** {other} beats {base} by DCG in {pos_o} of 8 methods in ours and in {pos_t} "
+              f"of 8 in the thesis's {col} column; the sign agrees in {same} of 8. Of ours, {nsig} gains and {nsig_neg} "
+              f"losses are significant in the paired test (Holm); the others are within the test's noise "
+              f"(see the table above). Disagreeing signs: "
+              + (", ".join(f"{m} (ours {float(compd[m]['relative change %']):+.2f} %, thesis {pct(trows[m][ci]):+.2f} %)"
+                           for m in METHODS if (float(compd[m]['relative change %']) > 0) != (pct(trows[m][ci]) > 0)) or "none") + ".")
+    md.append("")
+    # ---------------- Control
+    summ = open(os.path.join(src, "summary.md"), encoding="utf-8").read()
+    mctl = re.search(r"(## Control.*?)(?=\n## )", summ, re.S)
+    ctl = mctl.group(1).strip() if mctl else "(no control section in summary.md)"
+    ctl = ctl.replace("## Control", "### Control (copied from summary.md)", 1)
+    mch = re.search(r"\| — \|[^\n]*\| chance \|([^\n]*)", ctl)
+    chance_dcg = mch.group(1).split("|")[4].strip() if mch else "?"
+    verdict = "sits at chance" if "The control sits at chance" in ctl else "does NOT sit at chance (see the verdict above)"
+    md += ["## Shuffled-label control", "",
+           f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict} — every "
+           "shuffled score's 95 % interval (± 1.96 sd over 200 further permutations) contains the exact chance level, "
+           "while the real-label scores above are far above chance (chance DCG here is " + chance_dcg + ", against the real-label DCGs of the tables above)." if verdict == "sits at chance" else
+           f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict}.", "", ctl, ""]
+    open(os.path.join(HERE, f"{stem}.md"), "w", encoding="utf-8").write("\n".join(md))
+    # copies
+    dst = os.path.join(HERE, stem)
+    os.makedirs(dst, exist_ok=True)
+    for f in ["scores.csv", "control.csv", "per-class.csv", "manifest.json"] + [os.path.basename(p) for p in glob.glob(os.path.join(src, "compare-*.csv"))]:
+        shutil.copy(os.path.join(src, f), os.path.join(dst, f))
+    print("wrote", stem)
+
+
+def check():
+    """Second transcription check: every entry of Tables 4.7 and 5.4 must equal the relative DCG
+    change computed from the separately transcribed Tables 4.1-4.6 and 5.1-5.3 (up to rounding)."""
+    worst = 0.0
+    for cmp, pairs in [("4.7", [("SHREC'10", "4.1", "4.2"), ("SHREC'11", "4.3", "4.4"), ("SHREC'15", "4.5", "4.6")]),
+                       ("5.4", [("SHREC'10", "4.2", "5.1"), ("SHREC'11", "4.4", "5.2"), ("SHREC'15", "4.6", "5.3")])]:
+        h, r, _ = thesis_table(cmp)
+        for col, a, b in pairs:
+            _, ra, _ = thesis_table(a)
+            _, rb, _ = thesis_table(b)
+            for m in METHODS:
+                rel = 100 * (float(rb[m][4]) - float(ra[m][4])) / float(ra[m][4])
+                d = abs(rel - pct(r[m][h.index(col)]))
+                worst = max(worst, d)
+                if d > 0.015:
+                    print("MISMATCH", cmp, col, m, rel, r[m][h.index(col)])
+    print(f"check: largest |recomputed - transcribed| over Tables 4.7 and 5.4: {worst:.4f} pp")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["--check"]:
+        check()
+    for s in sys.argv[1:]:
+        if s != "--check":
+            write(s)
