@@ -62,6 +62,10 @@ def spearman(a, b):
     return num / den
 
 
+def lab(x, pos, neg):
+    return pos if x > 0 else neg if x < 0 else "tie"
+
+
 def best(d):
     m = max(d.values())
     return [k for k, v in d.items() if v == m], m
@@ -270,9 +274,8 @@ def write(stem):
         for d in ["HKS", "SIHKS", "WKS", "IWKS"]:
             o = float(ours[f"FV-{d}"]["DCG"]) - float(ours[f"SV-{d}"]["DCG"])
             t = float(trows2[f"FV-{d}"][4]) - float(trows2[f"SV-{d}"][4])
-            ok = (o > 0) == (t > 0)
-            fo += ok
-            det.append(f"{d}: ours {'FV' if o > 0 else 'SV'} ({o:+.4f}), thesis {'FV' if t > 0 else 'SV'} ({t:+.4f})")
+            fo += lab(o, 1, -1) == lab(t, 1, -1)
+            det.append(f"{d}: ours {lab(o, 'FV', 'SV')} ({o:+.4f}), thesis {lab(t, 'FV', 'SV')} ({t:+.4f})")
         md.append(f"- **Table {num}, FV vs SV** (DCG of FV − SV per descriptor): {'; '.join(det)}. Same winner in {fo} of 4.")
         # wave vs heat
         det = []
@@ -280,8 +283,8 @@ def write(stem):
         for e in ["FV", "SV"]:
             o = max(float(ours[f"{e}-WKS"]["DCG"]), float(ours[f"{e}-IWKS"]["DCG"])) - max(float(ours[f"{e}-HKS"]["DCG"]), float(ours[f"{e}-SIHKS"]["DCG"]))
             t = max(float(trows2[f"{e}-WKS"][4]), float(trows2[f"{e}-IWKS"][4])) - max(float(trows2[f"{e}-HKS"][4]), float(trows2[f"{e}-SIHKS"][4]))
-            wo += (o > 0) == (t > 0)
-            det.append(f"{e}: ours {'wave' if o > 0 else 'heat'} ({o:+.4f}), thesis {'wave' if t > 0 else 'heat'} ({t:+.4f})")
+            wo += lab(o, 1, -1) == lab(t, 1, -1)
+            det.append(f"{e}: ours {lab(o, 'wave', 'heat')} ({o:+.4f}), thesis {lab(t, 'wave', 'heat')} ({t:+.4f})")
         md.append(f"- **Table {num}, wave (WKS, IWKS) vs heat (HKS, SI-HKS)** (best wave DCG − best heat DCG): {'; '.join(det)}. Same in {wo} of 2.")
     pos_o = sum(1 for m in METHODS if float(compd[m]["relative change %"]) > 0)
     pos_t = sum(1 for m in METHODS if pct(trows[m][ci]) > 0)
