@@ -129,6 +129,23 @@ EXPERIMENTS = {
 }
 
 
+EXPERIMENTS["table-5.8-5.9-faust"] = dict(
+    standin="SHREC'14 Synthetic (Table 5.8: 300 meshes, 15 classes × 20) and SHREC'14 Real (Table 5.9: 400 meshes, 10 classes × 40)",
+    tables=[("5.8", {"operator.kind": "klbo"}), ("5.9", {"operator.kind": "klbo"})],
+    compare=None,
+    about=(
+        "Stand-in for thesis Tables 5.8 (KLBO, EMR, SHREC'14 Synthetic) and 5.9 (KLBO, EMR, SHREC'14 Real), which are "
+        "not here: FAUST-5k (`faust-5k/vtx_5k`, 100 meshes of ~5K vertices, 10 subjects × 10 poses, each remeshed "
+        "independently). Like SHREC'14 every class is a human body and the classes are the subjects; unlike it there "
+        "are 10 classes of 10 (SHREC'14 Synthetic 15 × 20, Real 10 × 40), the bodies are clean registered surfaces, and "
+        "the class file faust_subjects_DERIVED.cla (subject = model id div 10) was derived during staging "
+        "(experiments/thesis/table-5.8-5.9-faust.toml header, faust-5k/SOURCE.txt). Our 8 cells are compared with "
+        "both thesis tables. Parameters: KLBO, k = 300, chapter 4's descriptor settings; IWKS variance 5 and shift "
+        "m = 0.3 are SHREC'10's (the thesis gives none for SHREC'14); FV and SV on a GMM of K = 38 trained on 29 "
+        "models spread over the item order (index floor(i · 100 / 29), not the thesis's first 29: FAUST is ordered "
+        "by subject); EMR with our defaults. 8 cells = 4 descriptors × 2 encodings."))
+
+
 def load_csv(p):
     with open(p, newline="") as f:
         return list(csv.DictReader(f))
@@ -164,6 +181,67 @@ def outside_note(ctl):
 def ctl_chance(ctl):
     mch = re.search(r"\| — \|[^\n]*\| chance \|([^\n]*)", ctl)
     return mch.group(1).split("|")[4].strip() if mch else "?"
+
+
+def agreement_tables(md, ours_by_table):
+    for num, (ours, trows2) in ours_by_table.items():
+        bo, vo = best({m: float(ours[m]["DCG"]) for m in METHODS})
+        bt, vt = best({m: float(trows2[m][4]) for m in METHODS})
+        bmo, _ = best({m: float(ours[m]["mAP"]) for m in METHODS})
+        bmt, _ = best({m: float(trows2[m][5]) for m in METHODS})
+        rho = spearman([float(ours[m]["DCG"]) for m in METHODS], [float(trows2[m][4]) for m in METHODS])
+        line = (f"- **Table {num}, best method.** By DCG ours: {', '.join(bo)} ({vo:.4f}); thesis: {', '.join(bt)} "
+                f"({vt:.4f}) — {'agree' if set(bo) & set(bt) else 'disagree'}. By mAP ours: {', '.join(bmo)}; thesis: "
+                f"{', '.join(bmt)} — {'agree' if set(bmo) & set(bmt) else 'disagree'}. Spearman rank correlation of "
+                f"the 8 methods' DCG, ours vs thesis: {rho:+.2f}.")
+        # CI: is our best within the CI of our runner-up?
+        srt = sorted(METHODS, key=lambda m: -float(ours[m]["DCG"]))
+        a, b = ours[srt[0]], ours[srt[1]]
+        line += (f" Our runner-up by DCG is {srt[1]} ({b['DCG']}, 95 % interval {b['DCG_lo']}–{b['DCG_hi']}); the best's "
+                 f"interval is {a['DCG_lo']}–{a['DCG_hi']}, so the two are {'not separated by their intervals' if float(b['DCG_hi']) >= float(a['DCG_lo']) else 'separated by their intervals'}.")
+        md.append(line)
+        # FV vs SV per descriptor
+        fo = ft = 0
+        det = []
+        for d in ["HKS", "SIHKS", "WKS", "IWKS"]:
+            o = float(ours[f"FV-{d}"]["DCG"]) - float(ours[f"SV-{d}"]["DCG"])
+            t = float(trows2[f"FV-{d}"][4]) - float(trows2[f"SV-{d}"][4])
+            fo += lab(o, 1, -1) == lab(t, 1, -1)
+            det.append(f"{d}: ours {lab(o, 'FV', 'SV')} ({o:+.4f}), thesis {lab(t, 'FV', 'SV')} ({t:+.4f})")
+        md.append(f"- **Table {num}, FV vs SV** (DCG of FV − SV per descriptor): {'; '.join(det)}. Same winner in {fo} of 4.")
+        # wave vs heat
+        det = []
+        wo = 0
+        for e in ["FV", "SV"]:
+            o = max(float(ours[f"{e}-WKS"]["DCG"]), float(ours[f"{e}-IWKS"]["DCG"])) - max(float(ours[f"{e}-HKS"]["DCG"]), float(ours[f"{e}-SIHKS"]["DCG"]))
+            t = max(float(trows2[f"{e}-WKS"][4]), float(trows2[f"{e}-IWKS"][4])) - max(float(trows2[f"{e}-HKS"][4]), float(trows2[f"{e}-SIHKS"][4]))
+            wo += lab(o, 1, -1) == lab(t, 1, -1)
+            det.append(f"{e}: ours {lab(o, 'wave', 'heat')} ({o:+.4f}), thesis {lab(t, 'wave', 'heat')} ({t:+.4f})")
+        md.append(f"- **Table {num}, wave (WKS, IWKS) vs heat (HKS, SI-HKS)** (best wave DCG − best heat DCG): {'; '.join(det)}. Same in {wo} of 2.")
+
+
+def finish(stem, cfg, src, rows, md, ours_by_table):
+    # ---------------- Control
+    summ = open(os.path.join(src, "summary.md"), encoding="utf-8").read()
+    mctl = re.search(r"(## Control.*?)(?=\n## )", summ, re.S)
+    ctl = mctl.group(1).strip() if mctl else "(no control section in summary.md)"
+    ctl = ctl.replace("## Control", "### Control (copied from summary.md)", 1)
+    mch = re.search(r"\| — \|[^\n]*\| chance \|([^\n]*)", ctl)
+    chance_dcg = mch.group(1).split("|")[4].strip() if mch else "?"
+    verdict = "sits at chance" if "The control sits at chance" in ctl else "does not sit at chance on every score by the tool's strict test (its sentence ends this section)"
+    md += ["## Shuffled-label control", "",
+           f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict} — every "
+           "shuffled score's 95 % interval (± 1.96 sd over 200 further permutations) contains the exact chance level, "
+           "while the real-label scores above are far above chance (chance DCG here is " + chance_dcg + ", against the real-label DCGs of the tables above)." if verdict == "sits at chance" else
+           f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict}. "
+           + outside_note(ctl), "", ctl, ""]
+    open(os.path.join(HERE, f"{stem}.md"), "w", encoding="utf-8").write("\n".join(md))
+    # copies
+    dst = os.path.join(HERE, stem)
+    os.makedirs(dst, exist_ok=True)
+    for f in ["scores.csv", "control.csv", "per-class.csv", "manifest.json"] + [os.path.basename(p) for p in glob.glob(os.path.join(src, "compare-*.csv"))]:
+        shutil.copy(os.path.join(src, f), os.path.join(dst, f))
+    print("wrote", stem)
 
 
 def write(stem):
@@ -212,6 +290,13 @@ def write(stem):
             f"{s} {fmt_d(sum(float(ours[m][s]) - float(trows[m][j]) for m in METHODS) / 8)}"
             for j, s in enumerate(SCORES)) + ".")
         md.append("")
+    if cfg["compare"] is None:
+        md += ["## Agreement", ""]
+        agreement_tables(md, ours_by_table)
+        md.append("No KLBO-over-LBO or EMR-over-Euclidean comparison: this file has KLBO and EMR only, as "
+                  "Tables 5.8 / 5.9 do.")
+        md.append("")
+        return finish(stem, cfg, src, rows, md, ours_by_table)
     # comparison table
     cnum, col, fname, axis, base, other, what = cfg["compare"]
     header, trows, caption = thesis_table(cnum)
@@ -250,42 +335,8 @@ def write(stem):
         overlap = not (float(ra["DCG_hi"]) < float(rb["DCG_lo"]) or float(rb["DCG_hi"]) < float(ra["DCG_lo"]))
         md.append(f"| {m} | {c[f'DCG ({base})']} | {c['DCG']} | {o:+.2f} | {t:+.2f} | {o - t:+.2f} | {'yes' if s else 'no'} | {sgs} | {'overlap' if overlap else 'disjoint'} |")
     md.append("")
-    # ---------------- Agreement
     md += ["## Agreement", ""]
-    for num, (ours, trows2) in ours_by_table.items():
-        bo, vo = best({m: float(ours[m]["DCG"]) for m in METHODS})
-        bt, vt = best({m: float(trows2[m][4]) for m in METHODS})
-        bmo, _ = best({m: float(ours[m]["mAP"]) for m in METHODS})
-        bmt, _ = best({m: float(trows2[m][5]) for m in METHODS})
-        rho = spearman([float(ours[m]["DCG"]) for m in METHODS], [float(trows2[m][4]) for m in METHODS])
-        line = (f"- **Table {num}, best method.** By DCG ours: {', '.join(bo)} ({vo:.4f}); thesis: {', '.join(bt)} "
-                f"({vt:.4f}) — {'agree' if set(bo) & set(bt) else 'disagree'}. By mAP ours: {', '.join(bmo)}; thesis: "
-                f"{', '.join(bmt)} — {'agree' if set(bmo) & set(bmt) else 'disagree'}. Spearman rank correlation of "
-                f"the 8 methods' DCG, ours vs thesis: {rho:+.2f}.")
-        # CI: is our best within the CI of our runner-up?
-        srt = sorted(METHODS, key=lambda m: -float(ours[m]["DCG"]))
-        a, b = ours[srt[0]], ours[srt[1]]
-        line += (f" Our runner-up by DCG is {srt[1]} ({b['DCG']}, 95 % interval {b['DCG_lo']}–{b['DCG_hi']}); the best's "
-                 f"interval is {a['DCG_lo']}–{a['DCG_hi']}, so the two are {'not separated by their intervals' if float(b['DCG_hi']) >= float(a['DCG_lo']) else 'separated by their intervals'}.")
-        md.append(line)
-        # FV vs SV per descriptor
-        fo = ft = 0
-        det = []
-        for d in ["HKS", "SIHKS", "WKS", "IWKS"]:
-            o = float(ours[f"FV-{d}"]["DCG"]) - float(ours[f"SV-{d}"]["DCG"])
-            t = float(trows2[f"FV-{d}"][4]) - float(trows2[f"SV-{d}"][4])
-            fo += lab(o, 1, -1) == lab(t, 1, -1)
-            det.append(f"{d}: ours {lab(o, 'FV', 'SV')} ({o:+.4f}), thesis {lab(t, 'FV', 'SV')} ({t:+.4f})")
-        md.append(f"- **Table {num}, FV vs SV** (DCG of FV − SV per descriptor): {'; '.join(det)}. Same winner in {fo} of 4.")
-        # wave vs heat
-        det = []
-        wo = 0
-        for e in ["FV", "SV"]:
-            o = max(float(ours[f"{e}-WKS"]["DCG"]), float(ours[f"{e}-IWKS"]["DCG"])) - max(float(ours[f"{e}-HKS"]["DCG"]), float(ours[f"{e}-SIHKS"]["DCG"]))
-            t = max(float(trows2[f"{e}-WKS"][4]), float(trows2[f"{e}-IWKS"][4])) - max(float(trows2[f"{e}-HKS"][4]), float(trows2[f"{e}-SIHKS"][4]))
-            wo += lab(o, 1, -1) == lab(t, 1, -1)
-            det.append(f"{e}: ours {lab(o, 'wave', 'heat')} ({o:+.4f}), thesis {lab(t, 'wave', 'heat')} ({t:+.4f})")
-        md.append(f"- **Table {num}, wave (WKS, IWKS) vs heat (HKS, SI-HKS)** (best wave DCG − best heat DCG): {'; '.join(det)}. Same in {wo} of 2.")
+    agreement_tables(md, ours_by_table)
     pos_o = sum(1 for m in METHODS if float(compd[m]["relative change %"]) > 0)
     pos_t = sum(1 for m in METHODS if pct(trows[m][ci]) > 0)
     nsig = sum(1 for _, o, s in sig_list if s and o > 0)
@@ -297,27 +348,8 @@ def write(stem):
               + (", ".join(f"{m} (ours {float(compd[m]['relative change %']):+.2f} %, thesis {pct(trows[m][ci]):+.2f} %)"
                            for m in METHODS if (float(compd[m]['relative change %']) > 0) != (pct(trows[m][ci]) > 0)) or "none") + ".")
     md.append("")
-    # ---------------- Control
-    summ = open(os.path.join(src, "summary.md"), encoding="utf-8").read()
-    mctl = re.search(r"(## Control.*?)(?=\n## )", summ, re.S)
-    ctl = mctl.group(1).strip() if mctl else "(no control section in summary.md)"
-    ctl = ctl.replace("## Control", "### Control (copied from summary.md)", 1)
-    mch = re.search(r"\| — \|[^\n]*\| chance \|([^\n]*)", ctl)
-    chance_dcg = mch.group(1).split("|")[4].strip() if mch else "?"
-    verdict = "sits at chance" if "The control sits at chance" in ctl else "does not sit at chance on every score by the tool's strict test (its sentence ends this section)"
-    md += ["## Shuffled-label control", "",
-           f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict} — every "
-           "shuffled score's 95 % interval (± 1.96 sd over 200 further permutations) contains the exact chance level, "
-           "while the real-label scores above are far above chance (chance DCG here is " + chance_dcg + ", against the real-label DCGs of the tables above)." if verdict == "sits at chance" else
-           f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict}. "
-           + outside_note(ctl), "", ctl, ""]
-    open(os.path.join(HERE, f"{stem}.md"), "w", encoding="utf-8").write("\n".join(md))
-    # copies
-    dst = os.path.join(HERE, stem)
-    os.makedirs(dst, exist_ok=True)
-    for f in ["scores.csv", "control.csv", "per-class.csv", "manifest.json"] + [os.path.basename(p) for p in glob.glob(os.path.join(src, "compare-*.csv"))]:
-        shutil.copy(os.path.join(src, f), os.path.join(dst, f))
-    print("wrote", stem)
+    md.append("")
+    return finish(stem, cfg, src, rows, md, ours_by_table)
 
 
 def check():
