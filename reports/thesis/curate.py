@@ -173,9 +173,13 @@ def outside_note(ctl):
     k, n, which, exp = m.groups()
     return (f"The tool's verdict is strict (every single score): {k} of {n} shuffled scores lie outside their 95 % "
             f"interval ({which.strip()}), where about {exp} would be expected by chance alone at the 95 % level; "
-            "all the others contain the chance level and the tables above are far above it "
-            f"(chance DCG {ctl_chance(ctl)}). We read this as consistent with chance: no sign that class labels "
-            "leak into the pipeline, the tool's own sentence is reproduced unchanged below.")
+            "the others contain the chance level "
+            f"(chance DCG {ctl_chance(ctl)}). "
+            + ("We read this as consistent with chance: no sign that class labels leak into the pipeline; "
+               if int(k) <= float(exp) else
+               "This is MORE than chance alone explains: the control does NOT sit at chance here, and the cause "
+               "(class sizes of 10 and the permutation sd, or a real dependence) is not investigated in this report; ")
+            + "the tool's own sentence is reproduced unchanged below.")
 
 
 def ctl_chance(ctl):
