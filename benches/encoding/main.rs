@@ -177,6 +177,12 @@ fn real_gmm(dir: &Path) {
         at += p.nrows();
     }
     println!("real descriptors: {} files, {n} × {d}", files.len());
+    time_gmm(&x, "real: ");
+}
+
+/// The k-means initialisation alone, the GMM fit (defaults, K = 38), and one EM iteration
+/// at the fitted model (median of 3), printed with `label` in front.
+fn time_gmm(x: &Mat<f64>, label: &str) -> gmm::GmmModel {
     let (km, t_km) = time(|| {
         kmeans::fit(
             x.as_ref(),
@@ -190,12 +196,14 @@ fn real_gmm(dir: &Path) {
         .unwrap()
     });
     println!(
-        "real: kmeans init (k-means++ + {} Lloyd iterations): {:.3} s",
+        "{label}kmeans init (k-means++ + {} Lloyd iterations): {:.3} s",
         km.info.iterations, t_km
     );
     let (g, t_fit) = time(|| GmmParams::default().fit(x.as_ref(), None, 0).unwrap());
     println!(
-        "real: GMM fit K=38: {:.3} s, {} EM iterations (converged {}), mean log-lik {:.6}",
+        "{label}GMM fit K=38 on {} × {}: {:.3} s, {} EM iterations (converged {}), mean log-lik {:.6}",
+        x.nrows(),
+        x.ncols(),
         t_fit,
         g.info.iterations,
         g.info.converged,
@@ -208,10 +216,11 @@ fn real_gmm(dir: &Path) {
         per_iter.push(t);
     }
     println!(
-        "real: GMM one EM iteration: median {:.3} s {:?}",
+        "{label}GMM one EM iteration (E-step + M-step moments): median {:.3} s {:?}",
         median(per_iter.clone()),
         per_iter
     );
+    g
 }
 
 fn main() {
@@ -245,44 +254,7 @@ fn main() {
     let per_model = if quick { 2000 } else { 10_000 };
     let x = mixture(29 * per_model, k, d, 1, 2);
     npy(&dir.join("gmm_train.npy"), &x);
-    let params = GmmParams::default();
-    let (km, t_km) = time(|| {
-        kmeans::fit(
-            x.as_ref(),
-            None,
-            &KMeansParams {
-                k,
-                ..Default::default()
-            },
-            0,
-        )
-        .unwrap()
-    });
-    println!(
-        "kmeans init (k-means++ + {} Lloyd iterations): {:.3} s",
-        km.info.iterations, t_km
-    );
-    let (g, t_fit) = time(|| params.fit(x.as_ref(), None, 0).unwrap());
-    println!(
-        "GMM fit K=38 on {} × {}: {:.3} s, {} EM iterations (converged {}), mean log-lik {:.6}",
-        x.nrows(),
-        d,
-        t_fit,
-        g.info.iterations,
-        g.info.converged,
-        g.info.log_likelihood.last().unwrap()
-    );
-    let shift: Vec<f64> = g.mixture_mean();
-    let mut per_iter = vec![];
-    for _ in 0..3 {
-        let (_, t) = time(|| g.statistics(x.as_ref(), None, &shift, gmm::Posterior::Standard));
-        per_iter.push(t);
-    }
-    println!(
-        "GMM one EM iteration (E-step + M-step moments): median {:.3} s {:?}",
-        median(per_iter.clone()),
-        per_iter
-    );
+    let g = time_gmm(&x, "");
     npy(&dir.join("gmm_weights.npy"), &col(&g.weights));
     npy(&dir.join("gmm_means.npy"), &g.means);
     npy(&dir.join("gmm_variances.npy"), &g.variances);

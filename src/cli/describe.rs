@@ -75,6 +75,29 @@ pub struct DescribeArgs {
 
 /// Read a mesh and build its LBO or KLBO (with the operator stage's defaults), checking
 /// that `k` eigenpairs exist. Shared by `describe` and `view`.
+/// `mesh_operator`, then its `k` smallest eigenpairs (default solver options); errors
+/// name the shape.
+pub fn mesh_spectrum(
+    shape: &std::path::Path,
+    operator: OperatorArg,
+    unit_area: bool,
+    k: usize,
+) -> Result<(
+    shapeprint::shape::Mesh,
+    shapeprint::experiment::retrieval::operator::OperatorValue,
+    shapeprint::spectrum::Spectrum,
+)> {
+    let (mesh, op) = mesh_operator(shape, operator, unit_area, k)?;
+    let (spectrum, _) = smallest_eigenpairs(
+        &op.operator.stiffness,
+        &op.operator.mass,
+        k,
+        &EigenOptions::default(),
+    )
+    .with_context(|| format!("{}: eigensolver", shape.display()))?;
+    Ok((mesh, op, spectrum))
+}
+
 pub fn mesh_operator(
     shape: &std::path::Path,
     operator: OperatorArg,
@@ -157,14 +180,7 @@ pub fn run(a: DescribeArgs) -> Result<ExitCode> {
     params.log_normalization.enabled = a.log_normalize;
     params.validate()?;
 
-    let (_, op) = mesh_operator(&a.shape, a.operator, !a.no_unit_area, a.k)?;
-    let (spectrum, _) = smallest_eigenpairs(
-        &op.operator.stiffness,
-        &op.operator.mass,
-        a.k,
-        &EigenOptions::default(),
-    )
-    .with_context(|| format!("{}: eigensolver", a.shape.display()))?;
+    let (_, op, spectrum) = mesh_spectrum(&a.shape, a.operator, !a.no_unit_area, a.k)?;
     let d = params
         .compute(&spectrum, Some(&op.k1), &op.operator.mass)
         .with_context(|| format!("{}: {}", a.shape.display(), params.signature.name()))?;

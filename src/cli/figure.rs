@@ -16,14 +16,12 @@ use shapeprint::io_util::{create_dir_all, write_atomic};
 use shapeprint::report::csv::{field, num};
 use shapeprint::report::svg::{Axes, Series, line_grid};
 use shapeprint::shape::classes::read_cla;
-use shapeprint::spectrum::{EigenOptions, smallest_eigenpairs};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use super::describe::{OperatorArg, mesh_operator};
+use super::describe::{OperatorArg, mesh_spectrum};
 
 #[derive(Debug, Subcommand)]
 pub enum FigureCommand {
@@ -128,17 +126,7 @@ pub fn run(cmd: FigureCommand) -> Result<ExitCode> {
 }
 
 fn progress(total: usize, name: &str) -> indicatif::ProgressBar {
-    if !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let pb = indicatif::ProgressBar::new(total as u64);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{prefix:>12} [{bar:30}] {pos}/{len} {msg} ETA {eta}",
-    ) {
-        pb.set_style(style.progress_chars("=> "));
-    }
-    pb.set_prefix(name.to_string());
-    pb
+    shapeprint::experiment::exec::progress_bar(true, total, name)
 }
 
 /// The shape files of a folder by model id (OFF / OBJ / PLY).
@@ -227,14 +215,7 @@ fn eigen_class_spectra(a: &EigenScalingArgs) -> Result<(Vec<u64>, Vec<Vec<f64>>)
     let spectra: Vec<Result<Vec<f64>>> = paths
         .par_iter()
         .map(|(_, p)| {
-            let (_, op) = mesh_operator(p, OperatorArg::Lbo, !a.no_unit_area, a.k)?;
-            let (s, _) = smallest_eigenpairs(
-                &op.operator.stiffness,
-                &op.operator.mass,
-                a.k,
-                &EigenOptions::default(),
-            )
-            .with_context(|| format!("{}: eigensolver", p.display()))?;
+            let (_, _, s) = mesh_spectrum(p, OperatorArg::Lbo, !a.no_unit_area, a.k)?;
             pb.inc(1);
             Ok(s.values)
         })
@@ -564,14 +545,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         ],
         d => vec![d],
     };
-    let (_, op) = mesh_operator(&a.shape, OperatorArg::Lbo, !a.no_unit_area, a.k)?;
-    let (spectrum, _) = smallest_eigenpairs(
-        &op.operator.stiffness,
-        &op.operator.mass,
-        a.k,
-        &EigenOptions::default(),
-    )
-    .with_context(|| format!("{}: eigensolver", a.shape.display()))?;
+    let (_, op, spectrum) = mesh_spectrum(&a.shape, OperatorArg::Lbo, !a.no_unit_area, a.k)?;
     let pb = progress(kinds.len(), "gmm fits");
     let mut results: Vec<(&'static str, GmmResidualResult)> = Vec::new();
     for &kind in &kinds {

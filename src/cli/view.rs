@@ -11,7 +11,6 @@ use shapeprint::geometry::mesh_check::{self, NonManifoldPolicy};
 use shapeprint::html::shapes::{DisplayShape, ShapeFields, fields_of, sample_labels, thumbnail};
 use shapeprint::html::{Page, ShapeEntry, build as build_page};
 use shapeprint::io_util::write_atomic;
-use shapeprint::spectrum::{EigenOptions, smallest_eigenpairs};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -67,7 +66,8 @@ fn name_of(d: DescriptorArg) -> &'static str {
 }
 
 pub fn run(a: ViewArgs) -> Result<ExitCode> {
-    let (mesh, op) = super::describe::mesh_operator(&a.shape, a.operator, !a.no_unit_area, a.k)?;
+    let (mesh, op, spectrum) =
+        super::describe::mesh_spectrum(&a.shape, a.operator, !a.no_unit_area, a.k)?;
     let n = op.operator.mass.len();
     // The operator's vertices: the cleaned mesh, scaled like the operator's.
     let clean = mesh_check::clean(&mesh, NonManifoldPolicy::Keep)
@@ -85,13 +85,6 @@ pub fn run(a: ViewArgs) -> Result<ExitCode> {
             shown.vertices.len()
         );
     }
-    let (spectrum, _) = smallest_eigenpairs(
-        &op.operator.stiffness,
-        &op.operator.mass,
-        a.k,
-        &EigenOptions::default(),
-    )
-    .with_context(|| format!("{}: eigensolver", a.shape.display()))?;
     let shift = ShiftParams {
         m: a.shift_m,
         ..ShiftParams::default()

@@ -377,7 +377,8 @@ impl Runner<'_> {
     }
 }
 
-fn progress_bar(show: bool, total: usize, name: &str) -> indicatif::ProgressBar {
+/// A progress bar on stderr when `show` and stderr is a terminal, else a hidden one.
+pub fn progress_bar(show: bool, total: usize, name: &str) -> indicatif::ProgressBar {
     if !show || !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
