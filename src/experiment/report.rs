@@ -600,6 +600,23 @@ pub fn write(
     Ok(written)
 }
 
+/// The score stage's values of the cells of dataset `di`, with their cell indices.
+fn dataset_score_cells<'a>(
+    exp: &Experiment,
+    plan: &Plan,
+    memo: &'a HashMap<usize, Value>,
+    di: usize,
+    score_s: usize,
+) -> Vec<(usize, &'a super::retrieval::score::ScoreValue)> {
+    (0..exp.cells.len())
+        .filter(|&ci| exp.cells[ci].dataset == di)
+        .filter_map(|ci| {
+            let id = plan.cell_nodes[ci][score_s].first()?;
+            Some((ci, memo.get(id)?.downcast_ref()?))
+        })
+        .collect()
+}
+
 /// The shuffled-label control of dataset `di`: every cell's matrix (the score stage's
 /// values) against each seed's permutation of the labels.
 fn control_of(
@@ -609,26 +626,12 @@ fn control_of(
     di: usize,
     spec: &super::schema::ControlSpec,
 ) -> Option<super::control::Control> {
-    use super::retrieval::score::{ScoreValue, ground_truth};
-    use crate::eval::significance::SignificanceConfig;
+    use super::retrieval::score::ground_truth;
     let score_s = exp.pipeline.stage_index("score")?;
-    let cells: Vec<(usize, &ScoreValue)> = (0..exp.cells.len())
-        .filter(|&ci| exp.cells[ci].dataset == di)
-        .filter_map(|ci| {
-            let id = plan.cell_nodes[ci][score_s].first()?;
-            Some((ci, memo.get(id)?.downcast_ref::<ScoreValue>()?))
-        })
-        .collect();
+    let cells = dataset_score_cells(exp, plan, memo, di, score_s);
     let (_, first) = cells.first()?;
     let (a, _) = ground_truth(&plan.datasets[di]).ok()?;
-    let c = first.config;
-    let cfg = SignificanceConfig {
-        resamples: c[0] as usize,
-        flips: c[1] as usize,
-        seed: c[2] as u64,
-        level: c[3],
-        alpha: c[4],
-    };
+    let cfg = first.significance_config();
     let matrices: Vec<(usize, &crate::eval::matrix::Dissimilarity)> =
         cells.iter().map(|(ci, v)| (*ci, &v.matrix)).collect();
     Some(super::control::run_control(
@@ -854,8 +857,7 @@ fn dataset_page(
     files: &[String],
     out: &Path,
 ) -> Page {
-    use super::retrieval::score::{ScoreValue, ground_truth};
-    use crate::eval::significance::SignificanceConfig;
+    use super::retrieval::score::ground_truth;
     use crate::html::{Method, ShapeEntry, Table as HtmlTable, methods_of};
     let ds = &plan.datasets[di];
     let prefix = if plan.datasets.len() > 1 {
@@ -938,27 +940,14 @@ fn dataset_page(
     let Some(score_s) = exp.pipeline.stage_index("score") else {
         return page;
     };
-    let cells: Vec<(usize, &ScoreValue)> = (0..exp.cells.len())
-        .filter(|&ci| exp.cells[ci].dataset == di)
-        .filter_map(|ci| {
-            let id = plan.cell_nodes[ci][score_s].first()?;
-            Some((ci, memo.get(id)?.downcast_ref::<ScoreValue>()?))
-        })
-        .collect();
+    let cells = dataset_score_cells(exp, plan, memo, di, score_s);
     let Some((_, first)) = cells.first() else {
         return page;
     };
     let Ok((a, poses)) = ground_truth(ds) else {
         return page;
     };
-    let c = first.config;
-    let cfg = SignificanceConfig {
-        resamples: c[0] as usize,
-        flips: c[1] as usize,
-        seed: c[2] as u64,
-        level: c[3],
-        alpha: c[4],
-    };
+    let cfg = first.significance_config();
     let methods: Vec<(String, crate::eval::matrix::Dissimilarity)> = cells
         .iter()
         .map(|(ci, v)| (format!("cell-{ci}"), v.matrix.clone()))

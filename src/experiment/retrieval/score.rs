@@ -70,6 +70,20 @@ pub struct ScoreValue {
     pub config: [f64; 5],
 }
 
+impl ScoreValue {
+    /// The significance configuration `config` encodes.
+    pub fn significance_config(&self) -> SignificanceConfig {
+        let c = self.config;
+        SignificanceConfig {
+            resamples: c[0] as usize,
+            flips: c[1] as usize,
+            seed: c[2] as u64,
+            level: c[3],
+            alpha: c[4],
+        }
+    }
+}
+
 /// The ground truth of a dataset's items: classes by model id, and poses if given.
 pub fn ground_truth(ds: &DatasetInfo) -> Result<(Assignment, Option<Poses>), String> {
     let Some(cla_path) = &ds.classes else {
@@ -240,14 +254,7 @@ impl Stage for ScoreStage {
         let Ok((a, poses)) = ground_truth(first.dataset) else {
             return Vec::new();
         };
-        let c = first.value.config;
-        let cfg = SignificanceConfig {
-            resamples: c[0] as usize,
-            flips: c[1] as usize,
-            seed: c[2] as u64,
-            level: c[3],
-            alpha: c[4],
-        };
+        let cfg = first.value.significance_config();
         let methods: Vec<(String, Dissimilarity)> = cells
             .iter()
             .map(|c| (format!("cell-{}", c.cell), c.value.matrix.clone()))
