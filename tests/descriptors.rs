@@ -595,9 +595,13 @@ fn descriptor_params_add_shift_to_every_column() {
         DescriptorKind::Gps(GpsParams::default()),
     ] {
         let plain = kind.compute(&s, &ctx(&mass)).unwrap();
-        let shifted = DescriptorParams::new(kind.clone())
-            .compute(&s, Some(&k1), &mass)
-            .unwrap();
+        // The shift on the spectrum as given (total mass 4; unit_mass has its own test).
+        let shifted = DescriptorParams {
+            unit_mass: false,
+            ..DescriptorParams::new(kind.clone())
+        }
+        .compute(&s, Some(&k1), &mass)
+        .unwrap();
         assert_eq!(shifted.ncols(), kind.dims(&s.values));
         for x in 0..3 {
             for j in 0..plain.ncols() {
@@ -629,6 +633,65 @@ fn descriptor_params_add_shift_to_every_column() {
         .compute(&s, None, &mass)
         .unwrap();
     assert_eq!(dna[(0, 2)], 20.0);
+}
+
+#[test]
+fn unit_mass_is_the_spectrum_of_the_shape_scaled_to_unit_area() {
+    // three(): masses (1, 2, 1), total 4; unit total mass is the shape scaled by β = 1/2.
+    let (s, mass) = three();
+    let (s_unit, m_unit) = scaled(&s, &mass, 0.5);
+    assert_close(m_unit.iter().sum(), 1.0, 1e-15, "scaled mass");
+    for kind in [
+        DescriptorKind::Hks(HksParams::default()),
+        DescriptorKind::Wks(WksParams::default()),
+        DescriptorKind::Iwks(IwksParams::default()),
+        DescriptorKind::Gps(GpsParams::default()),
+    ] {
+        let mut p = DescriptorParams::new(kind.clone());
+        assert!(p.unit_mass, "on by default");
+        p.shift.enabled = false;
+        let got = p.compute(&s, None, &mass).unwrap();
+        let want = kind.compute(&s_unit, &ctx(&m_unit)).unwrap();
+        let raw = kind.compute(&s, &ctx(&mass)).unwrap();
+        let mut differs = false;
+        for x in 0..3 {
+            for j in 0..got.ncols() {
+                assert_close(got[(x, j)], want[(x, j)], 1e-12, kind.name());
+                differs |= (raw[(x, j)] - want[(x, j)]).abs() > 1e-6 * want[(x, j)].abs();
+            }
+        }
+        // GPS, φ/√λ, is invariant to the rescaling (√S/√S); the others change.
+        let invariant = matches!(kind, DescriptorKind::Gps(_));
+        assert_eq!(
+            differs,
+            !invariant,
+            "{}: does the rescaling change it",
+            kind.name()
+        );
+        p.unit_mass = false;
+        let off = p.compute(&s, None, &mass).unwrap();
+        assert_eq!(
+            off,
+            raw,
+            "{}: unit_mass = false is the plain formula",
+            kind.name()
+        );
+        // A spectrum of unit total mass is left bit for bit as it is.
+        p.unit_mass = true;
+        let unit = p.compute(&s_unit, None, &m_unit).unwrap();
+        assert_eq!(unit, want, "{}: no-op on unit total mass", kind.name());
+    }
+    // HKS with times adapted to λ₂, λ_k: λ·4 and t/4 cancel, φ² gains the factor 4.
+    let h = DescriptorKind::Hks(HksParams::default());
+    let mut p = DescriptorParams::new(h.clone());
+    p.shift.enabled = false;
+    let got = p.compute(&s, None, &mass).unwrap();
+    let raw = h.compute(&s, &ctx(&mass)).unwrap();
+    for x in 0..3 {
+        for j in 0..got.ncols() {
+            assert_close(got[(x, j)], 4.0 * raw[(x, j)], 1e-12, "HKS times 4");
+        }
+    }
 }
 
 #[test]

@@ -146,13 +146,150 @@ EXPERIMENTS["table-5.8-5.9-faust"] = dict(
         "by subject); EMR with our defaults. 8 cells = 4 descriptors × 2 encodings."))
 
 
+OPS_710 = [("pcdl", "PCDL-15 (E)"), ("gl", "GL-15 (E)"), ("wgl", "WGL-15 (E)"), ("pbmht", "PBMHT (E)"),
+           ("mflo", "MFLO-15 (E)")]
+
+
+def thesis_7_10():
+    """Table 7.10 as {benchmark: {method: {operator column: E as string}}} and its caption."""
+    start = next(i for i, l in enumerate(LINES) if l.startswith("Table 7.10:"))
+    i = next(j for j in range(start, start + 10) if LINES[j].startswith("Benchmark\t"))
+    header = LINES[i].split("\t")[2:]
+    out, bench = {}, None
+    for l in LINES[i + 1:]:
+        if not l.strip():
+            break
+        parts = l.split("\t")
+        bench = parts[0].strip() or bench
+        d = parts[1].strip()
+        m = d[:2] + "-" + d[2:]
+        out.setdefault(bench, {})[m] = dict(zip(header, parts[2:]))
+    return out, LINES[start]
+
+
+def table_7_10(md, rows, bench, standin):
+    """Appends the Table 7.10 block (E of each operator) for `bench`; returns the agreement lines."""
+    t710, caption = thesis_7_10()
+    th = t710[bench]
+    ours = {op: sel(rows, {"operator.kind": op}) for op, _ in OPS_710}
+    md += [f"## Table 7.10 ({bench} rows: E by Laplace operator)", "",
+           f"Thesis caption: {caption.replace('**', '')}", "",
+           f"Thesis Table 7.10, {bench} rows, transcribed from the thesis text (E):", "",
+           "| Method | " + " | ".join(c for _, c in OPS_710) + " |", "|---" * (len(OPS_710) + 1) + "|"]
+    for m in METHODS:
+        md.append(f"| {m} | " + " | ".join(th[m][c] for _, c in OPS_710) + " |")
+    md += ["", "Ours (E of the cell with that operator.kind; scores.csv): ours / thesis / difference.", "",
+           "| Method | " + " | ".join(c for _, c in OPS_710) + " |", "|---" * (len(OPS_710) + 1) + "|"]
+    for m in METHODS:
+        cells = []
+        for op, c in OPS_710:
+            o, t = float(ours[op][m]["E"]), float(th[m][c])
+            cells.append(f"{ours[op][m]['E']} / {th[m][c]} / {fmt_d(o - t)}")
+        md.append(f"| {m} | " + " | ".join(cells) + " |")
+    mo = {op: sum(float(ours[op][m]["E"]) for m in METHODS) / 8 for op, _ in OPS_710}
+    mt = {op: sum(float(th[m][c]) for m in METHODS) / 8 for op, c in OPS_710}
+    md += ["", "Mean E over the 8 methods, ours / thesis: " + ", ".join(
+        f"{c.split(' ')[0]} {mo[op]:.4f} / {mt[op]:.4f}" for op, c in OPS_710) + ".", ""]
+    name = {op: c.split(" ")[0] for op, c in OPS_710}
+    order_o = sorted(mo, key=lambda op: -mo[op])
+    order_t = sorted(mt, key=lambda op: -mt[op])
+    lines = [f"- **Table 7.10, operators ranked by mean E.** Ours: {' > '.join(name[o] for o in order_o)}; thesis "
+             f"({bench}): {' > '.join(name[o] for o in order_t)}. Spearman rank correlation of the 5 operators' mean E: "
+             f"{spearman([mo[o] for o, _ in OPS_710], [mt[o] for o, _ in OPS_710]):+.2f}."]
+    det = []
+    for op, _ in OPS_710:
+        if op == "mflo":
+            continue
+        wo = sum(float(ours["mflo"][m]["E"]) > float(ours[op][m]["E"]) for m in METHODS)
+        wt = sum(float(th[m]["MFLO-15 (E)"]) > float(th[m][dict(OPS_710)[op]]) for m in METHODS)
+        same = sum((float(ours["mflo"][m]["E"]) > float(ours[op][m]["E"])) ==
+                   (float(th[m]["MFLO-15 (E)"]) > float(th[m][dict(OPS_710)[op]])) for m in METHODS)
+        det.append(f"{name[op]}: ours {wo} of 8, thesis {wt} of 8 (same winner in {same} of 8)")
+    lines.append("- **Table 7.10, MFLO-15 against each other operator** (methods where MFLO's E is higher): "
+                 + "; ".join(det) + ".")
+    bo = {m: max(OPS_710, key=lambda oc: float(ours[oc[0]][m]["E"]))[0] for m in METHODS}
+    bt = {m: max(OPS_710, key=lambda oc: float(th[m][oc[1]]))[0] for m in METHODS}
+    lines.append("- **Table 7.10, best operator per method** (E), ours / thesis: " + "; ".join(
+        f"{m} {name[bo[m]]} / {name[bt[m]]}" for m in METHODS) + f". Same in {sum(bo[m] == bt[m] for m in METHODS)} of 8.")
+    if standin:
+        lines.append(f"- Table 7.10's {bench} rows are for {standin}; ours for the stand-in above.")
+    return lines
+
+
+EXPERIMENTS["table-7.7-7.10-pc-shrec10"] = dict(
+    tables=[("7.7", {"operator.kind": "mflo"})],
+    compare=None, operators_710="PC-SHREC'10",
+    compare_note="Table 7.12 (timings) is in the timing section below when the run's timings table exists.",
+    about=(
+        "Regenerates thesis Table 7.7 (PC-SHREC'10, MFLO-15, EMR) and the PC-SHREC'10 rows of Table 7.10 (E of the "
+        "five point-cloud Laplacians: PCDLaplace, GL, WGL, PB-MHT, MFLO, all with 15 neighbours). Data: the 200 "
+        "`shrec10/` meshes (SHREC'10 downsampled to ~1K vertices) Poisson-disk sampled to 3000 points each "
+        "(seeded per shape, no rotation); the thesis sampled the original ~10K-vertex meshes to ~3K points "
+        "(section 7.4.3), so our clouds come from coarser surfaces. Parameters: 100 eigenpairs (section 7.5); "
+        "HKS / SI-HKS 100 times (SI-HKS: 15 frequencies), WKS 100 energies variance 6, IWKS variance 5; log "
+        "normalisation of every descriptor but the SI-HKS (section 7.3); curvature shift m = 0.3 from the clouds' "
+        "quadric-fit curvature; FV and SV on a GMM of K = 38 trained on the first 29 models; EMR with our defaults. "
+        "40 cells = 5 operators × 4 descriptors × 2 encodings (experiments/thesis/table-7.7-7.10-pc-shrec10.toml)."))
+
+EXPERIMENTS["table-7.8-7.10-pc-mcgill"] = dict(standin="PC-SHREC'11 (SHREC'11's 600 meshes sampled to ~3K points, 30 classes)",
+    tables=[("7.8", {"operator.kind": "mflo"})],
+    compare=None, operators_710="PC-SHREC'11",
+    compare_note="Table 7.12 (timings) is in the timing section below when the run's timings table exists.",
+    about=(
+        "Stand-in for thesis Table 7.8 (PC-SHREC'11, MFLO-15, EMR) and the PC-SHREC'11 rows of Table 7.10. "
+        "SHREC'11 is not here; we sample the articulated McGill meshes (`mcgill/`, 255 meshes, 10 classes of 20–31, "
+        "~1K vertices; SHREC'10 is a subset of them) to 3000 points each. Parameters as table-7.7-7.10-pc-shrec10 "
+        "with SHREC'11's per-dataset values (IWKS variance 2.5, shift m = 0.5) and the GMM trained on 29 models "
+        "spread evenly over the item order (index floor(i · 255 / 29); the first 29 are all ants). 40 cells."))
+
+EXPERIMENTS["table-7.4-7.6-faust"] = dict(
+    standin="PRoNTo 4K / 10K (100 scanned point clouds of 10 toys × 10 poses, randomly rotated; chapter 6)",
+    tables=[("7.4", {"dataset": "faust-4k"}),
+            ("7.5", {"dataset": "faust-10k", "operator.mflo.neighbours": "15"}),
+            ("7.6", {"dataset": "faust-10k", "operator.mflo.neighbours": "40"})],
+    average_seeds=True, compare=None,
+    compare_note="No operator or distance comparison: this file has MFLO and Manifold Ranking only, as Tables 7.4–7.6 do.",
+    about=(
+        "Stand-in for thesis Tables 7.4 (PRoNTo 4K, MFLO-15), 7.5 (PRoNTo 10K, MFLO-15) and 7.6 (PRoNTo 10K, MFLO-40), "
+        "all with Manifold Ranking. PRoNTo is not here; FAUST-5k (`faust-5k/vtx_5k`: 100 registered meshes, 10 human "
+        "subjects × 10 poses; classes = subjects) has the same 10 × 10 design but human bodies instead of toys and "
+        "clean registered surfaces instead of scans (no holes, no scanner noise). Each mesh is Poisson-disk sampled to "
+        "4000 or 10000 points and randomly rotated, both seeded per shape (the 10K clouds are denser than the ~5K-vertex "
+        "meshes). Parameters: MFLO with 15 or 40 neighbours, 100 eigenpairs; descriptors as section 4.2.1 with log "
+        "normalisation of all but the SI-HKS and the curvature shift (IWKS variance 5, m = 0.3: PRoNTo's are not given); "
+        "FV and SV on a GMM of K = 38 trained on 29 models spread over the order (index floor(i · 100 / 29)); Manifold "
+        "Ranking with our defaults. The thesis averages over 4 runs (section 7.4.3); we average over experiment.seed "
+        "(it seeds the GMM). 96 cells = 3 (clouds, neighbours) × 4 descriptors × 2 encodings × 4 seeds."))
+
+
 def load_csv(p):
     with open(p, newline="") as f:
         return list(csv.DictReader(f))
 
 
-def sel(rows, flt):
-    return {method(r): r for r in rows if all(r.get(k) == v for k, v in flt.items())}
+def sel(rows, flt, average_seeds=False):
+    """Our cells matching `flt`, one per method. With `average_seeds`, the cells of every seed are
+    averaged: each score is the mean over seeds (`<score>_sd` their standard deviation), and the
+    interval `<score>_lo`..`<score>_hi` is the envelope of the seeds' 95 % intervals."""
+    picked = [r for r in rows if all(r.get(k) == v for k, v in flt.items())]
+    if not average_seeds:
+        return {method(r): r for r in picked}
+    groups = {}
+    for r in picked:
+        groups.setdefault(method(r), []).append(r)
+    out = {}
+    for m, rs in groups.items():
+        a = {"cell": "+".join(r["cell"] for r in rs), "seeds": str(len(rs))}
+        for s in SCORES:
+            xs = [float(r[s]) for r in rs]
+            mu = sum(xs) / len(xs)
+            sd = math.sqrt(sum((x - mu) ** 2 for x in xs) / (len(xs) - 1)) if len(xs) > 1 else 0.0
+            a[s] = f"{mu:.4f}"
+            a[s + "_sd"] = f"{sd:.4f}"
+            a[s + "_lo"] = f"{min(float(r[s + '_lo']) for r in rs):.4f}"
+            a[s + "_hi"] = f"{max(float(r[s + '_hi']) for r in rs):.4f}"
+        out[m] = a
+    return out
 
 
 def signif(stem, score, cell_a, cell_b):
@@ -255,7 +392,7 @@ def write(stem):
     md = [f"# {stem}", "", f"Source: `/work/thesis-out/{stem}/` (summary.md, scores.csv, compare-*.csv, "
           f"control.md); copies of the small files in `{stem}/`. Generated by `curate.py`.", "",
           "## What it regenerates", "", cfg["about"], "",
-          "Conventions: all scores are fractions in [0, 1] as in the thesis's Tables 4.x / 5.x (the thesis "
+          "Conventions: all scores are fractions in [0, 1] as in the thesis's Tables 4.x / 5.x / 7.x (the thesis "
           "gives mAP with 3 decimals, the others with 4); differences are ours − thesis. Thesis values are "
           "transcribed from the thesis text (`/work/shared/thesis/spectral-signatures-thesis.txt`, the "
           "tab-separated rows under each caption, parsed by curate.py and checked against the text by hand). Second check (`curate.py --check`): every "
@@ -270,7 +407,7 @@ def write(stem):
     ours_by_table = {}
     for num, flt in cfg["tables"]:
         header, trows, caption = thesis_table(num)
-        ours = sel(rows, flt)
+        ours = sel(rows, flt, cfg.get("average_seeds", False))
         ours_by_table[num] = (ours, trows)
         md += [f"## Table {num}" + (" (the LBO cells, base of Table 5.4)" if flt.get("operator.kind") == "lbo" else ""), "",
                f"Thesis caption: {caption.replace('**', '')}", "",
@@ -279,7 +416,10 @@ def write(stem):
         for m in METHODS:
             md.append(f"| {m} | " + " | ".join(trows[m]) + " |")
         filt = ", ".join(f"{k} = {v}" for k, v in flt.items())
-        md += ["", f"Ours ({filt}; scores.csv) beside the thesis: each cell ours / thesis / difference.", "",
+        nseeds = next(iter(ours.values())).get("seeds") if ours else None
+        avg = (f" Each of ours is the mean over {nseeds} seed(s) (experiment.seed; the cells are listed in `cell`), "
+               "as the thesis averages over 4 runs; `sd over seeds` below gives the spread." if nseeds else "")
+        md += ["", f"Ours ({filt}; scores.csv) beside the thesis: each cell ours / thesis / difference.{avg}", "",
                "| Method | cell | " + " | ".join(SCORES) + " |", "|---" * (len(SCORES) + 2) + "|"]
         for m in METHODS:
             r = ours[m]
@@ -289,16 +429,24 @@ def write(stem):
                 cells.append(f"{r[s]} / {trows[m][j]} / {fmt_d(o - t)}")
             md.append(f"| {m} | {r['cell']} | " + " | ".join(cells) + " |")
         md.append("")
+        if nseeds and int(nseeds) > 1:
+            md.append("sd over seeds (ours): " + "; ".join(
+                f"{m} " + ", ".join(f"{s} {ours[m][s + '_sd']}" for s in ("DCG", "mAP")) for m in METHODS) + ".")
+            md.append("")
         # mean difference per score
         md.append("Mean difference (ours − thesis) over the 8 methods: " + ", ".join(
             f"{s} {fmt_d(sum(float(ours[m][s]) - float(trows[m][j]) for m in METHODS) / 8)}"
             for j, s in enumerate(SCORES)) + ".")
         md.append("")
+    if cfg.get("operators_710"):
+        agree710 = table_7_10(md, rows, cfg["operators_710"], cfg.get("standin"))
     if cfg["compare"] is None:
         md += ["## Agreement", ""]
         agreement_tables(md, ours_by_table)
-        md.append("No KLBO-over-LBO or EMR-over-Euclidean comparison: this file has KLBO and EMR only, as "
-                  "Tables 5.8 / 5.9 do.")
+        if cfg.get("operators_710"):
+            md += agree710
+        md.append(cfg.get("compare_note", "No KLBO-over-LBO or EMR-over-Euclidean comparison: this file has KLBO "
+                                          "and EMR only, as Tables 5.8 / 5.9 do."))
         md.append("")
         return finish(stem, cfg, src, rows, md, ours_by_table)
     # comparison table

@@ -196,12 +196,13 @@ impl Descriptor for DescriptorKind {
     }
 }
 
-/// The whole descriptor stage: `signature`, then the curvature shift (eq. 4.1, on by
-/// default as in the thesis), then the log normalisation (section 7.3, off by default;
-/// the thesis uses it for MFLO descriptors only).
+/// The whole descriptor stage: the spectrum rescaled to unit total mass (on by default),
+/// `signature`, then the curvature shift (eq. 4.1, on by default as in the thesis), then
+/// the log normalisation (section 7.3, off by default; the thesis uses it for MFLO
+/// descriptors only).
 ///
 /// TOML: `signature = { kind = "wks" }`, `shift = { m = 0.5 }`,
-/// `log_normalization = { enabled = true }`. `signature` is required.
+/// `log_normalization = { enabled = true }`, `unit_mass = false`. `signature` is required.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DescriptorParams {
@@ -210,15 +211,31 @@ pub struct DescriptorParams {
     pub shift: ShiftParams,
     #[serde(default)]
     pub log_normalization: LogNormParams,
+    /// Rescale the spectrum to unit total mass S = Σ M before the signature: λ·S, φ·√S,
+    /// M/S, the spectrum of the same shape scaled to unit area (not from the thesis; the
+    /// thesis is silent on scale). Without it a point-cloud operator with one unit of mass
+    /// per point (GL, WGL, MFLO) gives φ² ≈ 1/n, so HKS/WKS/IWKS values of order 1/n beside
+    /// which the curvature shift (m = 0.3) is everything. A no-op (bit for bit) when S is 1
+    /// to within 1e-12, as for meshes under `operator.unit_area`. Default on.
+    #[serde(default = "unit_mass_default")]
+    pub unit_mass: bool,
 }
 
+fn unit_mass_default() -> bool {
+    true
+}
+
+/// Relative tolerance below which a total mass counts as 1 (no rescaling).
+const UNIT_MASS_TOL: f64 = 1e-12;
+
 impl DescriptorParams {
-    /// `signature` with the default shift (m = 0.3) and no log normalisation.
+    /// `signature` with the default shift (m = 0.3), no log normalisation, unit total mass.
     pub fn new(signature: DescriptorKind) -> Self {
         DescriptorParams {
             signature,
             shift: ShiftParams::default(),
             log_normalization: LogNormParams::default(),
+            unit_mass: unit_mass_default(),
         }
     }
 
@@ -238,9 +255,9 @@ impl DescriptorParams {
     /// k₁ (needed when the shift is enabled and the descriptor is per-vertex); `mass` is the
     /// diagonal of M.
     ///
-    /// Order: plain descriptor → `+ S(x)` on every column (eq. 4.1; skipped for ShapeDNA,
-    /// which has no vertices) → log normalisation (if enabled; SI-HKS only when
-    /// `include_sihks`).
+    /// Order: unit total mass (if `unit_mass`) → plain descriptor → `+ S(x)` on every
+    /// column (eq. 4.1; skipped for ShapeDNA, which has no vertices) → log normalisation
+    /// (if enabled; SI-HKS only when `include_sihks`).
     pub fn compute(
         &self,
         spectrum: &Spectrum,
@@ -248,6 +265,14 @@ impl DescriptorParams {
         mass: &[f64],
     ) -> Result<Mat<f64>, DescriptorError> {
         self.validate()?;
+        let total: f64 = mass.iter().sum();
+        let rescaled;
+        let (spectrum, mass) = if self.unit_mass && (total - 1.0).abs() > UNIT_MASS_TOL {
+            rescaled = rescale_to_unit_area(spectrum, mass);
+            (&rescaled.0, &rescaled.1[..])
+        } else {
+            (spectrum, mass)
+        };
         let ctx = DescriptorContext { mass };
         let mut out = self.signature.compute(spectrum, &ctx)?;
         if self.shift.enabled && self.signature.per_vertex() {

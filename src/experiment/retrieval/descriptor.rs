@@ -4,7 +4,8 @@
 //! `[descriptor]`: `kind` (required) = `"shapedna"` | `"gps"` | `"hks"` | `"sihks"` |
 //! `"wks"` | `"iwks"`; the options of each kind in a table of its name (`iwks = {
 //! variance = 5.0 }`, `docs/descriptors.md`); `shift = { enabled, m, mean }` (default on,
-//! m = 0.3); `log_normalization = { enabled, ... }` (default off).
+//! m = 0.3); `log_normalization = { enabled, ... }` (default off); `unit_mass` (default
+//! true: the spectrum rescaled to unit total mass first, `DescriptorParams::unit_mass`).
 
 use super::codec::{Reader, Writer};
 use super::operator::OperatorValue;
@@ -50,6 +51,12 @@ struct DescriptorSection {
     shift: ShiftParams,
     #[serde(default)]
     log_normalization: LogNormParams,
+    #[serde(default = "yes")]
+    unit_mass: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The descriptor stage's parameters: the library's [`DescriptorParams`].
@@ -80,6 +87,7 @@ impl<'de> Deserialize<'de> for DescriptorStageParams {
             signature,
             shift: s.shift,
             log_normalization: s.log_normalization,
+            unit_mass: s.unit_mass,
         }))
     }
 }
@@ -95,6 +103,7 @@ impl Serialize for DescriptorStageParams {
             "log_normalization".into(),
             serde_json::to_value(&self.0.log_normalization).map_err(serde::ser::Error::custom)?,
         );
+        m.insert("unit_mass".into(), self.0.unit_mass.into());
         serde_json::Value::Object(m).serialize(s)
     }
 }
