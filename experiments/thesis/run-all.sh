@@ -2,8 +2,8 @@
 # Rerun every thesis experiment (issue 9): each experiments/thesis/*.toml through
 # `shapeprint run` (cached stages are reused), skipping the files whose data is absent
 # (`shapeprint validate` exit status 3), then the Laplacian convergence tables 7.1-7.3
-# (`shapeprint convergence`, not a TOML pipeline), Figures 3.3 and 4.3/4.4 (`shapeprint
-# figure`), then Table 6.1 if the PRoNTo submissions are present. Reports go to reports/thesis/<file stem>/.
+# (`shapeprint convergence`, not a TOML pipeline), Figures 3.3, 4.3/4.4, 5.2/5.3, 7.8/7.9
+# (`shapeprint figure`), then Table 6.1 if the PRoNTo runs are present. Reports: reports/thesis/<stem>/.
 #
 # Usage: experiments/thesis/run-all.sh [--dry-run] [--data-root DIR] [--jobs N]
 #                                      [--cache DIR] [--out DIR] [--bin PATH]
@@ -98,21 +98,40 @@ for shape in rectangle sphere icosahedron; do
 done
 
 # Figure 3.3 (same-class eigenvalue differences of SHREC'10's ants under eight scalings)
-# and Figures 4.3 / 4.4 (GMM fit residuals of five descriptor columns of the first model):
-# `shapeprint figure`, not a TOML pipeline (docs/figures.md).
+# and the GMM fit residuals of five descriptor columns of the first model (T0): Figures
+# 4.3/4.4 with the LBO, 5.2/5.3 with the KLBO, 7.8/7.9 with the MFLO on PC-SHREC'10's
+# first model (T0 Poisson-disk sampled to 3000 points, seed 0, by `shapeprint sample`;
+# the cloud is kept beside the figure as T0-3000.off). `shapeprint figure`, not a TOML
+# pipeline (docs/figures.md).
 s10="$data_root/shrec10"
 if [ -f "$s10/test.cla" ] && [ -f "$s10/T0.off" ]; then
-    for fig in fig-3.3 fig-4.3-4.4; do
-        if [ $fig = fig-3.3 ]; then
-            args=(eigen-scaling --data "$s10" --classes "$s10/test.cla" --class ants)
-        else
-            args=(gmm-residuals --shape "$s10/T0.off" --descriptor all)
-        fi
+    for fig in fig-3.3 fig-4.3-4.4 fig-5.2-5.3 fig-7.8-7.9; do
+        pre=()
+        case $fig in
+            fig-3.3)
+                args=(eigen-scaling --data "$s10" --classes "$s10/test.cla" --class ants) ;;
+            fig-4.3-4.4)
+                args=(gmm-residuals --shape "$s10/T0.off" --operator lbo --descriptor all) ;;
+            fig-5.2-5.3)
+                args=(gmm-residuals --shape "$s10/T0.off" --operator klbo --descriptor all) ;;
+            fig-7.8-7.9)
+                cloud="$out_root/$fig/T0-3000.off"
+                pre=(sample "$s10/T0.off" --points 3000 --seed 0 --out "$cloud")
+                args=(gmm-residuals --shape "$cloud" --operator mflo --descriptor all) ;;
+        esac
         if [ $dry_run -eq 1 ]; then
-            ran+=("$fig (would run: $bin figure ${args[*]} --out $out_root/$fig)")
+            first=""
+            [ ${#pre[@]} -gt 0 ] && first="$bin ${pre[*]} && "
+            ran+=("$fig (would run: $first$bin figure ${args[*]} --out $out_root/$fig)")
             continue
         fi
         t0=$(date +%s)
+        if [ ${#pre[@]} -gt 0 ]; then
+            if ! { mkdir -p "$out_root/$fig" && "$bin" "${pre[@]}"; }; then
+                failed+=("$fig (${pre[0]} failed)")
+                continue
+            fi
+        fi
         if "$bin" figure "${args[@]}" --out "$out_root/$fig"; then
             ran+=("$fig ($(( $(date +%s) - t0 )) s)")
         else
@@ -120,7 +139,7 @@ if [ -f "$s10/test.cla" ] && [ -f "$s10/T0.off" ]; then
         fi
     done
 else
-    skipped+=("fig-3.3, fig-4.3-4.4 (need $s10/test.cla and $s10/T0.off)")
+    skipped+=("fig-3.3, fig-4.3-4.4, fig-5.2-5.3, fig-7.8-7.9 (need $s10/test.cla and $s10/T0.off)")
 fi
 
 # Table 6.1 / Figures 6.5-6.10: the SHREC'17 PRoNTo participants' matrices, scored by

@@ -1,12 +1,16 @@
 //! `shapeprint figure`: thesis figures that are analyses of one class or one shape rather
 //! than retrieval scores. `eigen-scaling` (Figure 3.3) and `gmm-residuals` (Figures
-//! 4.3/4.4); the numerics are in `shapeprint::figure`, see docs/figures.md.
+//! 4.3/4.4 with the LBO, 5.2/5.3 with the KLBO, 7.8/7.9 with the MFLO); the numerics are
+//! in `shapeprint::figure`, see docs/figures.md.
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use rayon::prelude::*;
-use shapeprint::descriptor::{DescriptorKind, DescriptorParams, ShiftParams};
+use shapeprint::descriptor::{DescriptorKind, DescriptorParams, LogNormParams, ShiftParams};
 use shapeprint::experiment::plan::model_id;
+use shapeprint::experiment::retrieval::operator::{
+    OperatorKind, OperatorParams, OperatorValue, build_on_points,
+};
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::figure::{
     EigenScalingParams, EigenScalingResult, GmmResidualParams, GmmResidualResult, Histogram,
@@ -16,12 +20,15 @@ use shapeprint::io_util::{create_dir_all, write_atomic};
 use shapeprint::report::csv::{field, num};
 use shapeprint::report::svg::{Axes, Series, line_grid};
 use shapeprint::shape::classes::read_cla;
+use shapeprint::shape::{Shape, read_shape};
+use shapeprint::spectrum::{EigenOptions, Spectrum, smallest_eigenpairs};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use super::describe::{OperatorArg, mesh_spectrum};
+use super::spectrum::OperatorArg as FigureOperator;
 
 #[derive(Debug, Subcommand)]
 pub enum FigureCommand {
@@ -31,8 +38,9 @@ pub enum FigureCommand {
     /// Writes OUT/eigen-scaling.csv, OUT/eigen-scaling-histograms.csv,
     /// OUT/eigenvalues.csv, OUT/table.md and OUT/eigen-scaling.svg.
     EigenScaling(EigenScalingArgs),
-    /// Figures 4.3/4.4: histograms of randomly chosen descriptor columns of one shape
-    /// fitted by 1-D GMMs with 1..10 components, and the residual R (eq. 4.13).
+    /// Figures 4.3/4.4 (LBO), 5.2/5.3 (KLBO), 7.8/7.9 (MFLO): histograms of randomly
+    /// chosen descriptor columns of one shape fitted by 1-D GMMs with 1..10 components,
+    /// and the residual R (eq. 4.13).
     ///
     /// Writes OUT/residuals.csv, OUT/residuals-mean.csv, OUT/gmm-curves.csv,
     /// OUT/table.md, OUT/gmm-histograms.svg and OUT/gmm-residuals.svg.
@@ -79,9 +87,19 @@ pub enum FigureDescriptor {
 
 #[derive(Debug, Args)]
 pub struct GmmResidualsArgs {
-    /// Mesh file (the thesis uses "the first model of the database").
+    /// Mesh or point-cloud file (OFF, OBJ or PLY; a vertex-only OFF, as `shapeprint
+    /// sample` writes, is a point cloud). The thesis uses "the first model of the
+    /// database": SHREC'10's T0 for Figures 4.3/4.4 and 5.2/5.3, T0 Poisson-disk sampled
+    /// to ~3K points (`shapeprint sample T0.off --points 3000`) for Figures 7.8/7.9.
     #[arg(long, value_name = "FILE")]
     pub shape: PathBuf,
+    /// Laplace operator, built as the retrieval pipeline's operator stage builds it
+    /// (defaults of each operator). lbo (Figures 4.3/4.4) and klbo (5.2/5.3) need a
+    /// triangle mesh; gl, wgl, mflo (7.8/7.9), pcdl and pbmht take a point cloud, or a
+    /// mesh whose vertices (as in the file: no cleaning, no rescaling) are used as the
+    /// cloud.
+    #[arg(long, value_enum, default_value_t = FigureOperator::Lbo)]
+    pub operator: FigureOperator,
     #[arg(long, value_enum, default_value_t = FigureDescriptor::All)]
     pub descriptor: FigureDescriptor,
     /// Component counts: a range `1..10` (inclusive) or a list `1,2,5,10`.
@@ -104,13 +122,21 @@ pub struct GmmResidualsArgs {
     /// --components.
     #[arg(long, default_value_t = 5)]
     pub curve_components: usize,
-    /// Number of LBO eigenpairs (thesis: 300).
-    #[arg(long, default_value_t = 300)]
-    pub k: usize,
-    /// No curvature shift (default: the pipeline's shift, m = 0.3, eq. 4.1).
+    /// Number of eigenpairs [default: 300 for lbo and klbo, 100 for the point-cloud
+    /// operators, as in the thesis and the pipeline's thesis experiments].
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// No curvature shift (default: the pipeline's shift, m = 0.3, eq. 4.1; on a point
+    /// cloud k₁ comes from the local quadric fit).
     #[arg(long)]
     pub no_shift: bool,
-    /// Keep the file's scale (default: unit surface area, as the pipeline).
+    /// No log normalisation. By default the point-cloud operators' descriptors are
+    /// log-normalised, all but the SI-HKS (thesis 7.3), as in the pipeline's thesis
+    /// experiments; the mesh operators' never are.
+    #[arg(long)]
+    pub no_log_normalize: bool,
+    /// Keep the file's scale (default: unit surface area, as the pipeline; lbo and klbo
+    /// only: the point-cloud operators always keep the input's scale, as the pipeline).
     #[arg(long)]
     pub no_unit_area: bool,
     /// Output directory (created if missing).
@@ -509,6 +535,166 @@ fn descriptor_offset(d: FigureDescriptor) -> u64 {
     }
 }
 
+/// The pipeline's operator kind of a `--operator` value.
+fn operator_kind(o: FigureOperator) -> OperatorKind {
+    match o {
+        FigureOperator::Lbo => OperatorKind::Lbo,
+        FigureOperator::Klbo => OperatorKind::Klbo,
+        FigureOperator::Gl => OperatorKind::Gl,
+        FigureOperator::Wgl => OperatorKind::Wgl,
+        FigureOperator::Mflo => OperatorKind::Mflo,
+        FigureOperator::Pcdl => OperatorKind::Pcdl,
+        FigureOperator::Pbmht => OperatorKind::Pbmht,
+    }
+}
+
+/// The `--operator` value as typed (and as written in the CSV files).
+fn operator_flag(o: FigureOperator) -> &'static str {
+    match o {
+        FigureOperator::Lbo => "lbo",
+        FigureOperator::Klbo => "klbo",
+        FigureOperator::Gl => "gl",
+        FigureOperator::Wgl => "wgl",
+        FigureOperator::Mflo => "mflo",
+        FigureOperator::Pcdl => "pcdl",
+        FigureOperator::Pbmht => "pbmht",
+    }
+}
+
+/// The operator's name in titles.
+fn operator_label(o: FigureOperator) -> &'static str {
+    match o {
+        FigureOperator::Lbo => "LBO",
+        FigureOperator::Klbo => "KLBO",
+        FigureOperator::Gl => "GL",
+        FigureOperator::Wgl => "WGL",
+        FigureOperator::Mflo => "MFLO",
+        FigureOperator::Pcdl => "PCDLaplace",
+        FigureOperator::Pbmht => "PB-MHT",
+    }
+}
+
+/// The thesis's (histogram figure, residual figure) for an operator, if it has one.
+fn thesis_figures(o: FigureOperator) -> Option<(&'static str, &'static str)> {
+    match o {
+        FigureOperator::Lbo => Some(("4.3", "4.4")),
+        FigureOperator::Klbo => Some(("5.2", "5.3")),
+        FigureOperator::Mflo => Some(("7.8", "7.9")),
+        _ => None,
+    }
+}
+
+/// The thesis's plateau of R for an operator and a signature (Figures 4.4, 5.3: ≈ 0.002
+/// for every signature; Figure 7.9: ≈ 0.006 for SI-HKS, WKS, IWKS and ≈ 0.008 for HKS).
+fn thesis_plateau(o: FigureOperator, descriptor: &str) -> Option<f64> {
+    match o {
+        FigureOperator::Lbo | FigureOperator::Klbo => Some(0.002),
+        FigureOperator::Mflo if descriptor == "hks" => Some(0.008),
+        FigureOperator::Mflo => Some(0.006),
+        _ => None,
+    }
+}
+
+/// What `gmm-residuals` computed on, for the titles and table.md.
+struct GmmRun {
+    operator: FigureOperator,
+    k: usize,
+    /// The input as used, e.g. "mesh, 1002 vertices, unit area".
+    input: String,
+    /// k of the point-cloud operator's neighbourhoods.
+    neighbours: Option<usize>,
+    log_normalized: bool,
+}
+
+/// The operator of `--shape` and its `k` smallest eigenpairs, built as the retrieval
+/// pipeline's operator and spectrum stages build them: lbo / klbo by
+/// [`mesh_spectrum`] (cleaned, oriented, unit area unless --no-unit-area), the
+/// point-cloud operators by `build_on_points` on the cloud or the mesh's vertices as in
+/// the file (the operator stage's `Shape::Mesh` + point-cloud kind), with each
+/// operator's defaults and the default eigensolver options.
+fn figure_spectrum(a: &GmmResidualsArgs) -> Result<(OperatorValue, Spectrum, GmmRun)> {
+    let kind = operator_kind(a.operator);
+    let (flag, label) = (operator_flag(a.operator), operator_label(a.operator));
+    let k = a.k.unwrap_or(if kind.on_points() { 100 } else { 300 });
+    let shape = read_shape(&a.shape)?;
+    if !kind.on_points() {
+        let mesh_op = match (a.operator, &shape) {
+            (_, Shape::Cloud(c)) => bail!(
+                "{}: is a point cloud ({} points, no faces); --operator {flag} needs a triangle \
+                 mesh (for a point cloud use --operator gl, wgl, mflo, pcdl or pbmht)",
+                a.shape.display(),
+                c.points.len()
+            ),
+            (FigureOperator::Lbo, _) => OperatorArg::Lbo,
+            (FigureOperator::Klbo, _) => OperatorArg::Klbo,
+            (o, _) => bail!(
+                "internal: --operator {} is not a mesh operator",
+                operator_flag(o)
+            ),
+        };
+        drop(shape);
+        let (_, op, spectrum) = mesh_spectrum(&a.shape, mesh_op, !a.no_unit_area, k)?;
+        let input = format!(
+            "mesh, {} vertices after cleaning, {}",
+            op.operator.mass.len(),
+            if a.no_unit_area {
+                "file scale"
+            } else {
+                "unit area"
+            }
+        );
+        let run = GmmRun {
+            operator: a.operator,
+            k,
+            input,
+            neighbours: None,
+            log_normalized: false,
+        };
+        return Ok((op, spectrum, run));
+    }
+    let (points, input) = match &shape {
+        Shape::Mesh(m) => (
+            &m.vertices[..],
+            format!(
+                "mesh used as a point cloud: its {} vertices, file scale",
+                m.vertices.len()
+            ),
+        ),
+        Shape::Cloud(c) => (
+            &c.points[..],
+            format!("point cloud, {} points, file scale", c.points.len()),
+        ),
+    };
+    let params = OperatorParams {
+        kind,
+        ..OperatorParams::default()
+    };
+    let op = build_on_points(points, &params)
+        .map_err(|e| anyhow::anyhow!("{}: building the {label}: {e}", a.shape.display()))?;
+    let n = op.operator.mass.len();
+    if k < 2 || k > n {
+        bail!(
+            "--k {k} is out of range: the {label} of {} has {n} rows (expected 2..={n})",
+            a.shape.display()
+        );
+    }
+    let (spectrum, _) = smallest_eigenpairs(
+        &op.operator.stiffness,
+        &op.operator.mass,
+        k,
+        &EigenOptions::default(),
+    )
+    .with_context(|| format!("{}: eigensolver", a.shape.display()))?;
+    let run = GmmRun {
+        operator: a.operator,
+        k,
+        input,
+        neighbours: params.cloud_neighbours(),
+        log_normalized: !a.no_log_normalize,
+    };
+    Ok((op, spectrum, run))
+}
+
 fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
     let components = parse_components(&a.components)?;
     if !components.contains(&a.curve_components) {
@@ -545,7 +731,8 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         ],
         d => vec![d],
     };
-    let (_, op, spectrum) = mesh_spectrum(&a.shape, OperatorArg::Lbo, !a.no_unit_area, a.k)?;
+    let (op, spectrum, run) = figure_spectrum(&a)?;
+    let op_flag = operator_flag(a.operator);
     let pb = progress(kinds.len(), "gmm fits");
     let mut results: Vec<(&'static str, GmmResidualResult)> = Vec::new();
     for &kind in &kinds {
@@ -556,9 +743,14 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         if a.no_shift {
             dp.shift = ShiftParams::disabled();
         }
+        if run.log_normalized {
+            // The pipeline's setting for point-cloud descriptors (thesis 7.3):
+            // `DescriptorParams::compute` leaves the SI-HKS out.
+            dp.log_normalization = LogNormParams::thesis_mflo();
+        }
         let d = dp
             .compute(&spectrum, Some(&op.k1), &op.operator.mass)
-            .with_context(|| format!("{}: {name}", a.shape.display()))?;
+            .with_context(|| format!("{}: {op_flag} {name}", a.shape.display()))?;
         // Each signature draws its own columns (seed + 0, 1, 2, 3 for HKS, SI-HKS, WKS,
         // IWKS), the same whether run alone or with `all`.
         let p = GmmResidualParams {
@@ -566,7 +758,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
             ..params.clone()
         };
         let r = gmm_residuals(d.as_ref(), &p)
-            .with_context(|| format!("{}: {name}", a.shape.display()))?;
+            .with_context(|| format!("{}: {op_flag} {name}", a.shape.display()))?;
         results.push((name, r));
         pb.inc(1);
     }
@@ -581,6 +773,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
             let h = &r.histograms[fi];
             for f in fits {
                 rows.push(vec![
+                    op_flag.to_string(),
                     name.to_string(),
                     f.feature.to_string(),
                     f.components.to_string(),
@@ -592,6 +785,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
                 ]);
                 for j in 0..h.bins() {
                     curves.push(vec![
+                        op_flag.to_string(),
                         name.to_string(),
                         f.feature.to_string(),
                         f.components.to_string(),
@@ -607,6 +801,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         }
         for (c, k) in r.components.iter().enumerate() {
             means.push(vec![
+                op_flag.to_string(),
                 name.to_string(),
                 k.to_string(),
                 num(r.mean_residual[c]),
@@ -619,6 +814,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         "residuals.csv",
         &lines_csv(
             &[
+                "operator",
                 "descriptor",
                 "feature",
                 "components",
@@ -635,7 +831,13 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         &a.out,
         "residuals-mean.csv",
         &lines_csv(
-            &["descriptor", "components", "mean_r", "mean_r_prob"],
+            &[
+                "operator",
+                "descriptor",
+                "components",
+                "mean_r",
+                "mean_r_prob",
+            ],
             &means,
         ),
     )?;
@@ -644,6 +846,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         "gmm-curves.csv",
         &lines_csv(
             &[
+                "operator",
                 "descriptor",
                 "feature",
                 "components",
@@ -657,22 +860,24 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
             &curves,
         ),
     )?;
-    write(&a.out, "table.md", gmm_table(&a, &results).as_bytes())?;
+    write(&a.out, "table.md", gmm_table(&a, &run, &results).as_bytes())?;
+    let label = operator_label(a.operator);
     write(
         &a.out,
         "gmm-histograms.svg",
-        gmm_hist_svg(&results, a.curve_components).as_bytes(),
+        gmm_hist_svg(label, &results, a.curve_components).as_bytes(),
     )?;
     write(
         &a.out,
         "gmm-residuals.svg",
-        gmm_residual_svg(&results).as_bytes(),
+        gmm_residual_svg(label, &results).as_bytes(),
     )?;
     for (name, r) in &results {
         let last = r.mean_residual.last().copied().unwrap_or(f64::NAN);
         eprintln!(
-            "{}: {name}: {} vertices, columns {:?}, mean R {:.4} ({} components) … {:.4} ({} components)",
+            "{}: {} {name}: {} vertices, columns {:?}, mean R {:.4} ({} components) … {:.4} ({} components)",
             a.shape.display(),
+            operator_label(a.operator),
             r.vertices,
             r.features,
             r.mean_residual[0],
@@ -685,26 +890,45 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The thesis's value for the residual plateau (section 4.4.1).
-const THESIS_PLATEAU: f64 = 0.002;
-
-fn gmm_table(a: &GmmResidualsArgs, results: &[(&'static str, GmmResidualResult)]) -> String {
+fn gmm_table(
+    a: &GmmResidualsArgs,
+    run: &GmmRun,
+    results: &[(&'static str, GmmResidualResult)],
+) -> String {
     let mut s = String::new();
     let v = results.first().map_or(0, |r| r.1.vertices);
+    let (flag, label) = (operator_flag(run.operator), operator_label(run.operator));
+    let figures = thesis_figures(run.operator);
+    match figures {
+        Some((h, r)) => {
+            let _ = writeln!(s, "# Thesis Figures {h}/{r}: GMM fit residuals, {label}\n");
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "# GMM fit residuals, {label}\n\nNo thesis figure for the {label}: the thesis \
+                 shows the LBO (Figures 4.3/4.4), the KLBO (5.2/5.3) and the MFLO (7.8/7.9).\n"
+            );
+        }
+    }
     let _ = writeln!(
         s,
-        "# Thesis Figures 4.3/4.4: GMM fit residuals\n\n\
-         Shape `{}` ({v} vertices), LBO, k = {}, {}, curvature shift {}; {} bins; seed {}.\n\
+        "Shape `{}` ({}), operator {label} (`--operator {flag}`{}), k = {}, curvature shift \
+         {}, log normalisation {}; {} bins; seed {}.\n\
          R = Σ|δᵢ|/v with the histogram in counts (eq. 4.13); R/v is the same with the \
          histogram first normalised to probabilities (see docs/figures.md).\n",
         a.shape.display(),
-        a.k,
-        if a.no_unit_area {
-            "file scale"
-        } else {
-            "unit area"
-        },
+        run.input,
+        run.neighbours
+            .map(|n| format!(", {n} neighbours"))
+            .unwrap_or_default(),
+        run.k,
         if a.no_shift { "off" } else { "m = 0.3" },
+        if run.log_normalized {
+            "on, every signature but the SI-HKS (thesis 7.3)"
+        } else {
+            "off"
+        },
         a.bins,
         a.seed
     );
@@ -740,18 +964,47 @@ fn gmm_table(a: &GmmResidualsArgs, results: &[(&'static str, GmmResidualResult)]
         );
     }
     let _ = writeln!(s, "\n## Against the thesis\n");
-    let _ = writeln!(
-        s,
-        "Thesis (Figure 4.4): the error decreases with the number of components and \
-         stabilises at ≈ {THESIS_PLATEAU} from about 5 components. \"Stabilises\" is read \
-         here as: mean R at K ≥ 5 never exceeds 1.5 × its minimum over K ≥ 5; \"≈ 0.002\" as \
-         within a factor 2 (0.001–0.004).\n"
-    );
-    let _ = writeln!(
-        s,
-        "| descriptor | mean R, first K | mean R at K=5 | min mean R (K) | stable from K=5 | R ≈ 0.002 | R/v ≈ 0.002 |"
-    );
-    let _ = writeln!(s, "|---|---:|---:|---:|---|---|---|");
+    let claim = match run.operator {
+        FigureOperator::Lbo => Some(
+            "Thesis (Figure 4.4, section 4.4.1): the error decreases with the number of \
+             components and stabilises at ≈ 0.002 from about 5 components.",
+        ),
+        FigureOperator::Klbo => Some(
+            "Thesis (Figure 5.3, section 5.2): the errors stabilise around 0.002 for all \
+             signatures (HKS, SI-HKS, WKS, IWKS), in most cases from about 5 components.",
+        ),
+        FigureOperator::Mflo => Some(
+            "Thesis (Figure 7.9, section 7.4.2): the errors stabilise around 0.006 for \
+             SI-HKS, WKS and IWKS and around 0.008 for the HKS, from about 5 components.",
+        ),
+        _ => None,
+    };
+    match claim {
+        Some(c) => {
+            let _ = writeln!(
+                s,
+                "{c} \"Stabilises\" is read here as: mean R at K ≥ 5 never exceeds 1.5 × its \
+                 minimum over K ≥ 5; \"≈ x\" as within a factor 2 (x/2–2x).\n"
+            );
+            let _ = writeln!(
+                s,
+                "| descriptor | mean R, first K | mean R at K=5 | min mean R (K) | stable from K=5 | thesis R | R ≈ thesis | R/v ≈ thesis |"
+            );
+            let _ = writeln!(s, "|---|---:|---:|---:|---|---:|---|---|");
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "No thesis figure for the {label}; \"stable\" is read as for Figures 4.4, 5.3 \
+                 and 7.9: mean R at K ≥ 5 never exceeds 1.5 × its minimum over K ≥ 5.\n"
+            );
+            let _ = writeln!(
+                s,
+                "| descriptor | mean R, first K | mean R at K=5 | min mean R (K) | stable from K=5 |"
+            );
+            let _ = writeln!(s, "|---|---:|---:|---:|---|");
+        }
+    }
     for (name, r) in results {
         let at = |k: usize| r.components.iter().position(|&c| c == k);
         let (imin, min) =
@@ -777,24 +1030,30 @@ fn gmm_table(a: &GmmResidualsArgs, results: &[(&'static str, GmmResidualResult)]
             let tmax = tail.iter().map(|t| t.0).fold(0.0, f64::max);
             yes_no(tmax <= 1.5 * tmin).into()
         };
-        let near = |x: f64| (THESIS_PLATEAU / 2.0..=THESIS_PLATEAU * 2.0).contains(&x);
-        let (r_ok, rp_ok) = if tail.is_empty() {
-            ("n/a", "n/a")
-        } else {
-            (
-                yes_no(tail.iter().all(|t| near(t.0))),
-                yes_no(tail.iter().all(|t| near(t.1))),
-            )
-        };
-        let _ = writeln!(
+        let _ = write!(
             s,
-            "| {name} | {:.4} | {} | {min:.4} (K={}) | {stable} | {r_ok} | {rp_ok} |",
+            "| {name} | {:.4} | {} | {min:.4} (K={}) | {stable} |",
             r.mean_residual[0],
             at(5)
                 .map(|i| format!("{:.4}", r.mean_residual[i]))
                 .unwrap_or("n/a".into()),
             r.components[imin]
         );
+        if claim.is_some()
+            && let Some(plateau) = thesis_plateau(run.operator, name)
+        {
+            let near = |x: f64| (plateau / 2.0..=plateau * 2.0).contains(&x);
+            let (r_ok, rp_ok) = if tail.is_empty() {
+                ("n/a", "n/a")
+            } else {
+                (
+                    yes_no(tail.iter().all(|t| near(t.0))),
+                    yes_no(tail.iter().all(|t| near(t.1))),
+                )
+            };
+            let _ = write!(s, " {plateau} | {r_ok} | {rp_ok} |");
+        }
+        s.push('\n');
     }
     s
 }
@@ -803,7 +1062,11 @@ fn yes_no(b: bool) -> &'static str {
     if b { "yes" } else { "no" }
 }
 
-fn gmm_hist_svg(results: &[(&'static str, GmmResidualResult)], curve_k: usize) -> String {
+fn gmm_hist_svg(
+    operator: &str,
+    results: &[(&'static str, GmmResidualResult)],
+    curve_k: usize,
+) -> String {
     let mut panels = Vec::new();
     for (name, r) in results {
         let ci = r.components.iter().position(|&c| c == curve_k).unwrap_or(0);
@@ -821,7 +1084,10 @@ fn gmm_hist_svg(results: &[(&'static str, GmmResidualResult)], curve_k: usize) -
                 * 1.05;
             panels.push((
                 Axes {
-                    title: format!("{name} column {}: R = {:.3}", fit.feature, fit.residual),
+                    title: format!(
+                        "{operator} {name} column {}: R = {:.3}",
+                        fit.feature, fit.residual
+                    ),
                     x_label: "descriptor value".into(),
                     y_label: "vertices per bin".into(),
                     x_range: (h.lo, h.hi),
@@ -849,7 +1115,7 @@ fn gmm_hist_svg(results: &[(&'static str, GmmResidualResult)], curve_k: usize) -
     )
 }
 
-fn gmm_residual_svg(results: &[(&'static str, GmmResidualResult)]) -> String {
+fn gmm_residual_svg(operator: &str, results: &[(&'static str, GmmResidualResult)]) -> String {
     let nf = results.first().map_or(0, |r| r.1.features.len());
     let panels: Vec<(Axes, Vec<Series>)> = results
         .iter()
@@ -888,7 +1154,7 @@ fn gmm_residual_svg(results: &[(&'static str, GmmResidualResult)]) -> String {
             );
             (
                 Axes {
-                    title: format!("{name}: R (eq. 4.13)"),
+                    title: format!("{operator} {name}: R (eq. 4.13)"),
                     x_label: "GMM components".into(),
                     y_label: "R".into(),
                     x_range: (c0, c1.max(c0 + 1.0)),
