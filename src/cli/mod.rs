@@ -74,7 +74,7 @@ pub enum Command {
     Convergence(convergence::ConvergenceArgs),
     /// Write a self-contained HTML 3D viewer of one shape coloured by its eigenfunctions, descriptors, curvature.
     View(view::ViewArgs),
-    /// Thesis figures that are analyses: eigen-scaling (Fig. 3.3), gmm-residuals (Figs. 4.3/4.4).
+    /// Thesis figures that are analyses: eigen-scaling (Fig. 3.3), gmm-residuals (Figs. 4.3/4.4, 5.2/5.3, 7.8/7.9).
     #[command(subcommand)]
     Figure(figure::FigureCommand),
 }
