@@ -13,6 +13,22 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_shapeprint"))
 }
 
+/// The built-in small dataset in `dir` and its creature 00 sampled by `shapeprint sample`
+/// to `points` points (seed 0): (dataset folder, cloud file).
+fn sampled_creature(dir: &Path, points: usize) -> (PathBuf, PathBuf) {
+    let data = builtin(dir);
+    let cloud = dir.join("cloud.off");
+    let o = bin()
+        .arg("sample")
+        .arg(data.join("00.off"))
+        .args(["--points", &points.to_string(), "--seed", "0", "--out"])
+        .arg(&cloud)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (data, cloud)
+}
+
 fn builtin(dir: &Path) -> PathBuf {
     let data = dir.join("data");
     let st = bin()
@@ -512,16 +528,7 @@ fn gmm_residuals_mflo_on_a_point_cloud() {
     use shapeprint::shape::{Shape, read_shape};
 
     let dir = tempfile::tempdir().unwrap();
-    let data = builtin(dir.path());
-    let cloud = dir.path().join("cloud.off");
-    let o = bin()
-        .arg("sample")
-        .arg(data.join("00.off"))
-        .args(["--points", "300", "--seed", "0", "--out"])
-        .arg(&cloud)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (_, cloud) = sampled_creature(dir.path(), 300);
     let out = dir.path().join("mflo");
     gmm(
         &cloud,
@@ -665,16 +672,7 @@ fn gmm_residuals_mflo_on_a_mesh_uses_its_vertices() {
 #[test]
 fn gmm_residuals_operator_errors_name_the_flag() {
     let dir = tempfile::tempdir().unwrap();
-    let data = builtin(dir.path());
-    let cloud = dir.path().join("cloud.off");
-    let o = bin()
-        .arg("sample")
-        .arg(data.join("00.off"))
-        .args(["--points", "200", "--out"])
-        .arg(&cloud)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (data, cloud) = sampled_creature(dir.path(), 200);
     let run = |shape: &Path, op: &str| {
         let o = bin()
             .args(["figure", "gmm-residuals", "--shape"])
