@@ -29,6 +29,7 @@ mod cache;
 mod common;
 mod dataset;
 mod plan;
+mod report;
 mod run;
 mod slurm;
 mod validate;
@@ -77,6 +78,9 @@ pub enum Command {
     /// Thesis figures that are analyses: eigen-scaling (Fig. 3.3), gmm-residuals (Figs. 4.3/4.4).
     #[command(subcommand)]
     Figure(figure::FigureCommand),
+    /// Rebuild report files of an existing run from its manifest: timings (Tables 5.13 / 7.12).
+    #[command(subcommand)]
+    Report(report::ReportCommand),
 }
 
 pub fn main() -> ExitCode {
@@ -99,6 +103,7 @@ pub fn main() -> ExitCode {
         Command::Convergence(a) => convergence::run(a),
         Command::View(a) => view::run(a),
         Command::Figure(cmd) => figure::run(cmd),
+        Command::Report(cmd) => report::run(cmd),
     };
     match result {
         Ok(code) => code,

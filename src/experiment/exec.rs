@@ -116,6 +116,8 @@ pub struct RunOutcome {
     pub aborted: bool,
     /// Report files written.
     pub written: Vec<PathBuf>,
+    /// Size of the run's thread pool (recorded in the manifest as `threads`).
+    pub threads: usize,
 }
 
 impl RunOutcome {
@@ -610,6 +612,7 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         corrupt,
         aborted,
         written: Vec::new(),
+        threads: pool.current_num_threads(),
     };
     if opts.shard.is_none()
         && let Some(out) = &opts.out_dir

@@ -1,5 +1,6 @@
 //! The run's report folder: `scores.csv`, `summary.md`, `scores-by-seed.csv`,
-//! `compare-*.csv`, `failures.csv`, the final stages' own files, and `manifest.json`.
+//! `compare-*.csv`, `failures.csv`, the final stages' own files, `manifest.json` and
+//! the timing table built from it (`timings.md`, `timings.csv`).
 //! Everything except the manifest's timings is a function of the cached values only.
 
 use super::cache::{Cache, Lookup};
@@ -391,6 +392,8 @@ pub fn write(
             outcome.failures.len()
         ));
     }
+    md.push('\n');
+    md.push_str(&crate::report::timings::summary_link(&exp.tables));
     put(Path::new("summary.md"), md.as_bytes())?;
 
     // Aggregation over seeds.
@@ -547,6 +550,25 @@ pub fn write(
             })
         })
         .collect();
+    // The same for the dataset-level nodes (dictionary, distance, score): one entry
+    // per node, not per cell (cells share them).
+    let dataset_entries: Vec<serde_json::Value> = plan
+        .nodes
+        .iter()
+        .filter(|n| exp.pipeline.stages[n.stage].scope() == super::stage::Scope::Dataset)
+        .map(|n| {
+            let st = &exp.pipeline.stages[n.stage];
+            let origin = cache.read_origin(st.name(), &n.key);
+            serde_json::json!({
+                "stage": st.name(),
+                "dataset": plan.datasets[n.dataset].name,
+                "key": n.key.hex(),
+                "computed_by": origin.as_ref().map(|o| o.by.clone()),
+                "host": origin.as_ref().map(|o| o.host.clone()),
+                "seconds": origin.as_ref().map(|o| o.seconds),
+            })
+        })
+        .collect();
     let manifest = serde_json::json!({
         "schema_version": MANIFEST_SCHEMA_VERSION,
         "experiment": exp.name,
@@ -557,6 +579,7 @@ pub fn write(
         "git": git_info(),
         "cache": opts.cache_dir.display().to_string(),
         "jobs": opts.jobs,
+        "threads": outcome.threads,
         "axes": exp.axes,
         "datasets": plan.datasets.iter().enumerate().map(|(i, d)| serde_json::json!({
             "name": d.name, "folder": d.root.display().to_string(), "items": d.items.len(),
@@ -571,9 +594,16 @@ pub fn write(
         "corrupt_entries_recomputed": outcome.corrupt,
         "origin": opts.origin,
         "entries": entries,
+        "dataset_entries": dataset_entries,
     });
     let bytes = serde_json::to_vec_pretty(&manifest).unwrap_or_default();
     put(Path::new("manifest.json"), &bytes)?;
+    // The timing table, from the manifest just written (as `report timings` rebuilds it).
+    let timing_manifest = crate::report::timings::TimingManifest::from_json(&bytes)
+        .map_err(|e| PathError::new(out.join("manifest.json"), std::io::Error::other(e)))?;
+    let timings = crate::report::timings::timing_table(&timing_manifest);
+    put(Path::new("timings.md"), timings.markdown().as_bytes())?;
+    put(Path::new("timings.csv"), timings.csv().as_bytes())?;
     // The HTML pages last: they link every other file.
     let (pages, extra_md) = write_html(
         exp,

@@ -10,6 +10,7 @@
 pub mod csv;
 pub mod markdown;
 pub mod svg;
+pub mod timings;
 
 use crate::eval::analysis::{pose_confusion, pose_ranks};
 use crate::eval::matrix::Dissimilarity;
