@@ -680,12 +680,12 @@ impl TimingTable {
         }
     }
 
-    /// `timings.csv`: `dataset,operator,shapes,untimed`, then one column per
+    /// `timings.csv`: `dataset,operator.kind,shapes,untimed`, then one column per
     /// [`TimingColumn::id`], in seconds (empty: no time).
     pub fn csv(&self) -> String {
         let mut head = vec![
             "dataset".to_string(),
-            "operator".to_string(),
+            "operator.kind".to_string(),
             "shapes".to_string(),
             "untimed".to_string(),
         ];
@@ -1113,7 +1113,7 @@ mod tests {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "dataset,operator,shapes,untimed,operator,spectrum,operator+spectrum,descriptor:hks,descriptor:wks,dictionary:gmm per fit,encoding:fisher,encoding:super-vector,distance:emr per query,total:fisher+emr,total:super-vector+emr"
+            "dataset,operator.kind,shapes,untimed,operator,spectrum,operator+spectrum,descriptor:hks,descriptor:wks,dictionary:gmm per fit,encoding:fisher,encoding:super-vector,distance:emr per query,total:fisher+emr,total:super-vector+emr"
         );
         let lbo: Vec<f64> = lines
             .next()
