@@ -180,8 +180,9 @@ fn real_gmm(dir: &Path) {
     time_gmm(&x, "real: ");
 }
 
-/// The k-means initialisation alone, the GMM fit (defaults, K = 38), and one EM iteration
-/// at the fitted model (median of 3), printed with `label` in front.
+/// The k-means initialisation alone, one EM iteration early in the fit (median of 3), the
+/// GMM fit (defaults, K = 38), and one EM iteration at the fitted model (median of 3),
+/// printed with `label` in front.
 fn time_gmm(x: &Mat<f64>, label: &str) -> gmm::GmmModel {
     let (km, t_km) = time(|| {
         kmeans::fit(
@@ -198,6 +199,26 @@ fn time_gmm(x: &Mat<f64>, label: &str) -> gmm::GmmModel {
     println!(
         "{label}kmeans init (k-means++ + {} Lloyd iterations): {:.3} s",
         km.info.iterations, t_km
+    );
+    // An EM iteration early in the fit (at the model after one EM step from the k-means
+    // initialisation) costs more than at the fitted model when overlapping components
+    // leave many responsibilities far from 0; time both.
+    let g1 = GmmParams {
+        max_iter: 1,
+        ..Default::default()
+    }
+    .fit(x.as_ref(), None, 0)
+    .unwrap();
+    let shift1 = g1.mixture_mean();
+    let mut early = vec![];
+    for _ in 0..3 {
+        let (_, t) = time(|| g1.statistics(x.as_ref(), None, &shift1, gmm::Posterior::Standard));
+        early.push(t);
+    }
+    println!(
+        "{label}GMM one EM iteration after the first (E-step + M-step moments): median {:.3} s {:?}",
+        median(early.clone()),
+        early
     );
     let (g, t_fit) = time(|| GmmParams::default().fit(x.as_ref(), None, 0).unwrap());
     println!(

@@ -80,12 +80,37 @@ def emr(x, anchors=100, s=5, alpha=0.99):
     return 1 - f / f.max(1, keepdims=True)
 
 
+def early_iteration(x, label):
+    """One EM iteration at the model after one EM step from the k-means initialisation."""
+    import warnings
+    gm = GaussianMixture(38, covariance_type="diag", random_state=0, max_iter=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gm.fit(x)
+
+    def one_iter():
+        _, log_resp = gm._e_step(x)
+        gm._m_step(x, log_resp)
+    # _m_step overwrites the parameters: time from copies of the same start each time.
+    ts = []
+    start = (gm.weights_.copy(), gm.means_.copy(), gm.covariances_.copy(),
+             gm.precisions_cholesky_.copy())
+    for _ in range(3):
+        gm.weights_, gm.means_, gm.covariances_, gm.precisions_cholesky_ = (
+            a.copy() for a in start)
+        t = time.perf_counter()
+        one_iter()
+        ts.append(time.perf_counter() - t)
+    print(f"{label}GMM one EM iteration after the first: median {np.median(ts):.3f} s {ts}")
+
+
 def real(d):
     import glob
     x = np.concatenate([np.load(f) for f in sorted(glob.glob(f"{d}/*.npy"))])
     print(f"real descriptors: {x.shape}")
     _, t_km, _ = timed(lambda: KMeans(38, n_init=1, random_state=0).fit(x))
     print(f"sklearn real: KMeans(38, n_init=1): {t_km:.3f} s")
+    early_iteration(x, "sklearn real: ")
     gm = GaussianMixture(38, covariance_type="diag", random_state=0)
     _, t_fit, _ = timed(lambda: gm.fit(x))
     print(f"sklearn real: GMM fit K=38: {t_fit:.3f} s, {gm.n_iter_} EM iterations, "
@@ -104,6 +129,7 @@ def main():
         return
     d = sys.argv[1] if len(sys.argv) > 1 else "target/encoding-bench"
     x = np.load(f"{d}/gmm_train.npy")
+    early_iteration(x, "sklearn ")
     gm = GaussianMixture(38, covariance_type="diag", random_state=0)
     _, t_fit, _ = timed(lambda: gm.fit(x))
     print(f"sklearn GMM fit K=38 on {x.shape}: {t_fit:.3f} s, {gm.n_iter_} EM iterations, "

@@ -16,7 +16,7 @@
 //! `max_iter` iterations.
 
 use super::kmeans::{self, KMeansParams};
-use super::linalg::{chunks, weighted_mean_var};
+use super::linalg::{chunks, col_rows, exp_kernel, weighted_mean_var};
 use super::{Dictionary, DictionaryError, check_data, invalid, mat_serde};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
@@ -244,35 +244,7 @@ pub fn sufficient_statistics(
                     Par::Seq,
                 );
                 let mut s0 = vec![0.0; k];
-                let mut ll = 0.0;
-                let mut mass = 0.0;
-                for (i, col) in l_buf.chunks_exact_mut(k).enumerate() {
-                    let wi = w.map_or(1.0, |w| w[s + i]);
-                    let mut mx = f64::NEG_INFINITY;
-                    for (v, &ca) in col.iter_mut().zip(&c) {
-                        *v += ca;
-                        mx = mx.max(*v);
-                    }
-                    let mut sum = 0.0;
-                    for v in col.iter_mut() {
-                        // A term below e^−40 ≈ 4e−18 of the largest (which is 1) cannot
-                        // change the sum of at most a few hundred terms beyond round-off
-                        // (K·e^−40 < ε), so it is taken as 0 without an exponential:
-                        // libm's exp on such arguments was ~40 % of an EM iteration on
-                        // real descriptors, its underflow path below −708 far more.
-                        let t = *v - mx;
-                        let q = if t < EXP_CUTOFF { 0.0 } else { t.exp() };
-                        *v = q;
-                        sum += q;
-                    }
-                    ll += wi * (mx + sum.ln());
-                    mass += wi;
-                    let scale = wi / sum;
-                    for (v, s0a) in col.iter_mut().zip(s0.iter_mut()) {
-                        *v *= scale;
-                        *s0a += *v;
-                    }
-                }
+                let (ll, mass) = responsibilities(l_buf, &c, w.map(|w| &w[s..e]), &mut s0);
                 let mut s12 = Mat::<f64>::zeros(k, 2 * d);
                 matmul(
                     s12.as_mut(),
@@ -311,6 +283,84 @@ pub fn sufficient_statistics(
         out.s2 += p.s2;
     }
     out
+}
+
+/// Turn the K × b log-densities `l` (column-major, one column per row of the chunk, the
+/// constants `c` not yet added) into weighted responsibilities w_t q_tk in place by
+/// log-sum-exp, adding Σ_t w_t q_tk to `s0`; returns (Σ_t w_t log Σ_k exp ℓ_tk, Σ_t w_t).
+/// Compiled for AVX-512 or AVX2 when the CPU has it: the exponentials (`exp_kernel`)
+/// vectorise, and every sum runs in the same order in each variant, so all give the
+/// same bits.
+fn responsibilities(l: &mut [f64], c: &[f64], w: Option<&[f64]>, s0: &mut [f64]) -> (f64, f64) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked above).
+            return unsafe { responsibilities_avx512(l, c, w, s0) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            return unsafe { responsibilities_avx2(l, c, w, s0) };
+        }
+    }
+    responsibilities_generic(l, c, w, s0)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn responsibilities_avx512(
+    l: &mut [f64],
+    c: &[f64],
+    w: Option<&[f64]>,
+    s0: &mut [f64],
+) -> (f64, f64) {
+    responsibilities_generic(l, c, w, s0)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn responsibilities_avx2(
+    l: &mut [f64],
+    c: &[f64],
+    w: Option<&[f64]>,
+    s0: &mut [f64],
+) -> (f64, f64) {
+    responsibilities_generic(l, c, w, s0)
+}
+
+#[inline(always)]
+fn responsibilities_generic(
+    l: &mut [f64],
+    c: &[f64],
+    w: Option<&[f64]>,
+    s0: &mut [f64],
+) -> (f64, f64) {
+    let k = c.len();
+    let mut ll = 0.0;
+    let mut mass = 0.0;
+    for (i, col) in l.chunks_exact_mut(k).enumerate() {
+        let wi = w.map_or(1.0, |w| w[i]);
+        for (v, &ca) in col.iter_mut().zip(c) {
+            *v += ca;
+        }
+        let mx = col.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v));
+        // A term below e^−40 ≈ 4e−18 of the largest (which is 1) cannot change the sum
+        // of at most a few hundred terms beyond round-off (K·e^−40 < ε): taken as 0.
+        for v in col.iter_mut() {
+            let t = *v - mx;
+            let q = exp_kernel(t);
+            *v = if t < EXP_CUTOFF { 0.0 } else { q };
+        }
+        let sum: f64 = col.iter().sum();
+        ll += wi * (mx + sum.ln());
+        mass += wi;
+        let scale = wi / sum;
+        for (v, s0a) in col.iter_mut().zip(s0.iter_mut()) {
+            *v *= scale;
+            *s0a += *v;
+        }
+    }
+    (ll, mass)
 }
 
 impl GmmModel {
@@ -382,25 +432,31 @@ pub fn fit(
     let mut wk = vec![0.0; k];
     let mut means = Mat::<f64>::zeros(k, d); // shifted coordinates
     let mut vars = Mat::<f64>::zeros(k, d);
+    // Column by column (the data are column-major).
     for (i, &l) in a.labels.iter().enumerate() {
         wk[l] += w[i];
-        for j in 0..d {
-            means[(l, j)] += w[i] * (data[(i, j)] - shift[j]);
-        }
     }
-    for l in 0..k {
-        for j in 0..d {
+    let mut tmp = Vec::new();
+    for j in 0..d {
+        let xs = col_rows(data, j, 0, data.nrows(), &mut tmp);
+        let mut acc = vec![0.0; k];
+        for ((&l, &wi), &v) in a.labels.iter().zip(&w).zip(xs) {
+            acc[l] += wi * (v - shift[j]);
+        }
+        for l in 0..k {
             means[(l, j)] = if wk[l] > 0.0 {
-                means[(l, j)] / wk[l]
+                acc[l] / wk[l]
             } else {
                 km.centres[(l, j)] - shift[j]
             };
         }
-    }
-    for (i, &l) in a.labels.iter().enumerate() {
-        for j in 0..d {
-            let t = data[(i, j)] - shift[j] - means[(l, j)];
-            vars[(l, j)] += w[i] * t * t;
+        let mut acc = vec![0.0; k];
+        for ((&l, &wi), &v) in a.labels.iter().zip(&w).zip(xs) {
+            let t = v - shift[j] - means[(l, j)];
+            acc[l] += wi * t * t;
+        }
+        for l in 0..k {
+            vars[(l, j)] = acc[l];
         }
     }
     for l in 0..k {

@@ -154,22 +154,36 @@ fn fit_impl(
         inertia: vec![],
         reseeded: 0,
     };
-    let mut labels: Vec<usize> = vec![usize::MAX; data.nrows()];
-    // Hamerly's bound: a lower bound on each point's distance to its second-closest
-    // centre (0: unknown, the point is assigned in full).
-    let mut lower: Vec<f64> = vec![0.0; data.nrows()];
+    let mut st = Hamerly {
+        labels: vec![usize::MAX; n],
+        upper: vec![0.0; n],
+        lower: vec![0.0; n],
+    };
+    // The clusters' Σ w x, Σ w, Σ w ‖x‖² and positive-weight point counts, kept up to
+    // date from the points that change cluster (after the first pass, a small fraction).
+    let mut stats = Moves::zeros(params.k, d);
     for _ in 0..params.max_iter {
-        let a = assign_bounded(data, &norms, &w, centres.as_ref(), &labels, &mut lower);
-        info.inertia.push(a.inertia);
+        let mv = assign_hamerly(data, &norms, &w, centres.as_ref(), &mut st);
+        let same = mv.changed == 0;
+        stats.add(&mv);
+        for c in 0..params.k {
+            if stats.counts[c] == 0 {
+                // Nothing left but round-off of the added and removed contributions.
+                stats.masses[c] = 0.0;
+                stats.sqn[c] = 0.0;
+                for j in 0..d {
+                    stats.sums[(c, j)] = 0.0;
+                }
+            }
+        }
+        info.inertia.push(stats.inertia(centres.as_ref()));
         info.iterations += 1;
-        let same = a.labels == labels;
-        labels = a.labels.clone();
-        let mut new = a.sums;
+        let mut new = stats.sums.clone();
         let mut empty = vec![];
         for k in 0..params.k {
-            if a.masses[k] > 0.0 {
-                for j in 0..data.ncols() {
-                    new[(k, j)] /= a.masses[k];
+            if stats.counts[k] > 0 {
+                for j in 0..d {
+                    new[(k, j)] /= stats.masses[k];
                 }
             } else {
                 empty.push(k);
@@ -177,15 +191,16 @@ fn fit_impl(
         }
         if !empty.is_empty() {
             // Farthest points (weighted), distinct, in decreasing order.
-            let mut order: Vec<usize> = (0..data.nrows()).filter(|&i| w[i] > 0.0).collect();
+            let dists = dists_to_labels(data, centres.as_ref(), &st.labels);
+            let mut order: Vec<usize> = (0..n).filter(|&i| w[i] > 0.0).collect();
             order.sort_by(|&p, &q| {
-                (w[q] * a.dists[q])
-                    .total_cmp(&(w[p] * a.dists[p]))
+                (w[q] * dists[q])
+                    .total_cmp(&(w[p] * dists[p]))
                     .then(p.cmp(&q))
             });
             for (slot, &k) in empty.iter().enumerate() {
                 let p = order[slot.min(order.len() - 1)];
-                for j in 0..data.ncols() {
+                for j in 0..d {
                     new[(k, j)] = data[(p, j)];
                 }
                 info.reseeded += 1;
@@ -195,29 +210,14 @@ fn fit_impl(
         let mut moved = vec![0.0; params.k];
         for (k, m) in moved.iter_mut().enumerate() {
             let mut s2 = 0.0;
-            for j in 0..data.ncols() {
+            for j in 0..d {
                 let d = new[(k, j)] - centres[(k, j)];
                 s2 += d * d;
             }
             shift += s2;
             *m = s2.sqrt();
         }
-        // Moving the centres lowers the distance to a point's second-closest centre
-        // by at most the largest move among the other centres.
-        let (mut big, mut big_at, mut second) = (0.0, usize::MAX, 0.0);
-        for (k, &m) in moved.iter().enumerate() {
-            if m > big {
-                second = big;
-                big = m;
-                big_at = k;
-            } else if m > second {
-                second = m;
-            }
-        }
-        lower.par_iter_mut().zip(&labels).for_each(|(l, &a)| {
-            let by = if a == big_at { second } else { big };
-            *l = (*l - by).max(0.0);
-        });
+        st.centres_moved(&moved);
         centres = new;
         if empty.is_empty() && (same || shift <= tol_abs) {
             info.converged = true;
@@ -340,26 +340,154 @@ fn merge(parts: Vec<Part>, n: usize, k: usize, d: usize) -> Assignment {
     out
 }
 
-/// Relative slack on Hamerly's test: a point is assigned in full unless its distance
-/// to its centre is clearly below both bounds (the distances by GEMM carry a rounding
-/// error of ~1e-16 of the squared norms).
+/// Hamerly's per-point state across Lloyd iterations.
+struct Hamerly {
+    /// Current cluster of each point (`usize::MAX` before the first pass).
+    labels: Vec<usize>,
+    /// An upper bound on each point's distance to its centre.
+    upper: Vec<f64>,
+    /// A lower bound on each point's distance to its second-closest centre (0: unknown).
+    lower: Vec<f64>,
+}
+
+impl Hamerly {
+    /// Loosen the bounds after centre c moved by `moved[c]`: a point's distance to its
+    /// own centre rises by at most that centre's move, the distance to its second-closest
+    /// centre falls by at most the largest move among the other centres.
+    fn centres_moved(&mut self, moved: &[f64]) {
+        let (mut big, mut big_at, mut second) = (0.0, usize::MAX, 0.0);
+        for (k, &m) in moved.iter().enumerate() {
+            if m > big {
+                second = big;
+                big = m;
+                big_at = k;
+            } else if m > second {
+                second = m;
+            }
+        }
+        self.lower
+            .par_iter_mut()
+            .zip(self.upper.par_iter_mut())
+            .zip(&self.labels)
+            .for_each(|((l, u), &a)| {
+                let by = if a == big_at { second } else { big };
+                *l = (*l - by).max(0.0);
+                if a < moved.len() {
+                    *u += moved[a];
+                }
+            });
+    }
+}
+
+/// Per-cluster statistics, or their change by one assignment pass (the contributions of
+/// the points that joined a cluster minus those of the points that left it).
+#[derive(Debug, Clone, PartialEq)]
+struct Moves {
+    /// Σ w_i x_i (k × D).
+    sums: Mat<f64>,
+    /// Σ w_i.
+    masses: Vec<f64>,
+    /// Σ w_i ‖x_i‖².
+    sqn: Vec<f64>,
+    /// Number of points with positive weight.
+    counts: Vec<i64>,
+    /// Points that changed cluster.
+    changed: usize,
+}
+
+impl Moves {
+    fn zeros(k: usize, d: usize) -> Moves {
+        Moves {
+            sums: Mat::zeros(k, d),
+            masses: vec![0.0; k],
+            sqn: vec![0.0; k],
+            counts: vec![0; k],
+            changed: 0,
+        }
+    }
+
+    fn add(&mut self, o: &Moves) {
+        self.sums += o.sums.as_ref();
+        for c in 0..self.masses.len() {
+            self.masses[c] += o.masses[c];
+            self.sqn[c] += o.sqn[c];
+            self.counts[c] += o.counts[c];
+        }
+        self.changed += o.changed;
+    }
+
+    /// Σ_i w_i ‖x_i − c_{l(i)}‖² = Σ_c (Σ w‖x‖² − 2 c·Σ w x + ‖c‖² Σ w), each cluster's
+    /// term clamped at 0 (its rounding is ε of Σ w‖x‖², not of the inertia).
+    fn inertia(&self, centres: MatRef<'_, f64>) -> f64 {
+        (0..self.masses.len())
+            .map(|c| {
+                let (mut dot, mut cn) = (0.0, 0.0);
+                for j in 0..centres.ncols() {
+                    let v = centres[(c, j)];
+                    dot += v * self.sums[(c, j)];
+                    cn += v * v;
+                }
+                (self.sqn[c] - 2.0 * dot + cn * self.masses[c]).max(0.0)
+            })
+            .sum()
+    }
+}
+
+/// Split `v` into the row ranges `bounds` (consecutive, covering `v`).
+fn split_chunks<'a, T>(v: &'a mut [T], bounds: &[(usize, usize)]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(bounds.len());
+    let mut rest = v;
+    for &(s, e) in bounds {
+        let (head, tail) = rest.split_at_mut(e - s);
+        out.push(head);
+        rest = tail;
+    }
+    out
+}
+
+/// Exact squared distance of every row to the centre `labels[i]`, column by column.
+fn dists_to_labels(data: MatRef<'_, f64>, centres: MatRef<'_, f64>, labels: &[usize]) -> Vec<f64> {
+    let bounds = chunks(data.nrows());
+    let mut out = vec![0.0; data.nrows()];
+    split_chunks(&mut out, &bounds)
+        .into_par_iter()
+        .zip(&bounds)
+        .for_each(|(o, &(s, e))| {
+            let mut tmp = Vec::new();
+            for j in 0..data.ncols() {
+                let xs = col_rows(data, j, s, e - s, &mut tmp);
+                let cj = centres.col(j);
+                for ((o, &l), &v) in o.iter_mut().zip(&labels[s..e]).zip(xs) {
+                    let t = v - cj[l];
+                    *o += t * t;
+                }
+            }
+        });
+    out
+}
+
+/// Relative slack on Hamerly's test: a point is re-examined unless its bound on the
+/// distance to its centre is clearly below both bounds (the distances by GEMM carry a
+/// rounding error of ~1e-16 of the squared norms).
 const BOUND_SLACK: f64 = 1e-9;
 
-/// [`assign`] with Hamerly's bounds (Hamerly 2010, "Making k-means even faster"): a point
-/// keeps its centre `prev[i]` without computing its other distances when its distance
-/// to that centre is at most max(half the distance from that centre to the nearest
-/// other centre, `lower[i]`), since then no other centre is closer. Every other point
-/// gets all its distances (by GEMM, gathered) and a fresh `lower`. The labels are those
-/// of a full assignment (up to ties within rounding); the distances to the assigned
-/// centres are exact for every point, so the inertia is too.
-pub(crate) fn assign_bounded(
+/// One assignment pass with Hamerly's bounds (Hamerly 2010, "Making k-means even
+/// faster"). A point keeps its centre without any distance computed when its upper bound
+/// is below max(half the distance from that centre to the nearest other centre, its lower
+/// bound), since then no other centre is closer; else the upper bound is tightened to the
+/// exact distance and the test repeated; the points that still fail get all their
+/// distances (by GEMM, gathered), a fresh lower bound, and their exact distance to the
+/// new centre as the upper bound. Updates `st` in place and returns the change of the
+/// cluster statistics by the points that changed cluster (for the first pass, from
+/// `usize::MAX`: the full statistics), reduced over fixed chunks in chunk order. The
+/// labels are those of a full assignment (up to ties within rounding).
+fn assign_hamerly(
     data: MatRef<'_, f64>,
     norms: &[f64],
     w: &[f64],
     centres: MatRef<'_, f64>,
-    prev: &[usize],
-    lower: &mut [f64],
-) -> Assignment {
+    st: &mut Hamerly,
+) -> Moves {
     let k = centres.nrows();
     let d = data.ncols();
     let c_norms = row_sq_norms(centres);
@@ -375,90 +503,132 @@ pub(crate) fn assign_bounded(
                 * 0.5
         })
         .collect();
+    // The centres transposed (D × k, column j's k values contiguous).
+    let ct: Vec<f64> = (0..d)
+        .flat_map(|j| (0..k).map(move |a| centres[(a, j)]))
+        .collect();
     let bounds: Vec<(usize, usize)> = chunks(data.nrows());
-    let mut lower_parts: Vec<&mut [f64]> = Vec::with_capacity(bounds.len());
-    let mut rest = lower;
-    for &(s, e) in &bounds {
-        let (head, tail) = rest.split_at_mut(e - s);
-        lower_parts.push(head);
-        rest = tail;
-    }
-    let parts: Vec<Part> = bounds
+    let work: Vec<_> = split_chunks(&mut st.labels, &bounds)
+        .into_iter()
+        .zip(split_chunks(&mut st.upper, &bounds))
+        .zip(split_chunks(&mut st.lower, &bounds))
+        .zip(&bounds)
+        .collect();
+    let parts: Vec<Moves> = work
         .into_par_iter()
-        .zip(lower_parts)
-        .map(|((s, e), low)| {
+        .map(|(((lab, up), low), &(s, e))| {
             let b = e - s;
             let mut tmp = Vec::new();
-            let mut labels: Vec<usize> = prev[s..e].to_vec();
-            // Exact squared distance of each point to its previous centre.
-            let mut dist = vec![0.0; b];
-            if labels.iter().any(|&l| l < k) {
+            let fails = |i: usize, u: f64| u * (1.0 + BOUND_SLACK) >= half[lab[i]].max(low[i]);
+            let mut full: Vec<usize> = vec![];
+            let mut tight: Vec<usize> = vec![];
+            for i in 0..b {
+                if lab[i] >= k {
+                    full.push(i);
+                } else if fails(i, up[i]) {
+                    tight.push(i);
+                }
+            }
+            if !tight.is_empty() {
+                let mut acc = vec![0.0; tight.len()];
                 for j in 0..d {
                     let xs = col_rows(data, j, s, b, &mut tmp);
-                    let cj = centres.col(j);
-                    for ((o, &l), &v) in dist.iter_mut().zip(&labels).zip(xs) {
-                        if l < k {
-                            let t = v - cj[l];
-                            *o += t * t;
-                        }
+                    let cj = &ct[j * k..(j + 1) * k];
+                    for (o, &i) in acc.iter_mut().zip(&tight) {
+                        let t = xs[i] - cj[lab[i]];
+                        *o += t * t;
+                    }
+                }
+                for (&dd, &i) in acc.iter().zip(&tight) {
+                    up[i] = dd.sqrt();
+                    if fails(i, up[i]) {
+                        full.push(i);
+                    }
+                }
+                full.sort_unstable();
+            }
+            let mut mv = Moves::zeros(k, d);
+            if full.is_empty() {
+                return mv;
+            }
+            // The rows to assign in full, gathered column by column.
+            let r = full.len();
+            let mut g_buf = vec![0.0; r * d];
+            for (j, gc) in g_buf.chunks_exact_mut(r).enumerate() {
+                let xs = col_rows(data, j, s, b, &mut tmp);
+                for (o, &i) in gc.iter_mut().zip(&full) {
+                    *o = xs[i];
+                }
+            }
+            let g = MatRef::from_column_major_slice(&g_buf, r, d);
+            let gn: Vec<f64> = full.iter().map(|&i| norms[s + i]).collect();
+            let dd = sq_dists_t(centres, &c_norms, g, &gn);
+            let mut best_of = Vec::with_capacity(r);
+            for (t, &i) in full.iter().enumerate() {
+                let col = dd.col(t);
+                let mut best = 0;
+                for j in 1..k {
+                    if col[j] < col[best] {
+                        best = j;
+                    }
+                }
+                let second = (0..k)
+                    .filter(|&j| j != best)
+                    .map(|j| col[j])
+                    .fold(f64::INFINITY, f64::min);
+                low[i] = if second.is_finite() {
+                    second.sqrt() * (1.0 - BOUND_SLACK)
+                } else {
+                    0.0
+                };
+                best_of.push(best);
+            }
+            // Exact distances to the new centres as upper bounds.
+            let mut exact = vec![0.0; r];
+            for (j, gc) in g_buf.chunks_exact(r).enumerate() {
+                let cj = &ct[j * k..(j + 1) * k];
+                for ((o, &v), &l) in exact.iter_mut().zip(gc).zip(&best_of) {
+                    let t = v - cj[l];
+                    *o += t * t;
+                }
+            }
+            // (row in the gather, old label, new label) of the points that moved.
+            let mut moved: Vec<(usize, usize, usize)> = vec![];
+            for (t, &i) in full.iter().enumerate() {
+                up[i] = exact[t].sqrt();
+                let (old, new) = (lab[i], best_of[t]);
+                if old != new {
+                    moved.push((t, old, new));
+                    let (wi, ni) = (w[s + i], norms[s + i]);
+                    mv.masses[new] += wi;
+                    mv.sqn[new] += wi * ni;
+                    mv.counts[new] += i64::from(wi > 0.0);
+                    if old < k {
+                        mv.masses[old] -= wi;
+                        mv.sqn[old] -= wi * ni;
+                        mv.counts[old] -= i64::from(wi > 0.0);
+                    }
+                    lab[i] = new;
+                }
+            }
+            mv.changed = moved.len();
+            for (j, gc) in g_buf.chunks_exact(r).enumerate() {
+                for &(t, old, new) in &moved {
+                    let v = w[s + full[t]] * gc[t];
+                    mv.sums[(new, j)] += v;
+                    if old < k {
+                        mv.sums[(old, j)] -= v;
                     }
                 }
             }
-            let full: Vec<usize> = (0..b)
-                .filter(|&i| {
-                    let l = labels[i];
-                    if l >= k {
-                        return true;
-                    }
-                    let m = half[l].max(low[i]);
-                    dist[i].sqrt() * (1.0 + BOUND_SLACK) >= m
-                })
-                .collect();
-            if !full.is_empty() {
-                // The rows to assign in full, gathered column by column.
-                let r = full.len();
-                let mut g_buf = vec![0.0; r * d];
-                for (j, gc) in g_buf.chunks_exact_mut(r).enumerate() {
-                    let xs = col_rows(data, j, s, b, &mut tmp);
-                    for (o, &i) in gc.iter_mut().zip(&full) {
-                        *o = xs[i];
-                    }
-                }
-                let g = MatRef::from_column_major_slice(&g_buf, r, d);
-                let gn: Vec<f64> = full.iter().map(|&i| norms[s + i]).collect();
-                let dd = sq_dists_t(centres, &c_norms, g, &gn);
-                for (r, &i) in full.iter().enumerate() {
-                    let col = dd.col(r);
-                    let mut best = 0;
-                    for j in 1..k {
-                        if col[j] < col[best] {
-                            best = j;
-                        }
-                    }
-                    let second = (0..k)
-                        .filter(|&j| j != best)
-                        .map(|j| col[j])
-                        .fold(f64::INFINITY, f64::min);
-                    labels[i] = best;
-                    dist[i] = col[best];
-                    low[i] = if second.is_finite() {
-                        second.sqrt() * (1.0 - BOUND_SLACK)
-                    } else {
-                        0.0
-                    };
-                }
-            }
-            let mut masses = vec![0.0; k];
-            let mut inertia = 0.0;
-            for i in 0..b {
-                masses[labels[i]] += w[s + i];
-                inertia += w[s + i] * dist[i];
-            }
-            let sums = cluster_sums(data, s, &labels, &w[s..e], k, &mut tmp);
-            (labels, dist, sums, masses, inertia)
+            mv
         })
         .collect();
-    merge(parts, data.nrows(), k, d)
+    let mut out = Moves::zeros(k, d);
+    for p in &parts {
+        out.add(p);
+    }
+    out
 }
 
 /// Index `i` with cumulative weight first exceeding `target` among `p` (p ≥ 0, Σp > 0).
@@ -1015,6 +1185,86 @@ mod tests {
                 assert!((a * a - b * b).abs() <= 1e-12 * big, "radius {a} vs {b}");
             }
         }
+    }
+
+    /// Lloyd iterations by `assign_hamerly` with incrementally updated cluster statistics
+    /// against a full assignment and statistics recomputed from scratch at every
+    /// iteration: same labels, sums/masses/Σw‖x‖² equal to round-off, counts exact, and the
+    /// inertia from the statistics equal to the direct Σ w‖x − c‖². Weighted (with zero
+    /// weights), overlapping clusters so that points keep changing cluster.
+    #[test]
+    fn hamerly_pass_and_incremental_statistics_match_a_full_assignment() {
+        let (n, d, k) = (3000, 6, 9);
+        let mut r = Rng::seed_from(5);
+        let x = Mat::from_fn(n, d, |i, j| {
+            ((i % 4) as f64) * 0.6 * ((j % 3) as f64) + r.normal()
+        });
+        let w: Vec<f64> = (0..n)
+            .map(|i| {
+                if i % 13 == 0 {
+                    0.0
+                } else {
+                    0.5 + (i % 4) as f64
+                }
+            })
+            .collect();
+        let norms = row_sq_norms(x.as_ref());
+        let mut centres = Mat::from_fn(k, d, |c, j| x[(37 * c + 1, j)]);
+        let mut st = Hamerly {
+            labels: vec![usize::MAX; n],
+            upper: vec![0.0; n],
+            lower: vec![0.0; n],
+        };
+        let mut stats = Moves::zeros(k, d);
+        let mut changed_later = 0;
+        for it in 0..25 {
+            let mv = assign_hamerly(x.as_ref(), &norms, &w, centres.as_ref(), &mut st);
+            stats.add(&mv);
+            if it > 0 {
+                changed_later += mv.changed;
+            }
+            let full = assign(x.as_ref(), &norms, &w, centres.as_ref());
+            assert_eq!(st.labels, full.labels, "iteration {it}");
+            let scale = full.sums.norm_max();
+            for c in 0..k {
+                let cnt = (0..n)
+                    .filter(|&i| full.labels[i] == c && w[i] > 0.0)
+                    .count();
+                assert_eq!(stats.counts[c], cnt as i64);
+                assert!((stats.masses[c] - full.masses[c]).abs() <= 1e-12 * n as f64);
+                let sqn: f64 = (0..n)
+                    .filter(|&i| full.labels[i] == c)
+                    .map(|i| w[i] * norms[i])
+                    .sum();
+                assert!((stats.sqn[c] - sqn).abs() <= 1e-12 * sqn.max(1.0));
+                for j in 0..d {
+                    assert!((stats.sums[(c, j)] - full.sums[(c, j)]).abs() <= 1e-12 * scale);
+                }
+            }
+            let direct: f64 = dists_to_labels(x.as_ref(), centres.as_ref(), &st.labels)
+                .iter()
+                .zip(&w)
+                .map(|(a, b)| a * b)
+                .sum();
+            let via = stats.inertia(centres.as_ref());
+            assert!((via - direct).abs() <= 1e-10 * direct, "{via} vs {direct}");
+            assert!((full.inertia - direct).abs() <= 1e-10 * direct);
+            let new = Mat::from_fn(k, d, |c, j| stats.sums[(c, j)] / stats.masses[c]);
+            let moved: Vec<f64> = (0..k)
+                .map(|c| {
+                    (0..d)
+                        .map(|j| (new[(c, j)] - centres[(c, j)]).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .collect();
+            st.centres_moved(&moved);
+            centres = new;
+        }
+        assert!(
+            changed_later > 100,
+            "the test must move points: {changed_later}"
+        );
     }
 
     /// The distance matrix against direct sums of squared differences.

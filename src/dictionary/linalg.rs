@@ -102,3 +102,98 @@ pub(crate) fn col_rows<'a>(
         }
     }
 }
+
+/// e^x by Cody–Waite range reduction and a degree-13 Taylor polynomial, branch-free so
+/// that loops over it vectorise (the E-step's responsibilities).
+///
+/// x = n ln 2 + r with n = round(x / ln 2) (by the 1.5·2^52 shifter) and |r| ≤ ½ ln 2;
+/// n ln 2 is subtracted in two parts (`LN2_HI` has 32 significant bits, so n·`LN2_HI` is
+/// exact for |n| < 2^21); e^r = Σ_{m ≤ 13} r^m / m! by Horner (truncation error
+/// (½ ln 2)^14 / 14! ≈ 4e−18, below ε/2); then 2^n goes into the exponent bits. Arguments
+/// are clamped to [−700, 700] (the result is then e^±700, not ∞ or a subnormal): callers
+/// use it on [−40, 0]. Max relative error vs libm's `exp` over [−700, 700]: ≤ 2 ulp
+/// (`exp_kernel_matches_libm`). Only IEEE additions and multiplications (Rust never fuses
+/// them), so scalar, AVX2 and AVX-512 code give the same bits.
+#[inline(always)]
+pub(crate) fn exp_kernel(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    const SHIFTER: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+    let x = x.max(-700.0).min(700.0);
+    let t = x * LOG2E + SHIFTER;
+    let n = t - SHIFTER;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let mut p = INV_FACT[13];
+    for m in (1..13).rev() {
+        p = p * r + INV_FACT[m];
+    }
+    let er = p * r + 1.0;
+    let ni = t.to_bits() as i64 - SHIFTER.to_bits() as i64;
+    er * f64::from_bits(((ni + 1023) << 52) as u64)
+}
+
+/// 1/m! for m = 0..=13.
+const INV_FACT: [f64; 14] = [
+    1.0,
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40320.0,
+    1.0 / 362_880.0,
+    1.0 / 3_628_800.0,
+    1.0 / 39_916_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 6_227_020_800.0,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place between two positive finite doubles.
+    fn ulps(a: f64, b: f64) -> u64 {
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    /// The vectorisable exponential against libm over the whole clamped range (a dense
+    /// sweep plus the points where the reduction switches n, ±½ ln 2 around them, and the
+    /// E-step's interval [−40, 0] densely): at most 2 ulp apart, exact at 0, and clamped
+    /// outside [−700, 700].
+    #[test]
+    fn exp_kernel_matches_libm() {
+        let mut worst = 0u64;
+        let mut check = |x: f64| {
+            let (a, b) = (exp_kernel(x), x.exp());
+            let u = ulps(a, b);
+            assert!(u <= 2, "exp({x:e}): {a:e} vs libm {b:e} ({u} ulp)");
+            worst = worst.max(u);
+        };
+        let steps = 400_000;
+        for i in 0..=steps {
+            check(-700.0 + 1400.0 * i as f64 / steps as f64);
+            check(-40.0 * i as f64 / steps as f64);
+        }
+        let ln2 = std::f64::consts::LN_2;
+        for n in -1000..=1000 {
+            let c = (n as f64 + 0.5) * ln2;
+            if c.abs() < 700.0 {
+                for dx in [-1e-12, 0.0, 1e-12] {
+                    check(c + dx);
+                }
+            }
+        }
+        for x in [1e-300, -1e-300, 1e-17, -1e-17, 1e-9, -0.3465, 0.3466] {
+            check(x);
+        }
+        assert_eq!(exp_kernel(0.0), 1.0);
+        assert_eq!(exp_kernel(-0.0), 1.0);
+        assert_eq!(exp_kernel(-800.0), exp_kernel(-700.0));
+        assert_eq!(exp_kernel(800.0), exp_kernel(700.0));
+        println!("exp_kernel: max {worst} ulp from libm");
+    }
+}
