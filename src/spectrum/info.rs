@@ -23,8 +23,14 @@ pub struct EigenOptions {
     pub dense_below: usize,
     /// Rayleigh–Ritz starts once the basis exceeds this multiple of the slice's count.
     pub rr_start_factor: f64,
-    /// Rayleigh–Ritz every this many blocks after it started.
+    /// Rayleigh–Ritz every this many blocks after it started (with `rr_adaptive`: until
+    /// two extractions give a convergence rate).
     pub rr_every: usize,
+    /// Schedule the Rayleigh–Ritz extractions from the convergence rate of the slowest
+    /// needed Ritz residual between the last two (1 to 2·`rr_every` blocks apart) instead of
+    /// every `rr_every` blocks. Changes only when a slice checks for completion, not what
+    /// completion requires.
+    pub rr_adaptive: bool,
     /// A slice gives up when its basis exceeds this multiple of its count plus 12 blocks.
     pub max_basis_factor: f64,
     /// Compute ‖ΦᵀMΦ − I‖max over all k vectors at the end (an n·k² product: costs about
@@ -42,6 +48,7 @@ impl Default for EigenOptions {
             dense_below: 600,
             rr_start_factor: 2.5,
             rr_every: 2,
+            rr_adaptive: true,
             max_basis_factor: 8.0,
             verify_orthogonality: false,
         }

@@ -264,6 +264,42 @@ fn apply_operator(
     }
 }
 
+/// Blocks to wait after a Rayleigh–Ritz extraction that did not finish the slice.
+///
+/// `prev` and `now` are (block index, residual of the slowest Ritz value the slice needs,
+/// i.e. the `expected`-th smallest residual among the Ritz values inside it). The
+/// residuals of Lanczos Ritz pairs fall about geometrically with the block index, faster
+/// as the basis grows (superlinear convergence), so the rate between the last two
+/// extractions extrapolated to `tol` overestimates the blocks still needed: waiting its
+/// floor rarely overshoots the block where the slice completes, and skips the
+/// extractions in between (each an eigendecomposition of the whole block tridiagonal
+/// matrix, which costs as much as a block step once the basis holds ~150 vectors). The
+/// wait is at least one block and at most twice `rr_every`; without two points with a
+/// falling residual it is `rr_every`. This only schedules the extractions: a slice still
+/// completes only when an extraction finds its count of converged pairs.
+fn next_rr_wait(
+    prev: Option<(usize, f64)>,
+    now: Option<(usize, f64)>,
+    options: &EigenOptions,
+) -> usize {
+    let cap = 2 * options.rr_every;
+    let (Some((j0, r0)), Some((j1, r1))) = (prev, now) else {
+        return options.rr_every;
+    };
+    if j1 <= j0 || r1 <= 0.0 || r0 <= 0.0 || r1 >= r0 {
+        return options.rr_every;
+    }
+    if r1 <= options.tol {
+        return 1;
+    }
+    let rate = (r1 / r0).ln() / (j1 - j0) as f64; // < 0
+    let blocks = (options.tol / r1).ln() / rate; // > 0
+    if !blocks.is_finite() {
+        return options.rr_every;
+    }
+    (blocks.floor() as usize).clamp(1, cap)
+}
+
 /// Run block Lanczos on one slice with the factorisation of K(σ) at its centre.
 pub(crate) fn run_slice(
     sys: &ShiftedSystem<'_>,
@@ -310,6 +346,10 @@ pub(crate) fn run_slice(
     let mut m = p; // columns in the basis, including the newest block Q_j
     let mut j = 0usize;
     let mut since_rr = 0usize;
+    // Blocks to wait before the next Rayleigh–Ritz (see `next_rr_wait`), and the slowest
+    // needed residual at the previous one.
+    let mut wait = options.rr_every;
+    let mut prev_rr: Option<(usize, f64)> = None;
     let best: Option<(Vec<f64>, Mat<f64>, Vec<f64>)>;
     let complete: bool;
     loop {
@@ -374,7 +414,7 @@ pub(crate) fn run_slice(
         // --- Rayleigh–Ritz on the basis Q_0..Q_j (m columns).
         since_rr += 1;
         let last = !can_extend || m + p > max_basis;
-        if (m >= rr_start && since_rr >= options.rr_every) || last {
+        if (m >= rr_start && since_rr >= wait) || last {
             since_rr = 0;
             let t0 = Instant::now();
             info.rayleigh_ritz += 1;
@@ -401,6 +441,8 @@ pub(crate) fn run_slice(
             mm(bs.as_mut(), Accum::Replace, bj.as_ref(), s_last, 1.0);
             let mut inside = 0usize;
             let mut picked: Vec<(usize, f64, f64)> = Vec::new();
+            // Residuals of every Ritz value inside the slice, converged or not.
+            let mut inside_res: Vec<f64> = Vec::new();
             for i in 0..m {
                 let nu = theta[i];
                 if !nu.is_finite() || nu == 0.0 {
@@ -409,6 +451,9 @@ pub(crate) fn run_slice(
                 let lambda = sigma + 1.0 / nu;
                 let rn = col_norm(bs.as_ref(), i);
                 let res = rn / (nu * nu * lambda.abs().max(task.lambda_floor));
+                if lambda >= task.lower && lambda < task.upper {
+                    inside_res.push(res);
+                }
                 if res <= options.tol {
                     if lambda >= task.lower && lambda < task.upper {
                         inside += 1;
@@ -466,6 +511,15 @@ pub(crate) fn run_slice(
                 info.basis_size = m;
                 break;
             }
+            // Not done: schedule the next extraction.
+            inside_res.sort_by(|a, b| a.total_cmp(b));
+            let slowest = inside_res.get(c_exp - 1).copied().filter(|r| r.is_finite());
+            wait = if options.rr_adaptive {
+                next_rr_wait(prev_rr, slowest.map(|r| (j, r)), options)
+            } else {
+                options.rr_every
+            };
+            prev_rr = slowest.map(|r| (j, r));
             info.rayleigh_ritz_seconds += t0.elapsed().as_secs_f64();
         }
         m += p;
@@ -479,5 +533,30 @@ pub(crate) fn run_slice(
         vectors,
         info,
         complete,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rr_wait_extrapolates_the_residual_rate() {
+        let o = EigenOptions::default(); // tol 1e-10, rr_every 2
+        // 1e-6 → 1e-8 over 2 blocks: 1e-10 is 2 blocks further.
+        assert_eq!(next_rr_wait(Some((10, 1e-6)), Some((12, 1e-8)), &o), 2);
+        // 1e-3 → 1e-5 over 2 blocks: 1e-10 is 5 blocks away, capped at 2·rr_every.
+        assert_eq!(next_rr_wait(Some((10, 1e-3)), Some((12, 1e-5)), &o), 4);
+        // 1e-9 → 2e-10 over 1 block: 0.43 blocks, at least 1.
+        assert_eq!(next_rr_wait(Some((10, 1e-9)), Some((11, 2e-10)), &o), 1);
+        // No rate (first extraction, stalled or growing residual): rr_every.
+        assert_eq!(next_rr_wait(None, Some((12, 1e-5)), &o), 2);
+        assert_eq!(next_rr_wait(Some((10, 1e-5)), None, &o), 2);
+        assert_eq!(next_rr_wait(Some((10, 1e-5)), Some((12, 1e-4)), &o), 2);
+        let o1 = EigenOptions {
+            rr_every: 1,
+            ..Default::default()
+        };
+        assert_eq!(next_rr_wait(Some((10, 1e-3)), Some((12, 1e-5)), &o1), 2);
     }
 }

@@ -118,8 +118,24 @@ pub fn smallest_eigenpairs(
     let mut accepted: Option<ShiftedFactor> = None;
     let mut fallback: Option<ShiftedFactor> = None;
     let mut f0: Option<ShiftedFactor> = None;
+    // Slice count if the bound is accepted with about `target` eigenvalues below it.
+    let s_guess = options
+        .slices
+        .unwrap_or(4)
+        .min((target / (2 * p)).max(1))
+        .max(1);
+    // Interior slice boundaries factorised alongside an accepted candidate (shift, count,
+    // nudges), for σ₀ = `spec_sigma0`.
+    let mut spec_interior: Option<Vec<(f64, usize, usize)>> = None;
+    let mut spec_sigma0 = f64::NAN;
     for attempt in 0..40 {
         info.bound_attempts = attempt + 1;
+        // Once λ_k is bracketed the secant candidate is usually accepted: factorise the
+        // interior boundaries it would need at the same time (the second core is idle
+        // during a single factorisation). If the candidate is rejected they still serve as
+        // points of the counting function.
+        let speculate = f0.is_some() && lo_pt.is_some() && hi_pt.is_some() && s_guess > 1;
+        let mut inner: Option<Vec<(f64, usize, usize)>> = None;
         let (fb, fs) = if f0.is_none() {
             let (fb, fs) = rayon::join(
                 || sys.factor(b, 1e-6 * b.abs()),
@@ -127,6 +143,25 @@ pub fn smallest_eigenpairs(
             );
             info.factorizations += 2;
             (fb?, Some(fs?))
+        } else if speculate {
+            let s0 = f0.as_ref().map_or(sigma0, |f| f.shift);
+            let w = (b - s0) / s_guess as f64;
+            let xs: Vec<f64> = (1..s_guess).map(|i| s0 + w * i as f64).collect();
+            let (fb, fi) = rayon::join(
+                || sys.factor(b, 1e-6 * b.abs()),
+                || {
+                    xs.par_iter()
+                        .map(|&x| {
+                            sys.factor(x, 1e-6 * w)
+                                .map(|f| (f.shift, f.inertia, f.nudges))
+                        })
+                        .collect::<Result<Vec<_>, _>>()
+                },
+            );
+            info.factorizations += 1 + xs.len();
+            inner = Some(fi?);
+            spec_sigma0 = s0;
+            (fb?, None)
         } else {
             info.factorizations += 1;
             (sys.factor(b, 1e-6 * b.abs())?, None)
@@ -139,7 +174,17 @@ pub fn smallest_eigenpairs(
         let bb = fb.shift;
         if c >= k && c <= k + slack {
             accepted = Some(fb);
+            spec_interior = inner;
             break;
+        }
+        for &(x, cx, _) in inner.iter().flatten() {
+            if cx > k + slack {
+                if hi_pt.is_none_or(|(_, hc)| cx < hc) {
+                    hi_pt = Some((x, cx));
+                }
+            } else if cx < k && lo_pt.is_none_or(|(xl, lc)| cx > lc || (cx == lc && x > xl)) {
+                lo_pt = Some((x, cx));
+            }
         }
         if c > k + slack {
             if hi_pt.is_none_or(|(_, hc)| c < hc) {
@@ -229,15 +274,27 @@ pub fn smallest_eigenpairs(
         .min((count_b / (2 * p)).max(1))
         .max(1);
     let width = (b - sigma0) / s_count as f64;
-    let interior: Vec<f64> = (1..s_count).map(|i| sigma0 + width * i as f64).collect();
-    let interior_counts: Vec<(f64, usize, usize)> = interior
-        .par_iter()
-        .map(|&x| {
-            sys.factor(x, 1e-6 * width)
-                .map(|f| (f.shift, f.inertia, f.nudges))
-        })
-        .collect::<Result<_, _>>()?;
-    info.factorizations += interior_counts.len();
+    let reuse = spec_interior.filter(|v| {
+        v.len() + 1 == s_count
+            && spec_sigma0 == sigma0
+            && v.first().is_some_and(|f| f.0 > sigma0)
+            && v.last().is_some_and(|f| f.0 < b)
+    });
+    let interior_counts: Vec<(f64, usize, usize)> = match reuse {
+        Some(v) => v,
+        None => {
+            let interior: Vec<f64> = (1..s_count).map(|i| sigma0 + width * i as f64).collect();
+            let counts: Vec<(f64, usize, usize)> = interior
+                .par_iter()
+                .map(|&x| {
+                    sys.factor(x, 1e-6 * width)
+                        .map(|f| (f.shift, f.inertia, f.nudges))
+                })
+                .collect::<Result<_, _>>()?;
+            info.factorizations += counts.len();
+            counts
+        }
+    };
     info.nudged_shifts += interior_counts.iter().filter(|f| f.2 > 0).count();
     let mut bounds = vec![(sigma0, 0usize)];
     bounds.extend(interior_counts.iter().map(|f| (f.0, f.1)));
@@ -265,9 +322,23 @@ pub fn smallest_eigenpairs(
     // coordinates (one inverse-iteration step with the slice's factor, Rayleigh–Ritz of
     // (W, M) on the result). The factor and the Lanczos basis are freed inside the task.
     let t = Instant::now();
-    let results: Vec<SliceOut> = tasks
+    // Run order: the higher slices hold more eigenvalues and take more blocks (the count
+    // grows with λ), and rayon's halving hands each thread a contiguous half of the list,
+    // so pair them as (0, S−1), (1, S−2), … to balance the two halves. The results are put
+    // back in slice order, so nothing depends on the schedule.
+    let order: Vec<usize> = (0..s_count)
+        .map(|i| {
+            if i % 2 == 0 {
+                i / 2
+            } else {
+                s_count - 1 - i / 2
+            }
+        })
+        .collect();
+    let mut unordered: Vec<(usize, SliceOut)> = order
         .par_iter()
-        .map(|task| -> Result<SliceOut, EigenError> {
+        .map(|&i| (i, &tasks[i]))
+        .map(|(i, task)| -> Result<(usize, SliceOut), EigenError> {
             let tf = Instant::now();
             let centre = 0.5 * (task.lower + task.upper);
             let f = sys.factor(centre, 1e-6 * (task.upper - task.lower))?;
@@ -293,15 +364,20 @@ pub fn smallest_eigenpairs(
                 rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq);
             drop(phi);
             slice_info.refine_seconds = tr.elapsed().as_secs_f64();
-            Ok(SliceOut {
-                values,
-                vectors,
-                info: slice_info,
-                complete: r.complete,
-                dropped,
-            })
+            Ok((
+                i,
+                SliceOut {
+                    values,
+                    vectors,
+                    info: slice_info,
+                    complete: r.complete,
+                    dropped,
+                },
+            ))
         })
         .collect::<Result<_, _>>()?;
+    unordered.sort_by_key(|x| x.0);
+    let results: Vec<SliceOut> = unordered.into_iter().map(|x| x.1).collect();
     drop(fs);
     info.factorizations += s_count;
     info.duplicates_removed += results.iter().map(|r| r.dropped).sum::<usize>();
@@ -588,6 +664,84 @@ mod tests {
 
     use super::*;
     use crate::spectrum::test_support::planted_bad_mass;
+
+    /// Graph Laplacian of an a × b grid (unit mass): eigenvalues μ_i + μ_j with
+    /// μ_i = 2 − 2cos(πi/a), ν_j = 2 − 2cos(πj/b); for a = b every μ_i + μ_j with i ≠ j is
+    /// double.
+    fn grid(a: usize, b: usize) -> (SparseColMat<usize, f64>, Vec<f64>) {
+        let idx = |i: usize, j: usize| i * b + j;
+        let mut t = Vec::new();
+        for i in 0..a {
+            for j in 0..b {
+                let mut deg = 0.0;
+                for (di, dj) in [(1usize, 0usize), (0, 1)] {
+                    let (ii, jj) = (i + di, j + dj);
+                    if ii < a && jj < b {
+                        t.push(faer::sparse::Triplet::new(idx(i, j), idx(ii, jj), -1.0));
+                        t.push(faer::sparse::Triplet::new(idx(ii, jj), idx(i, j), -1.0));
+                    }
+                }
+                for (ii, jj) in [
+                    (i.wrapping_sub(1), j),
+                    (i + 1, j),
+                    (i, j.wrapping_sub(1)),
+                    (i, j + 1),
+                ] {
+                    if ii < a && jj < b {
+                        deg += 1.0;
+                    }
+                }
+                t.push(faer::sparse::Triplet::new(idx(i, j), idx(i, j), deg));
+            }
+        }
+        let mut exact = Vec::new();
+        for i in 0..a {
+            for j in 0..b {
+                let mu = |x: usize, n: usize| {
+                    2.0 - 2.0 * (std::f64::consts::PI * x as f64 / n as f64).cos()
+                };
+                exact.push(mu(i, a) + mu(j, b));
+            }
+        }
+        exact.sort_by(|x, y| x.total_cmp(y));
+        (
+            SparseColMat::try_new_from_triplets(a * b, a * b, &t).unwrap(),
+            exact,
+        )
+    }
+
+    #[test]
+    fn adaptive_extraction_schedule_misses_no_pair() {
+        // A square grid (double eigenvalues, some on either side of a slice boundary) cut
+        // into 4 slices: with the adaptive Rayleigh–Ritz schedule and with the fixed one,
+        // every slice must find its inertia count and every eigenvalue must match the
+        // closed form (a missed pair shifts every later one to the next eigenvalue).
+        let (w, exact) = grid(34, 34);
+        let mass = vec![1.0; w.nrows()];
+        let k = 90;
+        for adaptive in [true, false] {
+            let opts = EigenOptions {
+                slices: Some(4),
+                rr_adaptive: adaptive,
+                ..Default::default()
+            };
+            let (s, info) = smallest_eigenpairs(&w, &mass, k, &opts).unwrap();
+            assert_eq!(info.method, EigenMethod::SparseSlicing);
+            assert_eq!(info.slices.len(), 4);
+            for sl in &info.slices {
+                assert_eq!(sl.found, sl.expected, "adaptive {adaptive}: {sl:?}");
+            }
+            for i in 0..k {
+                assert!(
+                    (s.values[i] - exact[i]).abs() <= 1e-9 * exact[i].max(1e-3),
+                    "adaptive {adaptive}: λ{i} = {}, exact {}",
+                    s.values[i],
+                    exact[i]
+                );
+            }
+            assert!(info.max_residual <= 1e-8, "{}", info.max_residual);
+        }
+    }
 
     #[test]
     fn sparse_path_on_a_badly_scaled_planted_spectrum() {
