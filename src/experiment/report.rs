@@ -385,6 +385,10 @@ pub fn write(
             .collect();
         md.push_str(&format!("| {} |\n", cells.join(" | ")));
     }
+    // The timing link belongs to the main table, before any section (so the summary's
+    // first part is the same with and without the shuffled-label control).
+    md.push('\n');
+    md.push_str(&crate::report::timings::summary_link(&exp.tables));
     md.push_str(&control_md);
     if !outcome.failures.is_empty() {
         md.push_str(&format!(
@@ -392,8 +396,6 @@ pub fn write(
             outcome.failures.len()
         ));
     }
-    md.push('\n');
-    md.push_str(&crate::report::timings::summary_link(&exp.tables));
     put(Path::new("summary.md"), md.as_bytes())?;
 
     // Aggregation over seeds.
