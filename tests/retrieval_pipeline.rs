@@ -1,52 +1,25 @@
 //! The `retrieval` pipeline end to end on a generated dataset: three classes of
 //! primitive shapes (ellipsoids, tori, capped cylinders) of varying proportions.
 
+#[path = "common/primitives.rs"]
+mod primitives;
+
 use shapeprint::eval::matrix::{Format, read_matrix};
 use shapeprint::eval::metrics::{self, Average};
 use shapeprint::experiment::{self, LoadOptions, RunOptions, RunOutcome};
-use shapeprint::geometry::primitives::{cylinder, icosphere, torus};
-use shapeprint::shape::Mesh;
 use shapeprint::shape::classes::{Order, read_cla};
-use shapeprint::shape::off::write_mesh_off;
 use std::path::{Path, PathBuf};
 
-fn stretch(m: &Mesh, s: [f64; 3]) -> Mesh {
-    Mesh {
-        vertices: m
-            .vertices
-            .iter()
-            .map(|p| [p[0] * s[0], p[1] * s[1], p[2] * s[2]])
-            .collect(),
-        faces: m.faces.clone(),
-    }
-}
-
-/// 12 shapes, model ids 0..11: 0–3 ellipsoids, 4–7 tori, 8–11 cylinders.
+/// 12 shapes, model ids 0..11: 4 ellipsoids, 4 tori, 4 cylinders.
 fn dataset(dir: &Path) {
-    let shapes = dir.join("shapes");
-    std::fs::create_dir_all(&shapes).unwrap();
-    let sphere = icosphere(2, 1.0).unwrap();
-    for i in 0..4 {
-        let f = i as f64;
-        let meshes = [
-            stretch(&sphere, [1.0, 1.0 + 0.08 * f, 1.0 - 0.05 * f]),
-            torus(1.0, 0.3 + 0.03 * f, 20, 10).unwrap(),
-            cylinder(0.4, 2.0 + 0.25 * f, 12, 10, true).unwrap(),
-        ];
-        for (c, m) in meshes.iter().enumerate() {
-            let id = c * 4 + i;
-            std::fs::write(shapes.join(format!("s{id}.off")), write_mesh_off(m)).unwrap();
-        }
-    }
-    let mut cla = String::from("PSB 1\n3 12\n\n");
-    for (c, name) in ["ellipsoid", "torus", "cylinder"].iter().enumerate() {
-        cla.push_str(&format!("{name} 0 4\n"));
-        for i in 0..4 {
-            cla.push_str(&format!("{}\n", c * 4 + i));
-        }
-        cla.push('\n');
-    }
-    std::fs::write(shapes.join("classes.cla"), cla).unwrap();
+    primitives::dataset(
+        dir,
+        4,
+        primitives::Resolution {
+            torus: (20, 10),
+            cylinder: (12, 10),
+        },
+    );
 }
 
 struct Fx {

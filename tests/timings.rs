@@ -4,53 +4,26 @@
 //! `shapeprint report timings` rebuilds the same table from the run folder, also from a
 //! manifest in the older layout (no `dataset_entries`, no `threads`) with `--cache`.
 
+#[path = "common/primitives.rs"]
+mod primitives;
+
 use shapeprint::experiment::{self, LoadOptions, RunOptions};
-use shapeprint::geometry::primitives::{cylinder, icosphere, torus};
-use shapeprint::shape::Mesh;
-use shapeprint::shape::off::write_mesh_off;
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_shapeprint");
 
-fn stretch(m: &Mesh, s: [f64; 3]) -> Mesh {
-    Mesh {
-        vertices: m
-            .vertices
-            .iter()
-            .map(|p| [p[0] * s[0], p[1] * s[1], p[2] * s[2]])
-            .collect(),
-        faces: m.faces.clone(),
-    }
-}
-
-/// 9 shapes, model ids 0..8: 0–2 ellipsoids, 3–5 tori, 6–8 cylinders.
+/// 9 shapes, model ids 0..8: 3 ellipsoids, 3 tori, 3 cylinders.
 fn dataset(dir: &Path) {
-    let shapes = dir.join("shapes");
-    std::fs::create_dir_all(&shapes).unwrap();
-    let sphere = icosphere(2, 1.0).unwrap();
-    for i in 0..3 {
-        let f = i as f64;
-        let meshes = [
-            stretch(&sphere, [1.0, 1.0 + 0.08 * f, 1.0 - 0.05 * f]),
-            torus(1.0, 0.3 + 0.03 * f, 16, 8).unwrap(),
-            cylinder(0.4, 2.0 + 0.25 * f, 10, 8, true).unwrap(),
-        ];
-        for (c, m) in meshes.iter().enumerate() {
-            let id = c * 3 + i;
-            std::fs::write(shapes.join(format!("s{id}.off")), write_mesh_off(m)).unwrap();
-        }
-    }
-    let mut cla = String::from("PSB 1\n3 9\n\n");
-    for (c, name) in ["ellipsoid", "torus", "cylinder"].iter().enumerate() {
-        cla.push_str(&format!("{name} 0 3\n"));
-        for i in 0..3 {
-            cla.push_str(&format!("{}\n", c * 3 + i));
-        }
-        cla.push('\n');
-    }
-    std::fs::write(shapes.join("classes.cla"), cla).unwrap();
+    primitives::dataset(
+        dir,
+        3,
+        primitives::Resolution {
+            torus: (16, 8),
+            cylinder: (10, 8),
+        },
+    );
 }
 
 const EXPERIMENT: &str = r#"[experiment]

@@ -73,8 +73,6 @@ pub struct DescribeArgs {
     pub out: PathBuf,
 }
 
-/// Read a mesh and build its LBO or KLBO (with the operator stage's defaults), checking
-/// that `k` eigenpairs exist. Shared by `describe` and `view`.
 /// `mesh_operator`, then its `k` smallest eigenpairs (default solver options); errors
 /// name the shape.
 pub fn mesh_spectrum(
@@ -98,6 +96,8 @@ pub fn mesh_spectrum(
     Ok((mesh, op, spectrum))
 }
 
+/// Read a mesh and build its LBO or KLBO (with the operator stage's defaults), checking
+/// that `k` eigenpairs exist. Shared by `describe` and `view`.
 pub fn mesh_operator(
     shape: &std::path::Path,
     operator: OperatorArg,
