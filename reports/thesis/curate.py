@@ -219,7 +219,7 @@ def table_7_10(md, rows, bench, standin):
 EXPERIMENTS["table-7.7-7.10-pc-shrec10"] = dict(
     tables=[("7.7", {"operator.kind": "mflo"})],
     compare=None, operators_710="PC-SHREC'10",
-    compare_note="Table 7.12 (timings) is in the timing section below when the run's timings table exists.",
+    compare_note="Table 7.12 (per-shape timings of this run's MFLO row) is in [table-7.12.md](table-7.12.md), made by `timings.py` from this run's `timings.csv`.",
     about=(
         "Regenerates thesis Table 7.7 (PC-SHREC'10, MFLO-15, EMR) and the PC-SHREC'10 rows of Table 7.10 (E of the "
         "five point-cloud Laplacians: PCDLaplace, GL, WGL, PB-MHT, MFLO, all with 15 neighbours). Data: the 200 "
@@ -234,7 +234,7 @@ EXPERIMENTS["table-7.7-7.10-pc-shrec10"] = dict(
 EXPERIMENTS["table-7.8-7.10-pc-mcgill"] = dict(standin="PC-SHREC'11 (SHREC'11's 600 meshes sampled to ~3K points, 30 classes)",
     tables=[("7.8", {"operator.kind": "mflo"})],
     compare=None, operators_710="PC-SHREC'11",
-    compare_note="Table 7.12 (timings) is in the timing section below when the run's timings table exists.",
+    compare_note="Table 7.12 (per-shape timings of this run's MFLO row) is in [table-7.12.md](table-7.12.md), made by `timings.py` from this run's `timings.csv`.",
     about=(
         "Stand-in for thesis Table 7.8 (PC-SHREC'11, MFLO-15, EMR) and the PC-SHREC'11 rows of Table 7.10. "
         "SHREC'11 is not here; we sample the articulated McGill meshes (`mcgill/`, 255 meshes, 10 classes of 20–31, "
@@ -380,7 +380,8 @@ def finish(stem, cfg, src, rows, md, ours_by_table):
     # copies
     dst = os.path.join(HERE, stem)
     os.makedirs(dst, exist_ok=True)
-    for f in ["scores.csv", "control.csv", "per-class.csv", "manifest.json"] + [os.path.basename(p) for p in glob.glob(os.path.join(src, "compare-*.csv"))]:
+    timing = [f for f in ["timings.csv", "timings.md"] if os.path.exists(os.path.join(src, f))]
+    for f in ["scores.csv", "control.csv", "per-class.csv", "manifest.json"] + timing + [os.path.basename(p) for p in glob.glob(os.path.join(src, "compare-*.csv"))]:
         shutil.copy(os.path.join(src, f), os.path.join(dst, f))
     print("wrote", stem)
 
