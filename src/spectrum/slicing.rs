@@ -179,7 +179,7 @@ pub fn smallest_eigenpairs(
         }
         for &(x, cx, _) in inner.iter().flatten() {
             if cx > k + slack {
-                if hi_pt.is_none_or(|(_, hc)| cx < hc) {
+                if hi_pt.is_none_or(|(xh, hc)| cx < hc || (cx == hc && x < xh)) {
                     hi_pt = Some((x, cx));
                 }
             } else if cx < k && lo_pt.is_none_or(|(xl, lc)| cx > lc || (cx == lc && x > xl)) {
@@ -187,7 +187,10 @@ pub fn smallest_eigenpairs(
             }
         }
         if c > k + slack {
-            if hi_pt.is_none_or(|(_, hc)| c < hc) {
+            // A smaller bound with the same count (all n eigenvalues still below it: the
+            // spectrum far below Weyl's estimate, e.g. a point cloud in large coordinates)
+            // must still move the upper end, or every retry repeats the same step.
+            if hi_pt.is_none_or(|(bh, hc)| c < hc || (c == hc && bb < bh)) {
                 hi_pt = Some((bb, c));
             }
             if fallback.as_ref().is_none_or(|f| c < f.inertia) {
@@ -238,6 +241,17 @@ pub fn smallest_eigenpairs(
     };
     // σ₀ must have no eigenvalue below it (W semi-definite up to round-off).
     let mut fs = f0.ok_or_else(|| EigenError::Factorization("σ₀ not factorised".into()))?;
+    // σ₀ was placed from Weyl's estimate of λ_k. Where the spectrum lies far below it
+    // (b ≪ the estimate: a point cloud in large coordinates), that σ₀ leaves the first
+    // slice's shift-invert without separation (every 1/(λ − σ) ≈ 1/|σ₀|) and sets a
+    // residual floor above the eigenvalues themselves: place it at the same relative
+    // distance from the bound found.
+    let sigma_scaled = -0.05 * fb.shift / k as f64;
+    if fs.shift < 10.0 * sigma_scaled {
+        sigma0 = sigma_scaled;
+        fs = sys.factor(sigma0, 1e-3 * sigma0.abs())?;
+        info.factorizations += 1;
+    }
     let mut tries = 0;
     while fs.inertia > 0 {
         tries += 1;
@@ -657,6 +671,42 @@ mod tests {
             let exact = scale * (2.0 - 2.0 * (std::f64::consts::PI * j as f64 / n as f64).cos());
             assert!(
                 (v - exact).abs() <= 1e-8 * exact.max(1.0),
+                "{j}: {v} vs {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn bound_search_descends_when_every_eigenvalue_is_below_weyl() {
+        // The mirror case: λ_max = 4e-6, far below Weyl's estimate for unit masses
+        // (≈ 0.18 for k = 10), so the first bounds all count every eigenvalue. The upper
+        // end must keep moving down to λ_k; if it stalls, the search falls back to the
+        // whole spectrum as one slice (correct values, but n eigenpairs computed: a
+        // 3,000-point MFLO cloud in large coordinates took 40 s instead of 0.2 s).
+        let n = 700;
+        let k = 10;
+        let scale = 1e-6;
+        let t: Vec<faer::sparse::Triplet<usize, usize, f64>> =
+            super::super::test_support::path_laplacian(n)
+                .as_ref()
+                .triplet_iter()
+                .map(|e| faer::sparse::Triplet::new(e.row, e.col, scale * *e.val))
+                .collect();
+        let w = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let mass = vec![1.0; n];
+        let options = EigenOptions::default();
+        let (s, info) = smallest_eigenpairs(&w, &mass, k, &options).unwrap();
+        let slack = (k / 8).max(options.block_size);
+        assert!(
+            info.count_below_upper >= k && info.count_below_upper <= k + slack,
+            "upper bound counts {} eigenvalues (k = {k}, slack {slack}) after {} attempts",
+            info.count_below_upper,
+            info.bound_attempts
+        );
+        for (j, v) in s.values.iter().enumerate() {
+            let exact = scale * (2.0 - 2.0 * (std::f64::consts::PI * j as f64 / n as f64).cos());
+            assert!(
+                (v - exact).abs() <= 1e-8 * exact.max(scale),
                 "{j}: {v} vs {exact}"
             );
         }
