@@ -37,22 +37,27 @@ TABLES = [
     },
     {
         "number": "7.12", "title": "per-shape computation times (MFLO, 3K-point clouds)", "operator": "mflo",
-        "runs": [("table-7.7-7.10-pc-shrec10", "PC-SHREC’10",
+        "runs": [("table-7.12-pc-shrec10-timing", "PC-SHREC’10",
                   "SHREC'10 meshes Poisson-disk sampled to 3,000 points"),
-                 ("table-7.8-7.10-pc-mcgill", "PC-SHREC’11",
+                 ("table-7.12-pc-mcgill-timing", "PC-SHREC’11",
                   "stand-in McGill-articulated sampled to 3,000 points (SHREC'11 absent)")],
         "cols": [("operator+spectrum", "MFLO")] + DESCRIPTORS + TAIL,
         "header_note": "the thesis has no SHIFT column here",
-        "conditions": "",
+        "conditions": "; here from timing runs of the MFLO cells alone "
+                      "(experiments/thesis/table-7.12-*-timing.toml) on an idle machine (host steal < 1 %) "
+                      "with an empty cache, so every entry was computed and timed in that run",
         "what": "MFLO = k-NN graph + Sinkhorn + matrices + 100 eigenpairs (the clouds' quadric-fit "
                 "curvature for the shift is part of it); each descriptor's time includes its shift and "
                 "log normalisation",
         "closing": "The thesis's MFLO, HKS, SIHKS, WKS and IWKS columns are the same in all three rows "
                    "(4.12, 0.02, 1.34, 0.01, 0.01): one measurement on 3K points. Ours are per dataset. "
-                   "The spectra of both runs were computed in an earlier session while the host stole "
-                   "47-80 % of the CPU, and cached entries keep the time of their first computation, so "
-                   "the MFLO column overstates an idle machine's time; the idle figure is the benchmark "
-                   "(`cargo bench --bench cloud`, docs/point-clouds.md).",
+                   "An earlier version of this table showed 11.7 s and 1.63 s in the MFLO column: besides a "
+                   "loaded host, the eigensolver's search for an upper bound on λ_k stalled whenever the whole "
+                   "spectrum lay far below Weyl's estimate (unit-mass clouds in large coordinates) and fell back "
+                   "to computing all 3,000 eigenpairs (40 s idle for one cloud, T11; 7 of the 1,000 spectra of the five-operator PC-SHREC'10 run); fixed on 19 Dec (src/spectrum/"
+                   "slicing.rs, test `bound_search_descends_when_every_eigenvalue_is_below_weyl`). The idle "
+                   "benchmark of MFLO + 100 eigenpairs against robust-laplacian + SciPy is `cargo bench --bench "
+                   "cloud` (docs/point-clouds.md).",
     },
 ]
 

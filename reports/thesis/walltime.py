@@ -12,11 +12,13 @@ wall time. For older manifests without `dataset_entries`, the wall seconds of th
 dataset-level stages (stages[] with computed > 0) are added as they are. Figures and the
 convergence tables are timed separately (their commands print no manifest).
 
-Usage: python3 reports/thesis/walltime.py [RUN_ROOT]   (default /work/thesis-out)
+Usage: python3 reports/thesis/walltime.py [RUN_ROOT]
+  (default: reports/thesis, whose curated <stem>/ folders keep each run's manifest.json;
+  /work/thesis-out holds the raw runs)
 """
 import collections, json, os, sys
 
-root = sys.argv[1] if len(sys.argv) > 1 else "/work/thesis-out"
+root = sys.argv[1] if len(sys.argv) > 1 else os.path.dirname(os.path.abspath(__file__))
 THREADS = 2
 runs = sorted(d for d in os.listdir(root) if os.path.exists(os.path.join(root, d, "manifest.json")))
 seen = {}
