@@ -84,12 +84,14 @@ fn thesis_experiments_on_the_shared_data_find_their_class_files() {
 
 /// The files whose data is in `../shared/data` (SHREC'10, McGill, FAUST-5k) carry the
 /// shuffled-label control on every dataset (issue 9); this list is exactly those files.
-const WITH_CONTROL: [&str; 8] = [
+const WITH_CONTROL: [&str; 10] = [
     "table-4.1-4.2-shrec10.toml",
     "table-4.3-4.4-mcgill.toml",
     "table-5.1-5.4-shrec10.toml",
     "table-5.2-5.4-mcgill.toml",
     "table-5.8-5.9-faust.toml",
+    "table-7.12-pc-mcgill-timing.toml",
+    "table-7.12-pc-shrec10-timing.toml",
     "table-7.4-7.6-faust.toml",
     "table-7.7-7.10-pc-shrec10.toml",
     "table-7.8-7.10-pc-mcgill.toml",
