@@ -10,6 +10,10 @@
 //! cargo bench --bench encoding -- --real NPYDIR # GMM fit on real descriptors
 //! python3 benches/encoding/peer.py --real NPYDIR
 //! python3 benches/encoding/sklearn_check.py DIR # GMM, KMeans, PCA agreement
+//! # Lloyd iteration counts from the same initial centres (see kmeans_iters.py):
+//! python3 benches/encoding/kmeans_iters.py seeds NPYDIR DUMPDIR
+//! cargo bench --bench encoding -- --real-kmeans-dump NPYDIR DUMPDIR [SEED ...]
+//! python3 benches/encoding/kmeans_iters.py compare NPYDIR DUMPDIR
 //! ```
 //!
 //! DIR defaults to `target/encoding-bench`. `--quick` shrinks the GMM training set to
@@ -161,6 +165,12 @@ fn read_npy(path: &Path) -> Mat<f64> {
 /// `--real DIR`: the GMM fit (defaults, K = 38) on the concatenated rows of every `.npy`
 /// in DIR (sorted by name), e.g. the HKS of the 29 training shapes of an experiment.
 fn real_gmm(dir: &Path) {
+    let x = load_real(dir);
+    time_gmm(&x, "real: ");
+}
+
+/// Every `.npy` in `dir` (sorted by name), rows concatenated.
+fn load_real(dir: &Path) -> Mat<f64> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .expect("--real DIR")
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -177,7 +187,61 @@ fn real_gmm(dir: &Path) {
         at += p.nrows();
     }
     println!("real descriptors: {} files, {n} × {d}", files.len());
-    time_gmm(&x, "real: ");
+    x
+}
+
+/// `--real-kmeans-dump NPYDIR DUMPDIR [SEED ...]` (issue 4, development): our k-means++
+/// centres for each SEED (default 0 to 4) as DUMPDIR/init_ours_sSEED.npy, then our Lloyd
+/// iterations (K = 38, defaults) from every DUMPDIR/init_*.npy (also scikit-learn's, written
+/// by `kmeans_iters.py seeds`), by the Hamerly path `fit` runs and by a plain full
+/// assignment, with the per-iteration inertia and total squared centre shift written as
+/// DUMPDIR/ours_{hamerly,plain}_NAME_{inertia,shift}.npy for `kmeans_iters.py compare`.
+fn real_kmeans_dump(npydir: &Path, dump: &Path, seeds: &[u64]) {
+    let x = load_real(npydir);
+    create_dir_all(dump).unwrap();
+    let p = KMeansParams {
+        k: 38,
+        ..Default::default()
+    };
+    for &s in seeds {
+        let c0 = kmeans::dev_seeds(x.as_ref(), None, &p, s).unwrap();
+        npy(&dump.join(format!("init_ours_s{s}.npy")), &c0);
+    }
+    let mut inits: Vec<PathBuf> = std::fs::read_dir(dump)
+        .expect("DUMPDIR")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "npy")
+                && p.file_name()
+                    .is_some_and(|f| f.to_string_lossy().starts_with("init_"))
+        })
+        .collect();
+    inits.sort();
+    for f in &inits {
+        let stem = f.file_stem().unwrap().to_string_lossy();
+        let name = &stem["init_".len()..];
+        let c0 = read_npy(f);
+        for (path, hamerly) in [("hamerly", true), ("plain", false)] {
+            let (m, shifts) =
+                kmeans::dev_lloyd_from(x.as_ref(), None, &p, c0.as_ref(), hamerly).unwrap();
+            npy(
+                &dump.join(format!("ours_{path}_{name}_inertia.npy")),
+                &col(&m.info.inertia),
+            );
+            npy(
+                &dump.join(format!("ours_{path}_{name}_shift.npy")),
+                &col(&shifts),
+            );
+            println!(
+                "{name} {path}: {} Lloyd iterations (converged {}), reseeded {}, final inertia {:.10e}, last shifts {:?}",
+                m.info.iterations,
+                m.info.converged,
+                m.info.reseeded,
+                m.info.inertia.last().unwrap(),
+                &shifts[shifts.len().saturating_sub(3)..]
+            );
+        }
+    }
 }
 
 /// The k-means initialisation alone, one EM iteration early in the fit (median of 3), the
@@ -246,6 +310,24 @@ fn time_gmm(x: &Mat<f64>, label: &str) -> gmm::GmmModel {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--real-kmeans-dump") {
+        let seeds: Vec<u64> = args
+            .get(i + 3..)
+            .unwrap_or_default()
+            .iter()
+            .map_while(|a| a.parse().ok())
+            .collect();
+        real_kmeans_dump(
+            Path::new(args.get(i + 1).expect("--real-kmeans-dump NPYDIR DUMPDIR")),
+            Path::new(args.get(i + 2).expect("--real-kmeans-dump NPYDIR DUMPDIR")),
+            if seeds.is_empty() {
+                &[0, 1, 2, 3, 4]
+            } else {
+                &seeds
+            },
+        );
+        return;
+    }
     if let Some(i) = args.iter().position(|a| a == "--real") {
         real_gmm(Path::new(args.get(i + 1).expect("--real DIR")));
         return;

@@ -121,15 +121,7 @@ fn fit_impl(
     seed: u64,
     allow_gram: bool,
 ) -> Result<KMeansModel, DictionaryError> {
-    params.validate()?;
-    let (w, total) = check_data(data, weights)?;
-    let positive = w.iter().filter(|&&v| v > 0.0).count();
-    if positive < params.k {
-        return Err(DictionaryError::TooFewPoints {
-            points: positive,
-            k: params.k,
-        });
-    }
+    let (w, total) = prepare(data, weights, params)?;
     let norms = row_sq_norms(data);
     let mut rng = Rng::seed_from(seed);
     let (n, d) = (data.nrows(), data.ncols());
@@ -140,14 +132,120 @@ fn fit_impl(
     let gram =
         (allow_gram && d >= WIDE_ROWS && n <= GRAM_MAX_ROWS && n <= 2 * trials(params) * params.k)
             .then(|| gram_dist_matrix(data, &norms, &chunks(n)));
-    let (_, var) = weighted_mean_var(data, &w, total);
-    let tol_abs = params.tol * var.iter().sum::<f64>() / var.len() as f64;
+    let tol_abs = tol_abs(data, &w, total, params);
     if let Some(g) = &gram {
         let seeds = plus_plus(data, &norms, &w, params, &mut rng, Some(g));
         return Ok(lloyd_gram(data, &w, g, &seeds, params, tol_abs));
     }
-    let mut centres = plus_plus(data, &norms, &w, params, &mut rng, None).1;
+    let centres = plus_plus(data, &norms, &w, params, &mut rng, None).1;
+    Ok(lloyd_explicit(
+        data,
+        &norms,
+        &w,
+        centres,
+        params,
+        tol_abs,
+        true,
+        &mut vec![],
+    ))
+}
 
+/// `params.tol` in absolute terms: times the mean per-feature (weighted) variance.
+fn tol_abs(data: MatRef<'_, f64>, w: &[f64], total: f64, params: &KMeansParams) -> f64 {
+    let (_, var) = weighted_mean_var(data, w, total);
+    params.tol * var.iter().sum::<f64>() / var.len() as f64
+}
+
+/// The checks of `fit`: (weights, their total).
+fn prepare(
+    data: MatRef<'_, f64>,
+    weights: Option<&[f64]>,
+    params: &KMeansParams,
+) -> Result<(Vec<f64>, f64), DictionaryError> {
+    params.validate()?;
+    let (w, total) = check_data(data, weights)?;
+    let positive = w.iter().filter(|&&v| v > 0.0).count();
+    if positive < params.k {
+        return Err(DictionaryError::TooFewPoints {
+            points: positive,
+            k: params.k,
+        });
+    }
+    Ok((w, total))
+}
+
+/// Development hook (`benches/encoding`'s `--real-kmeans-dump`), not a stable API: the
+/// k-means++ centres `fit` starts its Lloyd iterations from (explicit path).
+#[doc(hidden)]
+pub fn dev_seeds(
+    data: MatRef<'_, f64>,
+    weights: Option<&[f64]>,
+    params: &KMeansParams,
+    seed: u64,
+) -> Result<Mat<f64>, DictionaryError> {
+    let (w, _) = prepare(data, weights, params)?;
+    let norms = row_sq_norms(data);
+    Ok(plus_plus(data, &norms, &w, params, &mut Rng::seed_from(seed), None).1)
+}
+
+/// Development hook (`benches/encoding`'s `--real-kmeans-dump`), not a stable API: `fit`'s
+/// explicit Lloyd iterations from the given k × D centres, by Hamerly's bounds with
+/// incremental statistics (`hamerly`, what `fit` runs) or by a full assignment and
+/// statistics from scratch at every iteration; also returns every iteration's total
+/// squared centre shift.
+#[doc(hidden)]
+pub fn dev_lloyd_from(
+    data: MatRef<'_, f64>,
+    weights: Option<&[f64]>,
+    params: &KMeansParams,
+    init: MatRef<'_, f64>,
+    hamerly: bool,
+) -> Result<(KMeansModel, Vec<f64>), DictionaryError> {
+    let (w, total) = prepare(data, weights, params)?;
+    if init.nrows() != params.k || init.ncols() != data.ncols() {
+        return Err(invalid(
+            "init",
+            format!(
+                "must be {} x {}, got {} x {}",
+                params.k,
+                data.ncols(),
+                init.nrows(),
+                init.ncols()
+            ),
+        ));
+    }
+    let norms = row_sq_norms(data);
+    let tol = tol_abs(data, &w, total, params);
+    let mut shifts = vec![];
+    let m = lloyd_explicit(
+        data,
+        &norms,
+        &w,
+        init.to_owned(),
+        params,
+        tol,
+        hamerly,
+        &mut shifts,
+    );
+    Ok((m, shifts))
+}
+
+/// Lloyd iterations from `centres` on the explicit data: with `hamerly`, by
+/// `assign_hamerly` and incrementally updated statistics; else by a full `assign` and
+/// statistics from scratch (the reference). Every iteration's total squared centre shift
+/// is pushed to `shifts`.
+#[allow(clippy::too_many_arguments)]
+fn lloyd_explicit(
+    data: MatRef<'_, f64>,
+    norms: &[f64],
+    w: &[f64],
+    mut centres: Mat<f64>,
+    params: &KMeansParams,
+    tol_abs: f64,
+    hamerly: bool,
+    shifts: &mut Vec<f64>,
+) -> KMeansModel {
+    let (n, d) = (data.nrows(), data.ncols());
     let mut info = KMeansInfo {
         iterations: 0,
         converged: false,
@@ -163,9 +261,14 @@ fn fit_impl(
     // date from the points that change cluster (after the first pass, a small fraction).
     let mut stats = Moves::zeros(params.k, d);
     for _ in 0..params.max_iter {
-        let mv = assign_hamerly(data, &norms, &w, centres.as_ref(), &mut st);
-        let same = mv.changed == 0;
-        stats.add(&mv);
+        if hamerly {
+            let mv = assign_hamerly(data, norms, w, centres.as_ref(), &mut st);
+            stats.add(&mv);
+            stats.changed = mv.changed;
+        } else {
+            stats = full_stats(data, norms, w, centres.as_ref(), &mut st.labels);
+        }
+        let same = stats.changed == 0;
         for c in 0..params.k {
             if stats.counts[c] == 0 {
                 // Nothing left but round-off of the added and removed contributions.
@@ -217,6 +320,7 @@ fn fit_impl(
             shift += s2;
             *m = s2.sqrt();
         }
+        shifts.push(shift);
         st.centres_moved(&moved);
         centres = new;
         if empty.is_empty() && (same || shift <= tol_abs) {
@@ -224,7 +328,7 @@ fn fit_impl(
             break;
         }
     }
-    let a = assign(data, &norms, &w, centres.as_ref());
+    let a = assign(data, norms, w, centres.as_ref());
     info.inertia.push(a.inertia);
     let mut radii = vec![0.0; params.k];
     for (i, &l) in a.labels.iter().enumerate() {
@@ -237,12 +341,36 @@ fn fit_impl(
             0.0
         };
     }
-    Ok(KMeansModel {
+    KMeansModel {
         centres,
         radii,
         masses: a.masses,
         info,
-    })
+    }
+}
+
+/// The cluster statistics of a full assignment to `centres`, computed from scratch;
+/// `changed` counts the points whose label differs from `labels`, which become the new
+/// labels.
+fn full_stats(
+    data: MatRef<'_, f64>,
+    norms: &[f64],
+    w: &[f64],
+    centres: MatRef<'_, f64>,
+    labels: &mut [usize],
+) -> Moves {
+    let (k, d) = (centres.nrows(), data.ncols());
+    let a = assign(data, norms, w, centres);
+    let mut out = Moves::zeros(k, d);
+    out.sums = a.sums;
+    out.masses = a.masses;
+    for (i, (&l, old)) in a.labels.iter().zip(labels.iter_mut()).enumerate() {
+        out.sqn[l] += w[i] * norms[i];
+        out.counts[l] += i64::from(w[i] > 0.0);
+        out.changed += usize::from(*old != l);
+        *old = l;
+    }
+    out
 }
 
 /// Result of one assignment pass.
