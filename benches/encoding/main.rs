@@ -9,6 +9,8 @@
 //! python3 benches/encoding/peer.py DIR          # same arrays, scikit-learn / NumPy
 //! cargo bench --bench encoding -- --real NPYDIR # GMM fit on real descriptors
 //! python3 benches/encoding/peer.py --real NPYDIR
+//! cargo bench --bench encoding -- --real-seeds NPYDIR N # whole fit, seeds 0..N, medians
+//! python3 benches/encoding/peer.py --real-seeds NPYDIR N
 //! python3 benches/encoding/sklearn_check.py DIR # GMM, KMeans, PCA agreement
 //! # Lloyd iteration counts from the same initial centres (see kmeans_iters.py):
 //! python3 benches/encoding/kmeans_iters.py seeds NPYDIR DUMPDIR
@@ -169,6 +171,44 @@ fn real_gmm(dir: &Path) {
     time_gmm(&x, "real: ");
 }
 
+/// `--real-seeds DIR N`: the whole GMM fit (k-means++ and Lloyd, then EM; defaults, K = 38)
+/// for seeds 0..N on the rows of DIR, with each seed's k-means and EM iteration counts and
+/// the medians. The k-means iteration count depends on the k-means++ draw (on 290K FAUST HKS
+/// rows, 237 Lloyd iterations for seed 0 but 60-83 for scikit-learn's random_state 0-2),
+/// so one seed per side compares the draws as much as the code; `peer.py --real-seeds DIR N`
+/// is the same over scikit-learn's random_state 0..N.
+fn real_gmm_seeds(dir: &Path, n: u64) {
+    let x = load_real(dir);
+    let (mut t_fits, mut t_kms, mut kits) = (vec![], vec![], vec![]);
+    for seed in 0..n {
+        let p = KMeansParams {
+            k: 38,
+            ..Default::default()
+        };
+        let (km, t_km) = time(|| kmeans::fit(x.as_ref(), None, &p, seed).unwrap());
+        let (g, t_fit) = time(|| GmmParams::default().fit(x.as_ref(), None, seed).unwrap());
+        println!(
+            "real seed {seed}: kmeans {:.3} s ({} Lloyd iterations, inertia {:.10e}); GMM fit {:.3} s ({} EM iterations, converged {}, mean log-lik {:.6})",
+            t_km,
+            km.info.iterations,
+            km.info.inertia.last().unwrap(),
+            t_fit,
+            g.info.iterations,
+            g.info.converged,
+            g.info.log_likelihood.last().unwrap()
+        );
+        t_fits.push(t_fit);
+        t_kms.push(t_km);
+        kits.push(km.info.iterations as f64);
+    }
+    println!(
+        "real seeds 0..{n}: median GMM fit {:.3} s, median kmeans {:.3} s, median Lloyd iterations {}",
+        median(t_fits),
+        median(t_kms),
+        median(kits)
+    );
+}
+
 /// Every `.npy` in `dir` (sorted by name), rows concatenated.
 fn load_real(dir: &Path) -> Mat<f64> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -326,6 +366,14 @@ fn main() {
                 &seeds
             },
         );
+        return;
+    }
+    if let Some(i) = args.iter().position(|a| a == "--real-seeds") {
+        let n: u64 = args
+            .get(i + 2)
+            .and_then(|a| a.parse().ok())
+            .expect("--real-seeds DIR N");
+        real_gmm_seeds(Path::new(args.get(i + 1).expect("--real-seeds DIR N")), n);
         return;
     }
     if let Some(i) = args.iter().position(|a| a == "--real") {

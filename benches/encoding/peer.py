@@ -123,7 +123,30 @@ def real(d):
     print(f"sklearn real: GMM one EM iteration: median {t_it:.3f} s {ts}")
 
 
+def real_seeds(d, n):
+    """The whole GMM fit (its KMeans init, then EM) for random_state 0..n, with the
+    iteration counts and the medians (beside `--real-seeds` of the Rust bench)."""
+    import glob
+    x = np.concatenate([np.load(f) for f in sorted(glob.glob(f"{d}/*.npy"))])
+    print(f"real descriptors: {x.shape}")
+    fits, kms, its = [], [], []
+    for rs in range(n):
+        km = KMeans(38, n_init=1, random_state=rs)
+        _, t_km, _ = timed(lambda: km.fit(x))
+        gm = GaussianMixture(38, covariance_type="diag", random_state=rs)
+        _, t_fit, _ = timed(lambda: gm.fit(x))
+        print(f"sklearn real seed {rs}: KMeans {t_km:.3f} s ({km.n_iter_} Lloyd iterations, inertia "
+              f"{km.inertia_:.10e}); GMM fit {t_fit:.3f} s ({gm.n_iter_} EM iterations, converged "
+              f"{gm.converged_}, mean log-lik {gm.score(x):.6f})", flush=True)
+        fits.append(t_fit); kms.append(t_km); its.append(km.n_iter_)
+    print(f"sklearn real seeds 0..{n}: median GMM fit {np.median(fits):.3f} s, median KMeans "
+          f"{np.median(kms):.3f} s, median Lloyd iterations {np.median(its)}")
+
+
 def main():
+    if len(sys.argv) > 3 and sys.argv[1] == "--real-seeds":
+        real_seeds(sys.argv[2], int(sys.argv[3]))
+        return
     if len(sys.argv) > 2 and sys.argv[1] == "--real":
         real(sys.argv[2])
         return
