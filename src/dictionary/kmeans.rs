@@ -1395,6 +1395,90 @@ mod tests {
         );
     }
 
+    /// `fit`'s Lloyd loop (Hamerly bounds, incremental statistics) and its plain variant
+    /// against a Lloyd iteration written out here from its definition (scikit-learn's:
+    /// nearest centre, cluster means, stop when the labels repeat or the total squared
+    /// centre shift ≤ tol × mean feature variance): the same iteration count and centres.
+    /// From the same initial centres this is what makes our iteration counts equal to
+    /// scikit-learn's (68 / 83 / 60 on 290K FAUST HKS rows from its random_state 0 / 1 / 2).
+    #[test]
+    fn lloyd_loop_matches_the_textbook_iteration() {
+        let (n, d, k) = (2500, 5, 7);
+        let mut r = Rng::seed_from(11);
+        let x = Mat::from_fn(n, d, |i, j| {
+            ((i % 5) as f64) * ((j + 1) as f64) * 0.4 + r.normal()
+        });
+        let init = Mat::from_fn(k, d, |c, j| x[(101 * c + 3, j)]);
+        let p = KMeansParams {
+            k,
+            ..Default::default()
+        };
+        // The reference.
+        let mean: Vec<f64> = (0..d)
+            .map(|j| (0..n).map(|i| x[(i, j)]).sum::<f64>() / n as f64)
+            .collect();
+        let var: f64 = (0..d)
+            .map(|j| (0..n).map(|i| (x[(i, j)] - mean[j]).powi(2)).sum::<f64>() / n as f64)
+            .sum::<f64>()
+            / d as f64;
+        let tol = p.tol * var;
+        let mut c = init.clone();
+        let mut labels = vec![usize::MAX; n];
+        let mut iterations = 0;
+        for _ in 0..p.max_iter {
+            iterations += 1;
+            let new_labels: Vec<usize> = (0..n)
+                .map(|i| {
+                    (0..k)
+                        .map(|q| (0..d).map(|j| (x[(i, j)] - c[(q, j)]).powi(2)).sum::<f64>())
+                        .enumerate()
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .map(|(q, _)| q)
+                        .unwrap()
+                })
+                .collect();
+            let mut new = Mat::<f64>::zeros(k, d);
+            let mut cnt = vec![0.0; k];
+            for i in 0..n {
+                cnt[new_labels[i]] += 1.0;
+                for j in 0..d {
+                    new[(new_labels[i], j)] += x[(i, j)];
+                }
+            }
+            assert!(
+                cnt.iter().all(|&v| v > 0.0),
+                "the test has no empty cluster"
+            );
+            let mut shift = 0.0;
+            for q in 0..k {
+                for j in 0..d {
+                    new[(q, j)] /= cnt[q];
+                    shift += (new[(q, j)] - c[(q, j)]).powi(2);
+                }
+            }
+            let same = new_labels == labels;
+            labels = new_labels;
+            c = new;
+            if same || shift <= tol {
+                break;
+            }
+        }
+        assert!(iterations > 3, "the test must iterate: {iterations}");
+        for hamerly in [true, false] {
+            let (m, shifts) = dev_lloyd_from(x.as_ref(), None, &p, init.as_ref(), hamerly).unwrap();
+            assert_eq!(m.info.iterations, iterations, "hamerly {hamerly}");
+            assert_eq!(shifts.len(), iterations);
+            for q in 0..k {
+                for j in 0..d {
+                    assert!(
+                        (m.centres[(q, j)] - c[(q, j)]).abs() <= 1e-10,
+                        "hamerly {hamerly}: centre {q}, {j}"
+                    );
+                }
+            }
+        }
+    }
+
     /// The distance matrix against direct sums of squared differences.
     #[test]
     fn gram_distances_are_the_squared_distances() {
