@@ -362,27 +362,37 @@ def agreement_tables(md, ours_by_table):
 
 
 def finish(stem, cfg, src, rows, md, ours_by_table):
-    # ---------------- Control
+    # ---------------- Control (one section per dataset in summary.md)
     summ = open(os.path.join(src, "summary.md"), encoding="utf-8").read()
-    mctl = re.search(r"(## Control.*?)(?=\n## )", summ, re.S)
-    ctl = mctl.group(1).strip() if mctl else "(no control section in summary.md)"
-    ctl = ctl.replace("## Control", "### Control (copied from summary.md)", 1)
-    mch = re.search(r"\| — \|[^\n]*\| chance \|([^\n]*)", ctl)
-    chance_dcg = mch.group(1).split("|")[4].strip() if mch else "?"
-    verdict = "sits at chance" if "The control sits at chance" in ctl else "does not sit at chance on every score by the tool's strict test (its sentence ends this section)"
-    md += ["## Shuffled-label control", "",
-           f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict} — every "
-           "shuffled score's 95 % interval (± 1.96 sd over 200 further permutations) contains the exact chance level, "
-           "while the real-label scores above are far above chance (chance DCG here is " + chance_dcg + ", against the real-label DCGs of the tables above)." if verdict == "sits at chance" else
-           f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict}. "
-           + outside_note(ctl), "", ctl, ""]
+    sections = [m.group(1).strip() for m in re.finditer(r"(## Control.*?)(?=\n## |\Z)", summ, re.S)]
+    md += ["## Shuffled-label control", ""]
+    if not sections:
+        md += ["(no control section in summary.md)", ""]
+    best = max(float(r["DCG"]) for r in rows)
+    worst = min(float(r["DCG"]) for r in rows)
+    for ctl in sections:
+        ctl = ctl.replace("## Control", "### Control (copied from summary.md)", 1)
+        chance_dcg = ctl_chance(ctl)
+        verdict = "sits at chance" if "The control sits at chance" in ctl else "does not sit at chance on every score by the tool's strict test (its sentence ends this section)"
+        md += [f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict} — every "
+               "shuffled score's 95 % interval (± 1.96 sd over 200 further permutations) contains the exact chance level "
+               f"(chance DCG here is {chance_dcg}; the real-label DCGs of this run range from {worst:.4f} to {best:.4f})." if verdict == "sits at chance" else
+               f"Copied verbatim from `summary.md`'s \"Control\" section. Verdict: the control {verdict}. "
+               + outside_note(ctl), "", ctl, ""]
     open(os.path.join(HERE, f"{stem}.md"), "w", encoding="utf-8").write("\n".join(md))
     # copies
     dst = os.path.join(HERE, stem)
     os.makedirs(dst, exist_ok=True)
     timing = [f for f in ["timings.csv", "timings.md"] if os.path.exists(os.path.join(src, f))]
-    for f in ["scores.csv", "control.csv", "per-class.csv", "manifest.json"] + timing + [os.path.basename(p) for p in glob.glob(os.path.join(src, "compare-*.csv"))]:
+    for f in ["scores.csv", "manifest.json"] + timing + [os.path.basename(p) for p in glob.glob(os.path.join(src, "compare-*.csv"))]:
         shutil.copy(os.path.join(src, f), os.path.join(dst, f))
+    # Per-dataset files: at the top for one dataset, in <dataset>/ folders for several.
+    for f in ["control.csv", "per-class.csv"]:
+        if os.path.exists(os.path.join(src, f)):
+            shutil.copy(os.path.join(src, f), os.path.join(dst, f))
+        for sub in sorted(glob.glob(os.path.join(src, "*", f))):
+            ds = os.path.basename(os.path.dirname(sub))
+            shutil.copy(sub, os.path.join(dst, f"{ds}-{f}"))
     print("wrote", stem)
 
 
