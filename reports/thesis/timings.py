@@ -25,7 +25,8 @@ TABLES = [
                   "stand-in McGill-articulated, ~1K vertices (SHREC'11 absent)")],
         "cols": [("operator+spectrum", "KBLO")] + DESCRIPTORS + TAIL,
         "header_note": "its `KBLO` header is the thesis's spelling",
-        "conditions": ", runs at nice 19 beside other work",
+        "conditions": "; here from one run of experiments/thesis/run-all.sh on an idle machine (0 % steal) "
+                      "with an empty cache (20 Dec, AMD EPYC), so every entry was computed and timed in that run",
         "what": "KLBO = curvature + matrices + 300 eigenpairs; SHIFT is inside each descriptor's time "
                 "(our descriptor stage applies it)",
         "closing": "The thesis's meshes were ~10K vertices (SHREC'10) and its times Matlab's; ours are "
@@ -33,7 +34,7 @@ TABLES = [
                    "speed claim (speed claims are the benchmarks, docs/eigensolver.md and docs/encodings.md). "
                    "The thesis does not say whether its FV / SV times (6.03 s / 28.89 s per shape) include "
                    "any dictionary work; ours are the encoding alone, with the GMM fit in timings.csv's "
-                   "`dictionary:gmm per fit` column (SHREC'10 KLBO: 7.65 s per fit).",
+                   "`dictionary:gmm per fit` column (SHREC'10 KLBO: 2.81 s per fit). An earlier version of this table (runs on a loaded host in session 5) had 4.64 s and 2.09 s per shape in the KLBO column.",
     },
     {
         "number": "7.12", "title": "per-shape computation times (MFLO, 3K-point clouds)", "operator": "mflo",

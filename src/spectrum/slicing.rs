@@ -651,6 +651,19 @@ pub fn orthogonality_error(mass: &[f64], vectors: MatRef<'_, f64>) -> f64 {
 #[cfg(test)]
 mod tests {
 
+    /// The path graph Laplacian on n nodes times `scale` (eigenvalues
+    /// scale · (2 − 2cos(πj/n))): with unit masses, far from Weyl's estimate for large or
+    /// small scales.
+    fn scaled_path_laplacian(n: usize, scale: f64) -> SparseColMat<usize, f64> {
+        let t: Vec<faer::sparse::Triplet<usize, usize, f64>> =
+            super::super::test_support::path_laplacian(n)
+                .as_ref()
+                .triplet_iter()
+                .map(|e| faer::sparse::Triplet::new(e.row, e.col, scale * *e.val))
+                .collect();
+        SparseColMat::try_new_from_triplets(n, n, &t).unwrap()
+    }
+
     #[test]
     fn bound_search_crosses_a_wide_gap_with_unit_mass() {
         // λ₀ = 0 and λ₁ ≈ 20 far above Weyl's estimate for unit masses (≈ 0.2): the
@@ -658,13 +671,7 @@ mod tests {
         // cloud's GL/MFLO operators look like this).
         let n = 700;
         let scale = 1e6;
-        let t: Vec<faer::sparse::Triplet<usize, usize, f64>> =
-            super::super::test_support::path_laplacian(n)
-                .as_ref()
-                .triplet_iter()
-                .map(|e| faer::sparse::Triplet::new(e.row, e.col, scale * *e.val))
-                .collect();
-        let w = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let w = scaled_path_laplacian(n, scale);
         let mass = vec![1.0; n];
         let (s, _) = smallest_eigenpairs(&w, &mass, 10, &EigenOptions::default()).unwrap();
         for (j, v) in s.values.iter().enumerate() {
@@ -686,13 +693,7 @@ mod tests {
         let n = 700;
         let k = 10;
         let scale = 1e-6;
-        let t: Vec<faer::sparse::Triplet<usize, usize, f64>> =
-            super::super::test_support::path_laplacian(n)
-                .as_ref()
-                .triplet_iter()
-                .map(|e| faer::sparse::Triplet::new(e.row, e.col, scale * *e.val))
-                .collect();
-        let w = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let w = scaled_path_laplacian(n, scale);
         let mass = vec![1.0; n];
         let options = EigenOptions::default();
         let (s, info) = smallest_eigenpairs(&w, &mass, k, &options).unwrap();
