@@ -209,14 +209,24 @@ fn real_gmm_seeds(dir: &Path, n: u64) {
     );
 }
 
-/// Every `.npy` in `dir` (sorted by name), rows concatenated.
-fn load_real(dir: &Path) -> Mat<f64> {
+/// The `.npy` files in `dir` whose names start with `prefix`, sorted by name.
+fn npy_files(dir: &Path, prefix: &str) -> Vec<PathBuf> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .expect("--real DIR")
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "npy"))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "npy")
+                && p.file_name()
+                    .is_some_and(|f| f.to_string_lossy().starts_with(prefix))
+        })
         .collect();
     files.sort();
+    files
+}
+
+/// Every `.npy` in `dir` (sorted by name), rows concatenated.
+fn load_real(dir: &Path) -> Mat<f64> {
+    let files = npy_files(dir, "");
     let parts: Vec<Mat<f64>> = files.iter().map(|f| read_npy(f)).collect();
     let d = parts[0].ncols();
     let n: usize = parts.iter().map(|p| p.nrows()).sum();
@@ -247,16 +257,7 @@ fn real_kmeans_dump(npydir: &Path, dump: &Path, seeds: &[u64]) {
         let c0 = kmeans::dev_seeds(x.as_ref(), None, &p, s).unwrap();
         npy(&dump.join(format!("init_ours_s{s}.npy")), &c0);
     }
-    let mut inits: Vec<PathBuf> = std::fs::read_dir(dump)
-        .expect("DUMPDIR")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension().is_some_and(|e| e == "npy")
-                && p.file_name()
-                    .is_some_and(|f| f.to_string_lossy().starts_with("init_"))
-        })
-        .collect();
-    inits.sort();
+    let inits = npy_files(dump, "init_");
     for f in &inits {
         let stem = f.file_stem().unwrap().to_string_lossy();
         let name = &stem["init_".len()..];

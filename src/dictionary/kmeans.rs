@@ -139,14 +139,7 @@ fn fit_impl(
     }
     let centres = plus_plus(data, &norms, &w, params, &mut rng, None).1;
     Ok(lloyd_explicit(
-        data,
-        &norms,
-        &w,
-        centres,
-        params,
-        tol_abs,
-        true,
-        &mut vec![],
+        data, &norms, &w, centres, params, tol_abs, true, None,
     ))
 }
 
@@ -225,15 +218,15 @@ pub fn dev_lloyd_from(
         params,
         tol,
         hamerly,
-        &mut shifts,
+        Some(&mut shifts),
     );
     Ok((m, shifts))
 }
 
 /// Lloyd iterations from `centres` on the explicit data: with `hamerly`, by
 /// `assign_hamerly` and incrementally updated statistics; else by a full `assign` and
-/// statistics from scratch (the reference). Every iteration's total squared centre shift
-/// is pushed to `shifts`.
+/// statistics from scratch (the reference). With `shifts`, every iteration's total squared
+/// centre shift is pushed to it.
 #[allow(clippy::too_many_arguments)]
 fn lloyd_explicit(
     data: MatRef<'_, f64>,
@@ -243,7 +236,7 @@ fn lloyd_explicit(
     params: &KMeansParams,
     tol_abs: f64,
     hamerly: bool,
-    shifts: &mut Vec<f64>,
+    mut shifts: Option<&mut Vec<f64>>,
 ) -> KMeansModel {
     let (n, d) = (data.nrows(), data.ncols());
     let mut info = KMeansInfo {
@@ -320,7 +313,9 @@ fn lloyd_explicit(
             shift += s2;
             *m = s2.sqrt();
         }
-        shifts.push(shift);
+        if let Some(v) = shifts.as_deref_mut() {
+            v.push(shift);
+        }
         st.centres_moved(&moved);
         centres = new;
         if empty.is_empty() && (same || shift <= tol_abs) {
