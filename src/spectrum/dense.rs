@@ -11,7 +11,6 @@ use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
 use faer::sparse::SparseColMat;
-use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::{Accum, Mat, MatRef, Par, Side};
 
 /// Check the shapes and values of a (W, M) pair.
@@ -185,14 +184,7 @@ pub(crate) fn rayleigh_ritz_pencil(
         1.0,
         par,
     );
-    sparse_dense_matmul(
-        tmp.as_mut(),
-        Accum::Replace,
-        stiffness.as_ref(),
-        phi,
-        1.0,
-        par,
-    );
+    super::spmm::sparse_times_dense(stiffness, phi, tmp.as_mut(), par != Par::Seq);
     let mut h = Mat::<f64>::zeros(r, r);
     matmul(
         h.as_mut(),

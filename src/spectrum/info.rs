@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 pub struct EigenOptions {
     /// Seed of the random starting blocks (slice `i` uses stream `i` of this seed).
     pub seed: u64,
-    /// Number of spectrum slices; `None` = 4 (best on 2 cores), reduced for small k so a
-    /// slice holds at least ~2 blocks of eigenvalues.
+    /// Number of spectrum slices; `None` = 2 for k ≤ 200 and 4 above (measured best on 2
+    /// cores), reduced for small k so a slice holds at least ~2 blocks of eigenvalues.
     pub slices: Option<usize>,
     /// Block size of the block Lanczos iteration (6–8 best).
     pub block_size: usize,

@@ -17,6 +17,7 @@ pub mod info;
 mod lanczos;
 mod ldlt;
 pub mod slicing;
+mod spmm;
 
 pub use info::{EigenInfo, EigenMethod, EigenOptions, PhaseTimings, SliceInfo};
 pub use slicing::{max_residual, orthogonality_error, residuals, smallest_eigenpairs};

@@ -19,7 +19,7 @@ use super::dense::{rayleigh_ritz_pencil, smallest_eigenpairs_dense, validate};
 use super::info::{EigenInfo, EigenMethod, EigenOptions, PhaseTimings, SliceInfo};
 use super::lanczos::{SliceTask, run_slice};
 use super::ldlt::{ShiftedFactor, ShiftedSystem};
-use super::{EigenError, Spectrum};
+use super::{EigenError, Spectrum, spmm};
 use faer::linalg::matmul::matmul;
 use faer::sparse::SparseColMat;
 use faer::{Accum, Mat, MatRef, Par};
@@ -121,7 +121,7 @@ pub fn smallest_eigenpairs(
     // Slice count if the bound is accepted with about `target` eigenvalues below it.
     let s_guess = options
         .slices
-        .unwrap_or(4)
+        .unwrap_or(default_slices(k))
         .min((target / (2 * p)).max(1))
         .max(1);
     // Interior slice boundaries factorised alongside an accepted candidate (shift, count,
@@ -133,8 +133,12 @@ pub fn smallest_eigenpairs(
         // Once λ_k is bracketed the secant candidate is usually accepted: factorise the
         // interior boundaries it would need at the same time (the second core is idle
         // during a single factorisation). If the candidate is rejected they still serve as
-        // points of the counting function.
-        let speculate = f0.is_some() && lo_pt.is_some() && hi_pt.is_some() && s_guess > 1;
+        // points of the counting function. With two slices there is one interior boundary,
+        // which costs no wall time beside the candidate on two cores, so it is factorised
+        // with every candidate after the first (on the clouds of the benchmark the second
+        // candidate is accepted before λ_k is bracketed from both sides).
+        let bracketed = lo_pt.is_some() && hi_pt.is_some();
+        let speculate = f0.is_some() && s_guess > 1 && (bracketed || s_guess == 2);
         let mut inner: Option<Vec<(f64, usize, usize)>> = None;
         let (fb, fs) = if f0.is_none() {
             let (fb, fs) = rayon::join(
@@ -146,7 +150,7 @@ pub fn smallest_eigenpairs(
         } else if speculate {
             let s0 = f0.as_ref().map_or(sigma0, |f| f.shift);
             let w = (b - s0) / s_guess as f64;
-            let xs: Vec<f64> = (1..s_guess).map(|i| s0 + w * i as f64).collect();
+            let xs = interior_boundaries(s0, b, s_guess);
             let (fb, fi) = rayon::join(
                 || sys.factor(b, 1e-6 * b.abs()),
                 || {
@@ -284,7 +288,7 @@ pub fn smallest_eigenpairs(
     let t = Instant::now();
     let s_count = options
         .slices
-        .unwrap_or(4)
+        .unwrap_or(default_slices(k))
         .min((count_b / (2 * p)).max(1))
         .max(1);
     let width = (b - sigma0) / s_count as f64;
@@ -297,7 +301,7 @@ pub fn smallest_eigenpairs(
     let interior_counts: Vec<(f64, usize, usize)> = match reuse {
         Some(v) => v,
         None => {
-            let interior: Vec<f64> = (1..s_count).map(|i| sigma0 + width * i as f64).collect();
+            let interior = interior_boundaries(sigma0, b, s_count);
             let counts: Vec<(f64, usize, usize)> = interior
                 .par_iter()
                 .map(|&x| {
@@ -536,6 +540,35 @@ pub fn smallest_eigenpairs(
     Ok((spec, info))
 }
 
+/// Number of spectrum slices when `EigenOptions::slices` is `None`: 2 up to k = 200, 4
+/// above. Fewer, larger slices need fewer Lanczos steps in all (a slice's basis grows to
+/// 2.7× its count with one slice, 3.6–4.2× with two, 5–6× with four, because the
+/// eigenvalues at a slice's inner edges converge slowest), more slices run more of the
+/// work in parallel and keep each basis small. Measured on 10K-point MFLO clouds on 2
+/// cores: two slices fastest at k = 50, 100 and 200, two to four about equal at k = 300;
+/// the meshes' k = 300 keeps the four slices of the eigen benchmark (docs/eigensolver.md).
+/// Depends on k only, so results do not depend on the thread count.
+pub(crate) fn default_slices(k: usize) -> usize {
+    if k <= 200 { 2 } else { 4 }
+}
+
+/// Where the first of two slices ends, as a fraction of [σ₀, b). The upper slice
+/// converges more slowly (unwanted eigenvalues crowd both its edges, while the lower slice
+/// has the gap above λ₀ below it), so an even split leaves the upper slice's basis
+/// ~20 % larger and the lower core idle at the end; measured on 3K–10K-point MFLO clouds
+/// (k = 100), 0.52–0.56 balanced the bases ([192, 232] → [200, 216–224]).
+const TWO_SLICE_SPLIT: f64 = 0.54;
+
+/// The s − 1 interior boundaries of s slices of [σ₀, b): equal widths, except for two
+/// slices ([`TWO_SLICE_SPLIT`]).
+fn interior_boundaries(sigma0: f64, b: f64, s: usize) -> Vec<f64> {
+    if s == 2 {
+        return vec![sigma0 + TWO_SLICE_SPLIT * (b - sigma0)];
+    }
+    let width = (b - sigma0) / s as f64;
+    (1..s).map(|i| sigma0 + width * i as f64).collect()
+}
+
 /// Refined pairs of one slice, in the original coordinates.
 struct SliceOut {
     values: Vec<f64>,
@@ -591,38 +624,39 @@ pub fn max_residual(
 }
 
 /// Relative residual ‖Wφ − λMφ‖ / (max(|λ|, floor)·‖Mφ‖) of every pair of `spec`.
+/// W φ is formed [`spmm::BLOCK`] pairs at a time (one pass over W per block, blocks in
+/// parallel).
 pub fn residuals(
     stiffness: &SparseColMat<usize, f64>,
     mass: &[f64],
     spec: &Spectrum,
     floor: f64,
 ) -> Vec<f64> {
+    const B: usize = spmm::BLOCK;
     let n = mass.len();
-    let sym = stiffness.symbolic();
-    (0..spec.values.len())
-        .into_par_iter()
-        .map(|c| {
-            let phi = spec.vectors.col(c);
-            let lam = spec.values[c];
-            let mut r: Vec<f64> = (0..n).map(|i| -lam * mass[i] * phi[i]).collect();
-            for j in 0..n {
-                let x = phi[j];
-                for (&i, &w) in sym
-                    .row_idx_of_col_raw(j)
-                    .iter()
-                    .zip(stiffness.val_of_col(j))
-                {
-                    r[i] += w * x;
-                }
-            }
-            let rn = r.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let mn = (0..n)
-                .map(|i| (mass[i] * phi[i]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            rn / (lam.abs().max(floor) * mn)
+    let k = spec.values.len();
+    let starts: Vec<usize> = (0..k).step_by(B).collect();
+    let per_block: Vec<Vec<f64>> = starts
+        .par_iter()
+        .map(|&c0| {
+            let w = B.min(k - c0);
+            let wphi = spmm::block_product(stiffness, spec.vectors.as_ref(), c0, w);
+            (0..w)
+                .map(|c| {
+                    let (lam, phi) = (spec.values[c0 + c], spec.vectors.col(c0 + c));
+                    let (mut rn, mut mn) = (0.0f64, 0.0f64);
+                    for i in 0..n {
+                        let mphi = mass[i] * phi[i];
+                        let r = wphi[i * B + c] - lam * mphi;
+                        rn += r * r;
+                        mn += mphi * mphi;
+                    }
+                    rn.sqrt() / (lam.abs().max(floor) * mn.sqrt())
+                })
+                .collect()
         })
-        .collect()
+        .collect();
+    per_block.into_iter().flatten().collect()
 }
 
 /// ‖ΦᵀMΦ − I‖max.
@@ -715,6 +749,61 @@ mod tests {
 
     use super::*;
     use crate::spectrum::test_support::planted_bad_mass;
+
+    #[test]
+    fn residuals_match_the_definition_across_blocks() {
+        // W = path Laplacian on 3 nodes, M = diag(1, 2, 3); pairs that are not eigenpairs,
+        // 11 of them so the second block of `residuals` is partial. Expected: Wφ − λMφ
+        // written out densely per column, and column 0 by hand below.
+        let w = super::super::test_support::path_laplacian(3);
+        let mass = vec![1.0, 2.0, 3.0];
+        let dense = [[1.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]];
+        let k = 11;
+        let values: Vec<f64> = (0..k).map(|c| 0.5 * c as f64).collect();
+        let vectors = Mat::<f64>::from_fn(3, k, |i, c| {
+            if i == c % 3 {
+                (c + 1) as f64
+            } else {
+                0.1 * i as f64
+            }
+        });
+        let floor = 0.25;
+        let spec = Spectrum {
+            values: values.clone(),
+            vectors: vectors.clone(),
+        };
+        let got = residuals(&w, &mass, &spec, floor);
+        assert_eq!(got.len(), k);
+        for c in 0..k {
+            let phi: Vec<f64> = (0..3).map(|i| vectors[(i, c)]).collect();
+            let r: Vec<f64> = (0..3)
+                .map(|i| {
+                    (0..3).map(|j| dense[i][j] * phi[j]).sum::<f64>() - values[c] * mass[i] * phi[i]
+                })
+                .collect();
+            let rn = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let mn = (0..3)
+                .map(|i| (mass[i] * phi[i]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let want = rn / (values[c].abs().max(floor) * mn);
+            assert!(
+                (got[c] - want).abs() <= 1e-14 * want.max(1.0),
+                "{c}: {} vs {want}",
+                got[c]
+            );
+        }
+        // Column 0 by hand: φ = (1, 0.1, 0.2), λ = 0 (floor 0.25): Wφ = (0.9, −1, 0.1),
+        // Mφ = (1, 0.2, 0.6) → √1.82 / (0.25 · √1.4).
+        let hand = 1.82f64.sqrt() / (0.25 * 1.4f64.sqrt());
+        assert!((got[0] - hand).abs() < 1e-12, "{} vs {hand}", got[0]);
+        // An exact eigenpair has no residual: λ = 0 with the constant vector.
+        let exact = Spectrum {
+            values: vec![0.0],
+            vectors: Mat::from_fn(3, 1, |_, _| 1.0),
+        };
+        assert!(residuals(&w, &mass, &exact, 1.0)[0] < 1e-15);
+    }
 
     /// Graph Laplacian of an a × b grid (unit mass): eigenvalues μ_i + μ_j with
     /// μ_i = 2 − 2cos(πi/a), ν_j = 2 − 2cos(πj/b); for a = b every μ_i + μ_j with i ≠ j is

@@ -55,7 +55,9 @@ pub struct SpectrumStage;
 
 impl Stage for SpectrumStage {
     const NAME: &'static str = "spectrum";
-    const ALGORITHM_VERSION: u32 = 1;
+    // 2 (20 Dec): blocked W·X products (another summation order: every spectrum differs
+    // from version 1 at round-off level) and, for k ≤ 200, two slices split at 0.54.
+    const ALGORITHM_VERSION: u32 = 2;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "operator";
     const CLAIM: Claim = Claim::Keys(&["k", "solver"]);
