@@ -11,6 +11,7 @@
 //! MFLO, are undefined there; remove duplicates first).
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
 use std::num::NonZeroUsize;
 
 /// Default neighbourhood size k (thesis §7.2).
@@ -112,34 +113,39 @@ pub fn k_nearest(points: &[[f64; 3]], k: usize) -> Result<Vec<Vec<(usize, f64)>>
     // Ask for a few extra to break distance ties deterministically by index.
     let want = (k + 1).min(n);
     let qty = NonZeroUsize::new(want).ok_or(KnnError::ZeroK)?;
-    let mut out = Vec::with_capacity(n);
-    for (i, p) in points.iter().enumerate() {
-        let found = tree
-            .query(p)
-            .nearest_n::<SquaredEuclidean<f64>>(qty)
-            .execute();
-        let mut row: Vec<(usize, f64)> = Vec::with_capacity(k);
-        for r in found {
-            let j = r.item as usize;
-            if j == i {
-                continue;
+    // Points in parallel; the first error in point order is reported, so the result does
+    // not depend on the schedule.
+    let rows: Vec<Result<Vec<(usize, f64)>, KnnError>> = points
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let found = tree
+                .query(p)
+                .nearest_n::<SquaredEuclidean<f64>>(qty)
+                .execute();
+            let mut row: Vec<(usize, f64)> = Vec::with_capacity(want);
+            for r in found {
+                let j = r.item as usize;
+                if j == i {
+                    continue;
+                }
+                if r.distance == 0.0 {
+                    return Err(KnnError::DuplicatePoint {
+                        first: i.min(j),
+                        second: i.max(j),
+                    });
+                }
+                row.push((j, r.distance));
             }
-            if r.distance == 0.0 {
-                return Err(KnnError::DuplicatePoint {
-                    first: i.min(j),
-                    second: i.max(j),
-                });
+            row.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            row.truncate(k);
+            for e in &mut row {
+                e.1 = e.1.sqrt();
             }
-            row.push((j, r.distance));
-        }
-        row.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
-        row.truncate(k);
-        for e in &mut row {
-            e.1 = e.1.sqrt();
-        }
-        out.push(row);
-    }
-    Ok(out)
+            Ok(row)
+        })
+        .collect();
+    rows.into_iter().collect()
 }
 
 /// The symmetrised kNN graph (thesis §7.2).
@@ -151,17 +157,26 @@ pub fn knn_graph(points: &[[f64; 3]], k: usize) -> Result<KnnGraph, KnnError> {
 /// The symmetrised graph of directed neighbour lists (as returned by [`k_nearest`]).
 pub fn symmetrise(directed: &[Vec<(usize, f64)>], k: usize) -> KnnGraph {
     let n = directed.len();
-    let mut neighbours: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+    // Sized up front: every directed edge lands in two rows.
+    let mut size = vec![0usize; n];
+    for (i, row) in directed.iter().enumerate() {
+        size[i] += row.len();
+        for &(j, _) in row {
+            size[j] += 1;
+        }
+    }
+    let mut neighbours: Vec<Vec<(usize, f64)>> =
+        size.iter().map(|&s| Vec::with_capacity(s)).collect();
     for (i, row) in directed.iter().enumerate() {
         for &(j, l) in row {
             neighbours[i].push((j, l));
             neighbours[j].push((i, l));
         }
     }
-    for row in &mut neighbours {
+    neighbours.par_iter_mut().for_each(|row| {
         row.sort_by_key(|e| e.0);
         row.dedup_by_key(|e| e.0);
-    }
+    });
     KnnGraph { k, neighbours }
 }
 

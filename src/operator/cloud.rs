@@ -8,7 +8,7 @@
 
 use crate::geometry::knn::{KnnError, KnnGraph};
 use crate::operator::LaplaceOperator;
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 
 /// Errors of the point-cloud operators.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -44,13 +44,36 @@ pub(crate) fn assemble(
     mut weight: impl FnMut(usize, usize, f64) -> f64,
 ) -> Result<LaplaceOperator, CloudOperatorError> {
     let n = graph.len();
-    let mut diag = vec![0.0; n];
-    let mut triplets = Vec::with_capacity(2 * graph.edges() + n);
+    let not_symmetric = |i: usize| CloudOperatorError::InvalidParameter {
+        name: "graph",
+        value: i as f64,
+        expected: "rows sorted by neighbour, without self-loops, and symmetric",
+    };
+    // Compressed columns written directly (L is symmetric: column j holds row j's
+    // neighbours). Column j: its neighbours i < j, the diagonal, its neighbours i > j.
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    col_ptr.push(0usize);
+    let mut diag_slot = Vec::with_capacity(n);
     for (i, row) in graph.neighbours.iter().enumerate() {
-        for &(j, l) in row {
-            if j <= i {
-                continue;
-            }
+        if row.windows(2).any(|w| w[0].0 >= w[1].0) || row.iter().any(|e| e.0 == i || e.0 >= n) {
+            return Err(not_symmetric(i));
+        }
+        let start = col_ptr[i];
+        diag_slot.push(start + row.partition_point(|e| e.0 < i));
+        col_ptr.push(start + row.len() + 1);
+    }
+    let nnz = col_ptr[n];
+    let mut row_idx = vec![0usize; nnz];
+    let mut values = vec![0.0f64; nnz];
+    // Next free slot below the diagonal of each column: the entries i < j of column j are
+    // written while row i is visited, in increasing i.
+    let mut lower_next: Vec<usize> = col_ptr[..n].to_vec();
+    for (i, row) in graph.neighbours.iter().enumerate() {
+        if lower_next[i] != diag_slot[i] {
+            return Err(not_symmetric(i));
+        }
+        row_idx[diag_slot[i]] = i;
+        for (slot, &(j, l)) in (diag_slot[i] + 1..).zip(row.iter().filter(|e| e.0 > i)) {
             let w = weight(i, j, l);
             if !(w >= 0.0) || !w.is_finite() {
                 return Err(CloudOperatorError::BadWeight {
@@ -59,24 +82,30 @@ pub(crate) fn assemble(
                     weight: w,
                 });
             }
-            triplets.push(Triplet::new(i, j, -w));
-            triplets.push(Triplet::new(j, i, -w));
-            diag[i] += w;
-            diag[j] += w;
+            row_idx[slot] = j;
+            values[slot] = -w;
+            let mirror = lower_next[j];
+            if mirror >= diag_slot[j] {
+                return Err(not_symmetric(j));
+            }
+            row_idx[mirror] = i;
+            values[mirror] = -w;
+            lower_next[j] += 1;
         }
     }
-    for (i, d) in diag.into_iter().enumerate() {
-        triplets.push(Triplet::new(i, i, d));
+    // D_jj = Σ_i W_ij, summed in row order.
+    for j in 0..n {
+        let d: f64 = (col_ptr[j]..col_ptr[j + 1])
+            .filter(|&s| s != diag_slot[j])
+            .map(|s| -values[s])
+            .sum();
+        values[diag_slot[j]] = d;
     }
-    let stiffness = SparseColMat::try_new_from_triplets(n, n, &triplets).map_err(|_| {
-        CloudOperatorError::InvalidParameter {
-            name: "graph",
-            value: n as f64,
-            expected: "valid sparse indices",
-        }
-    })?;
+    // Every slot was written once, rows strictly increasing within each column (checked
+    // above), so the invariants `new_checked` asserts hold.
+    let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
     Ok(LaplaceOperator {
-        stiffness,
+        stiffness: SparseColMat::new(symbolic, values),
         mass: vec![1.0; n],
     })
 }
@@ -167,6 +196,54 @@ mod tests {
     use crate::operator::mflo::mflo;
     use crate::operator::wgl::wgl;
     use crate::shape::Mesh;
+
+    #[test]
+    fn assemble_writes_d_minus_w_exactly() {
+        // Star 0–{1, 2, 3} plus the edge 2–3 and an isolated point 4; w = 10 i + j + l.
+        use super::{CloudOperatorError, assemble};
+        use crate::geometry::knn::KnnGraph;
+        let edges = [(0, 1, 0.5), (0, 2, 1.0), (0, 3, 2.0), (2, 3, 0.25)];
+        let mut neighbours = vec![Vec::new(); 5];
+        for &(i, j, l) in &edges {
+            neighbours[i].push((j, l));
+            neighbours[j].push((i, l));
+        }
+        for row in &mut neighbours {
+            row.sort_by_key(|e: &(usize, f64)| e.0);
+        }
+        let graph = KnnGraph { k: 1, neighbours };
+        let op = assemble(&graph, |i, j, l| 10.0 * i as f64 + j as f64 + l).unwrap();
+        // W_01 = 1.5, W_02 = 3, W_03 = 5, W_23 = 23.25; D = (9.5, 1.5, 26.25, 28.25, 0).
+        let want = [
+            [9.5, -1.5, -3.0, -5.0, 0.0],
+            [-1.5, 1.5, 0.0, 0.0, 0.0],
+            [-3.0, 0.0, 26.25, -23.25, 0.0],
+            [-5.0, 0.0, -23.25, 28.25, 0.0],
+            [0.0; 5],
+        ];
+        let l = op.stiffness.to_dense();
+        for (i, row) in want.iter().enumerate() {
+            for (j, &w) in row.iter().enumerate() {
+                assert_eq!(l[(i, j)], w, "({i}, {j})");
+            }
+        }
+        // Stored entries: the 8 off-diagonals and all 5 diagonals (also the isolated one).
+        assert_eq!(op.stiffness.compute_nnz(), 13);
+        assert_eq!(op.mass, vec![1.0; 5]);
+        // A one-sided edge is not a graph `assemble` accepts.
+        let mut bad = graph.clone();
+        bad.neighbours[1].clear();
+        assert!(matches!(
+            assemble(&bad, |_, _, _| 1.0),
+            Err(CloudOperatorError::InvalidParameter { name: "graph", .. })
+        ));
+        let mut bad = graph;
+        bad.neighbours[3].retain(|e| e.0 != 0);
+        assert!(matches!(
+            assemble(&bad, |_, _, _| 1.0),
+            Err(CloudOperatorError::InvalidParameter { name: "graph", .. })
+        ));
+    }
 
     #[test]
     fn unit_square_neumann_ratios() {

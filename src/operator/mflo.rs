@@ -20,6 +20,7 @@
 use super::cloud::{CloudOperatorError, assemble, check_neighbours};
 use crate::geometry::knn::{DEFAULT_K, KnnGraph, knn_graph};
 use crate::operator::LaplaceOperator;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Parameters of [`mflo`].
@@ -59,13 +60,21 @@ pub fn sinkhorn_knopp(
         .iter()
         .map(|row| 1.0 / (row.len().max(1) as f64).sqrt())
         .collect();
+    // The adjacency as flat compressed rows (contiguous neighbour indices).
+    let mut start = Vec::with_capacity(n + 1);
+    start.push(0);
+    let mut cols: Vec<usize> = Vec::with_capacity(2 * graph.edges());
+    for row in &graph.neighbours {
+        cols.extend(row.iter().map(|&(j, _)| j));
+        start.push(cols.len());
+    }
+    let mut ad = vec![0.0; n];
     let mut residual = f64::INFINITY;
     for it in 0..=max_iterations {
-        let ad: Vec<f64> = graph
-            .neighbours
-            .iter()
-            .map(|row| row.iter().map(|&(j, _)| d[j]).sum::<f64>())
-            .collect();
+        ad.par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(i, a)| *a = cols[start[i]..start[i + 1]].iter().map(|&j| d[j]).sum());
         residual = (0..n)
             .map(|i| (d[i] * ad[i] - 1.0).abs())
             .fold(0.0, f64::max);
