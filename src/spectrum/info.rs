@@ -121,8 +121,14 @@ pub struct SliceInfo {
     pub solve_seconds: f64,
     pub orthogonalization_seconds: f64,
     pub rayleigh_ritz_seconds: f64,
-    /// Seconds of the refinement in the original coordinates (one inverse-iteration step
-    /// with the slice's factor, Rayleigh–Ritz of (W, M)).
+    /// The slice's pairs got the inverse-iteration step of the refinement (always for the
+    /// first slice; for the others only if the Rayleigh–Ritz of (W, M) on the Lanczos
+    /// vectors missed `tol`).
+    #[serde(default)]
+    pub refined: bool,
+    /// Seconds of the refinement in the original coordinates (Rayleigh–Ritz of (W, M) on the
+    /// Lanczos vectors and its residual check; where needed one inverse-iteration step
+    /// with the slice's factor and another Rayleigh–Ritz).
     pub refine_seconds: f64,
 }
 

@@ -337,8 +337,9 @@ pub fn smallest_eigenpairs(
     timings.boundaries = t.elapsed().as_secs_f64();
 
     // Each slice: factorisation at its centre, Lanczos, then the refinement in the original
-    // coordinates (one inverse-iteration step with the slice's factor, Rayleigh–Ritz of
-    // (W, M) on the result). The factor and the Lanczos basis are freed inside the task.
+    // coordinates (Rayleigh–Ritz of (W, M), after one inverse-iteration step with the
+    // slice's factor wherever the pairs miss `tol` without it). The factor and the Lanczos
+    // basis are freed inside the task.
     let t = Instant::now();
     // Run order: the higher slices hold more eigenvalues and take more blocks (the count
     // grows with λ), and rayon's halving hands each thread a contiguous half of the list,
@@ -365,22 +366,47 @@ pub fn smallest_eigenpairs(
             let mut slice_info = r.info;
             slice_info.factor_seconds = factor_seconds;
             let tr = Instant::now();
-            // The residual left by one inverse-iteration step is ~ δ·|λ − σ| (δ: error of
-            // the Lanczos vector): relative to |λ| that is small except for λ ≈ 0 in the first
-            // slice, whose centre is far from 0. That slice is refined with K(σ₀) instead
-            // (|σ₀| is the residual floor; K(σ₀) is positive definite, so its LDLᵀ is also
-            // free of element growth).
-            let phi = if task.index == 0 {
-                drop(f);
-                inverse_iteration(&sys, &fs, &dperm, r.vectors)
-            } else {
-                let phi = inverse_iteration(&sys, &f, &dperm, r.vectors);
-                drop(f);
-                phi
+            // Slices above the first: the Rayleigh–Ritz of (W, M) on the Lanczos vectors
+            // alone usually meets the tolerance already (measured: ≤ 8.4e-11 on the 3K–10K
+            // MFLO clouds and FAUST's k = 300 LBO); that is checked with the exact residuals
+            // and the inverse-iteration step below is only run where it is not.
+            let mut accepted = None;
+            if task.index > 0 {
+                let phi = unscale(&sys, &dperm, r.vectors.as_ref());
+                let (values, vectors, dropped) =
+                    rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq);
+                drop(phi);
+                let spec = Spectrum { values, vectors };
+                if residuals(stiffness, mass, &spec, floor)
+                    .iter()
+                    .all(|&x| x <= options.tol)
+                {
+                    accepted = Some((spec.values, spec.vectors, dropped));
+                }
+            }
+            let (values, vectors, dropped) = match accepted {
+                Some(x) => {
+                    drop(f);
+                    x
+                }
+                None => {
+                    slice_info.refined = true;
+                    // The residual left by one inverse-iteration step is ~ δ·|λ − σ| (δ:
+                    // error of the Lanczos vector): relative to |λ| that is small except for
+                    // λ ≈ 0 in the first slice, whose centre is far from 0. That slice is
+                    // refined with K(σ₀) instead (|σ₀| is the residual floor; K(σ₀) is
+                    // positive definite, so its LDLᵀ is also free of element growth).
+                    let phi = if task.index == 0 {
+                        drop(f);
+                        inverse_iteration(&sys, &fs, &dperm, r.vectors)
+                    } else {
+                        let phi = inverse_iteration(&sys, &f, &dperm, r.vectors);
+                        drop(f);
+                        phi
+                    };
+                    rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq)
+                }
             };
-            let (values, vectors, dropped) =
-                rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq);
-            drop(phi);
             slice_info.refine_seconds = tr.elapsed().as_secs_f64();
             Ok((
                 i,
@@ -578,6 +604,21 @@ struct SliceOut {
     complete: bool,
     /// Directions dropped by the slice's Rayleigh–Ritz as linearly dependent.
     dropped: usize,
+}
+
+/// φ = D⁻¹ y in the original ordering, for the columns y of `y` (permuted, M^{1/2}-scaled
+/// coordinates of the Lanczos vectors).
+fn unscale(sys: &ShiftedSystem<'_>, dperm: &[f64], y: MatRef<'_, f64>) -> Mat<f64> {
+    let (n, r) = (y.nrows(), y.ncols());
+    let fwd = &sys.perm_fwd;
+    let mut phi = Mat::<f64>::zeros(n, r);
+    for c in 0..r {
+        let (src, mut dst) = (y.col(c), phi.col_mut(c));
+        for i in 0..n {
+            dst[fwd[i]] = src[i] / dperm[i];
+        }
+    }
+    phi
 }
 
 /// One step of inverse iteration in the original coordinates: φ = K(σ)⁻¹ M φ_old with
@@ -880,6 +921,32 @@ mod tests {
                 );
             }
             assert!(info.max_residual <= 1e-8, "{}", info.max_residual);
+        }
+    }
+
+    #[test]
+    fn unrefined_slices_meet_the_tolerance() {
+        // The refinement's inverse-iteration step is skipped for a slice above the first
+        // only when the Rayleigh–Ritz pairs of its Lanczos vectors already meet `tol`: every
+        // pair returned from such a slice must then have a residual ≤ tol, the first slice
+        // is always refined, and the eigenvalues match the closed form either way.
+        let (w, exact) = grid(34, 34);
+        let mass = vec![1.0; w.nrows()];
+        let k = 90;
+        let opts = EigenOptions {
+            slices: Some(4),
+            ..Default::default()
+        };
+        let (s, info) = smallest_eigenpairs(&w, &mass, k, &opts).unwrap();
+        assert!(info.slices[0].refined);
+        let skipped: Vec<&SliceInfo> = info.slices.iter().filter(|sl| !sl.refined).collect();
+        assert!(!skipped.is_empty(), "no slice took the unrefined path");
+        let res = residuals(&w, &mass, &s, info.residual_floor);
+        for (i, &lam) in s.values.iter().enumerate() {
+            assert!((lam - exact[i]).abs() <= 1e-9 * exact[i].max(1e-3), "λ{i}");
+            if skipped.iter().any(|sl| lam >= sl.lower && lam < sl.upper) {
+                assert!(res[i] <= opts.tol, "λ{i} = {lam}: residual {}", res[i]);
+            }
         }
     }
 
