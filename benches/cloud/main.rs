@@ -15,7 +15,10 @@
 //! `python3 benches/cloud/peer.py` times `robust_laplacian.point_cloud_laplacian`
 //! (its default 30 neighbours) + `eigsh(L, k, M, sigma=1e-8)` on the same points. Each
 //! side reports the median of `--repeats` runs of build and solve. The table gives both
-//! and the ratio peer / ours of the totals.
+//! and the ratio peer / ours of the totals; below it one line per size gives our solver's
+//! deterministic work (factorisations, bound rounds, and per slice its count, basis size,
+//! block steps and Rayleigh–Ritz extractions), which compares across runs where the times
+//! do not.
 //!
 //! The peer runs with `OPENBLAS_NUM_THREADS=OMP_NUM_THREADS=MKL_NUM_THREADS=1`
 //! unless `--peer-blas-threads` is given: SuperLU (the shift-invert factorisation) is
@@ -75,6 +78,7 @@ fn main() {
         "| n | MFLO build s | shapeprint eigen s | shapeprint total s | robust_laplacian build s | eigsh s | peer total s | ratio peer/ours |"
     );
     println!("|---|---|---|---|---|---|---|---|");
+    let mut all_counts = Vec::new();
     for &n in &sizes {
         let pts = poisson_disk_sample(
             &mesh,
@@ -97,16 +101,37 @@ fn main() {
         .expect("write points");
         let mut builds = Vec::new();
         let mut solves = Vec::new();
+        let mut counts = String::new();
         for _ in 0..repeats {
             let t = Instant::now();
             let op = mflo(&pts, &MfloParams::default()).expect("MFLO");
             builds.push(t.elapsed().as_secs_f64());
             let t = Instant::now();
-            let (s, _) = smallest_eigenpairs(&op.stiffness, &op.mass, k, &EigenOptions::default())
-                .expect("eigensolver");
+            let (s, info) =
+                smallest_eigenpairs(&op.stiffness, &op.mass, k, &EigenOptions::default())
+                    .expect("eigensolver");
             solves.push(t.elapsed().as_secs_f64());
+            // Deterministic (same points, same seed): the same every repeat.
+            let slices: Vec<String> = info
+                .slices
+                .iter()
+                .map(|sl| {
+                    format!(
+                        "{}/{}/{}/{}",
+                        sl.expected, sl.basis_size, sl.steps, sl.rayleigh_ritz
+                    )
+                })
+                .collect();
+            counts = format!(
+                "n = {n}: {} factorisations in {} bound rounds, slices (count/basis/steps/extractions) {}, max residual {:.1e}",
+                info.factorizations,
+                info.bound_attempts,
+                slices.join(" "),
+                info.max_residual
+            );
             assert_eq!(s.values.len(), k);
         }
+        all_counts.push(counts);
         let (b, s) = (median(builds), median(solves));
         let mut cmd = Command::new("python3");
         cmd.args([
@@ -141,5 +166,11 @@ fn main() {
             pb + ps,
             (pb + ps) / (b + s)
         );
+    }
+    // The solver's work in deterministic counts: unlike the times above, comparable across
+    // runs and machines (the times on this VM drift by 1.5–2× over minutes).
+    println!();
+    for c in &all_counts {
+        println!("{c}");
     }
 }
