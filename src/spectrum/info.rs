@@ -106,8 +106,13 @@ pub struct SliceInfo {
     pub basis_size: usize,
     /// Number of block steps (= sparse multi-RHS solves).
     pub steps: usize,
-    /// Number of Rayleigh–Ritz extractions.
+    /// Number of Rayleigh–Ritz extractions (convergence checks).
     pub rayleigh_ritz: usize,
+    /// Of those, the ones with a dense eigendecomposition of the block tridiagonal matrix
+    /// (the others computed only its eigenvalues and the last block rows of its
+    /// eigenvectors, and found the slice incomplete).
+    #[serde(default)]
+    pub dense_extractions: usize,
     /// Largest estimated relative residual of the returned pairs (purified Ritz vectors,
     /// scaled problem).
     pub max_residual_estimate: f64,

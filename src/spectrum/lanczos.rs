@@ -18,6 +18,7 @@
 //! residual is exact and cheap, ‖(A − λI) z‖ = ‖B_j s_j‖ / |ν|, i.e. relative residual
 //! ‖B_j s_j‖ / (ν² |λ| ‖ẑ‖) after normalisation (ẑ = z/|ν|, ‖ẑ‖ ≥ 1).
 
+use super::band::band_eig_bottom;
 use super::info::{EigenOptions, SliceInfo};
 use super::ldlt::{ShiftedFactor, ShiftedSystem};
 use crate::rng::Rng;
@@ -300,6 +301,85 @@ fn next_rr_wait(
     (blocks.floor() as usize).clamp(1, cap)
 }
 
+/// What one Rayleigh–Ritz extraction found, from the Ritz values θ of the shifted and
+/// inverted operator and the residual norms ‖B_j s_last‖ (columns of `bs`).
+struct RitzCheck {
+    /// Converged Ritz values inside the slice.
+    inside: usize,
+    /// (index into θ, λ, relative residual) of the converged pairs inside the slice and of
+    /// converged neighbours within 1e-8 of a boundary.
+    picked: Vec<(usize, f64, f64)>,
+    /// Residuals of every Ritz value inside the slice, converged or not.
+    inside_res: Vec<f64>,
+}
+
+fn classify_ritz(
+    theta: &[f64],
+    bs: MatRef<'_, f64>,
+    sigma: f64,
+    task: &SliceTask,
+    tol: f64,
+) -> RitzCheck {
+    let mut inside = 0usize;
+    let mut picked: Vec<(usize, f64, f64)> = Vec::new();
+    let mut inside_res: Vec<f64> = Vec::new();
+    for (i, &nu) in theta.iter().enumerate() {
+        if !nu.is_finite() || nu == 0.0 {
+            continue;
+        }
+        let lambda = sigma + 1.0 / nu;
+        let rn = col_norm(bs, i);
+        let res = rn / (nu * nu * lambda.abs().max(task.lambda_floor));
+        let within = lambda >= task.lower && lambda < task.upper;
+        if within {
+            inside_res.push(res);
+        }
+        if res <= tol {
+            if within {
+                inside += 1;
+                picked.push((i, lambda, res));
+            } else {
+                // Converged neighbours just outside: kept for the cross-slice step only if
+                // very close to a boundary (possible misplacement).
+                let width = task.upper - task.lower;
+                if (lambda - task.lower).abs() < 1e-8 * width.max(lambda.abs())
+                    || (lambda - task.upper).abs() < 1e-8 * width.max(lambda.abs())
+                {
+                    picked.push((i, lambda, res));
+                }
+            }
+        }
+    }
+    RitzCheck {
+        inside,
+        picked,
+        inside_res,
+    }
+}
+
+/// Blocks until the next extraction, from the slowest residual the slice needs (the
+/// `c_exp`-th smallest inside it) at block `j` and at the previous extraction.
+fn schedule_next(
+    inside_res: &mut [f64],
+    c_exp: usize,
+    j: usize,
+    prev_rr: &mut Option<(usize, f64)>,
+    options: &EigenOptions,
+) -> usize {
+    inside_res.sort_by(|a, b| a.total_cmp(b));
+    let slowest = inside_res
+        .get(c_exp.saturating_sub(1))
+        .copied()
+        .filter(|r| r.is_finite());
+    let wait = if options.rr_adaptive {
+        next_rr_wait(*prev_rr, slowest.map(|r| (j, r)), options)
+    } else {
+        options.rr_every
+    };
+    *prev_rr = slowest.map(|r| (j, r));
+    wait
+}
+
 /// Run block Lanczos on one slice with the factorisation of K(σ) at its centre.
 pub(crate) fn run_slice(
     sys: &ShiftedSystem<'_>,
@@ -419,6 +499,45 @@ pub(crate) fn run_slice(
             let t0 = Instant::now();
             info.rayleigh_ritz += 1;
             let nb = j + 1;
+            let bj = &betas[j];
+            // Before the last block, check first with the Ritz values and the last block
+            // rows of H's eigenvectors alone (`band_eig_bottom`, O(m² p)): most checks find
+            // the slice incomplete and need nothing more. Only when that check counts all
+            // the slice's pairs converged is the dense eigendecomposition (with the Ritz
+            // vectors) computed, and completion decided from it, as at the last block.
+            if !last {
+                let entry = |r: usize, c: usize| -> f64 {
+                    let (br, bc) = (r / p, c / p);
+                    if br == bc {
+                        alphas[br][(r % p, c % p)]
+                    } else if br == bc + 1 {
+                        betas[bc][(r % p, c % p)]
+                    } else {
+                        0.0
+                    }
+                };
+                if let Some((theta, bottom)) = band_eig_bottom(m, p, p, entry) {
+                    let mut bs = Mat::<f64>::zeros(p, m);
+                    mm(
+                        bs.as_mut(),
+                        Accum::Replace,
+                        bj.as_ref(),
+                        bottom.as_ref(),
+                        1.0,
+                    );
+                    let mut check = classify_ritz(&theta, bs.as_ref(), sigma, task, options.tol);
+                    if check.inside < c_exp {
+                        info.found = check.inside;
+                        wait =
+                            schedule_next(&mut check.inside_res, c_exp, j, &mut prev_rr, options);
+                        info.rayleigh_ritz_seconds += t0.elapsed().as_secs_f64();
+                        m += p;
+                        j += 1;
+                        continue;
+                    }
+                }
+            }
+            info.dense_extractions += 1;
             let mut h = Mat::<f64>::zeros(m, m);
             for b in 0..nb {
                 h.as_mut()
@@ -434,42 +553,15 @@ pub(crate) fn run_slice(
                 }
             }
             let (theta, s) = sym_eig(h.as_ref());
-            let bj = &betas[j];
             // Residual norms ‖B_j s_last‖ for every Ritz vector.
             let s_last = s.as_ref().subrows(m - p, p);
             let mut bs = Mat::<f64>::zeros(p, m);
             mm(bs.as_mut(), Accum::Replace, bj.as_ref(), s_last, 1.0);
-            let mut inside = 0usize;
-            let mut picked: Vec<(usize, f64, f64)> = Vec::new();
-            // Residuals of every Ritz value inside the slice, converged or not.
-            let mut inside_res: Vec<f64> = Vec::new();
-            for i in 0..m {
-                let nu = theta[i];
-                if !nu.is_finite() || nu == 0.0 {
-                    continue;
-                }
-                let lambda = sigma + 1.0 / nu;
-                let rn = col_norm(bs.as_ref(), i);
-                let res = rn / (nu * nu * lambda.abs().max(task.lambda_floor));
-                if lambda >= task.lower && lambda < task.upper {
-                    inside_res.push(res);
-                }
-                if res <= options.tol {
-                    if lambda >= task.lower && lambda < task.upper {
-                        inside += 1;
-                        picked.push((i, lambda, res));
-                    } else {
-                        // Converged neighbours just outside: kept for the cross-slice
-                        // step only if very close to a boundary (possible misplacement).
-                        let width = task.upper - task.lower;
-                        if (lambda - task.lower).abs() < 1e-8 * width.max(lambda.abs())
-                            || (lambda - task.upper).abs() < 1e-8 * width.max(lambda.abs())
-                        {
-                            picked.push((i, lambda, res));
-                        }
-                    }
-                }
-            }
+            let RitzCheck {
+                inside,
+                mut picked,
+                mut inside_res,
+            } = classify_ritz(&theta, bs.as_ref(), sigma, task, options.tol);
             info.found = inside;
             let done = inside == c_exp;
             if done || last {
@@ -512,14 +604,7 @@ pub(crate) fn run_slice(
                 break;
             }
             // Not done: schedule the next extraction.
-            inside_res.sort_by(|a, b| a.total_cmp(b));
-            let slowest = inside_res.get(c_exp - 1).copied().filter(|r| r.is_finite());
-            wait = if options.rr_adaptive {
-                next_rr_wait(prev_rr, slowest.map(|r| (j, r)), options)
-            } else {
-                options.rr_every
-            };
-            prev_rr = slowest.map(|r| (j, r));
+            wait = schedule_next(&mut inside_res, c_exp, j, &mut prev_rr, options);
             info.rayleigh_ritz_seconds += t0.elapsed().as_secs_f64();
         }
         m += p;

@@ -12,6 +12,7 @@ pub struct Spectrum {
     pub vectors: Mat<f64>,
 }
 
+mod band;
 pub mod dense;
 pub mod info;
 mod lanczos;

@@ -911,7 +911,15 @@ mod tests {
             assert_eq!(info.slices.len(), 4);
             for sl in &info.slices {
                 assert_eq!(sl.found, sl.expected, "adaptive {adaptive}: {sl:?}");
+                // The checks before completion are the band ones (eigenvalues and the
+                // last block rows only); the dense eigendecomposition runs once, at the
+                // extraction that completes the slice.
+                assert_eq!(sl.dense_extractions, 1, "adaptive {adaptive}: {sl:?}");
             }
+            assert!(
+                info.slices.iter().any(|sl| sl.rayleigh_ritz > 1),
+                "adaptive {adaptive}: no slice needed a check before completion"
+            );
             for i in 0..k {
                 assert!(
                     (s.values[i] - exact[i]).abs() <= 1e-9 * exact[i].max(1e-3),
