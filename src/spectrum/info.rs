@@ -120,7 +120,8 @@ pub struct SliceInfo {
     pub min_pivot_ratio: f64,
     /// Blocks that needed a second Gram–Schmidt pass.
     pub second_passes: usize,
-    /// Seconds (this slice's thread) in: numeric factorisation, solves, orthogonalisation,
+    /// Seconds (this slice's thread) in: numeric factorisation(s: the first slice may also
+    /// factorise K(σ₀)), solves, orthogonalisation,
     /// Rayleigh–Ritz + Ritz vectors.
     pub factor_seconds: f64,
     pub solve_seconds: f64,

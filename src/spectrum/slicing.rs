@@ -106,18 +106,46 @@ pub fn smallest_eigenpairs(
     timings.symbolic = t.elapsed().as_secs_f64();
     let dperm: Vec<f64> = sys.perm_fwd.iter().map(|&o| mass[o].sqrt()).collect();
 
-    // 2. Bracket [σ₀, b).
+    // 2. Bracket λ_k from above: a bound b with k ≤ ν(b) ≤ k + slack (ν: the count of
+    //    eigenvalues below, read from the inertia of K(b)).
     let t = Instant::now();
     let p = options.block_size;
     let slack = (k / 8).max(p);
     let target = k + slack / 2;
-    let mut sigma0 = -0.05 * weyl / k as f64;
-    let mut b = weyl * target as f64 / k as f64;
+    let b_weyl = weyl * target as f64 / k as f64;
+    // The first round factorises two candidates on the two cores: Weyl's estimate and one
+    // from the trace of M⁻¹W. Weyl's law needs the masses to be areas; with unit masses
+    // (point-cloud graph operators) it can miss λ_k by any factor (4.2× above on the
+    // benchmark's 3K MFLO cloud). The trace does not depend on the masses' scale: it is
+    // the sum of all n eigenvalues, which Weyl's law λ_j ≈ 4πj/A puts at 2πn²/A, so
+    // λ_k ≈ 2k·tr(M⁻¹W)/n²; discrete spectra fall below the law at high frequencies,
+    // which makes that an underestimate (by 1.8× for the cotangent Laplacian of an
+    // equilateral mesh, 2.8× on the MFLO clouds), so it is doubled. Either candidate
+    // may be accepted; otherwise the two counts bracket λ_k or give the slope of ν for
+    // the next candidate. Which of them is right affects only the number of rounds.
+    let b_second = trace_candidate(stiffness, mass, target)
+        .filter(|x| (x / b_weyl).ln().abs() > 0.05)
+        .unwrap_or(0.8 * b_weyl);
+    // σ₀ for a bound b: below every eigenvalue (W is semi-definite) by a small fraction of
+    // the mean spacing, from Weyl's estimate; where the spectrum lies far below that
+    // estimate (b ≪ it: a point cloud in large coordinates) such a σ₀ would leave the
+    // first slice's shift-invert without separation (every 1/(λ − σ) ≈ 1/|σ₀|) and set a
+    // residual floor above the eigenvalues themselves: then the same relative distance
+    // from b.
+    let sigma0_for = |b: f64| {
+        let from_weyl = -0.05 * weyl / k as f64;
+        let scaled = -0.05 * b / k as f64;
+        if from_weyl < 10.0 * scaled {
+            scaled
+        } else {
+            from_weyl
+        }
+    };
+    let mut b = b_weyl;
     let mut lo_pt: Option<(f64, usize)> = None; // (b, count) with count < k
     let mut hi_pt: Option<(f64, usize)> = None; // (b, count) with count > k + slack
     let mut accepted: Option<ShiftedFactor> = None;
     let mut fallback: Option<ShiftedFactor> = None;
-    let mut f0: Option<ShiftedFactor> = None;
     // Slice count if the bound is accepted with about `target` eigenvalues below it.
     let s_guess = options
         .slices
@@ -135,22 +163,21 @@ pub fn smallest_eigenpairs(
         // during a single factorisation). If the candidate is rejected they still serve as
         // points of the counting function. With two slices there is one interior boundary,
         // which costs no wall time beside the candidate on two cores, so it is factorised
-        // with every candidate after the first (on the clouds of the benchmark the second
-        // candidate is accepted before λ_k is bracketed from both sides).
+        // with every candidate after the first round.
         let bracketed = lo_pt.is_some() && hi_pt.is_some();
-        let speculate = f0.is_some() && s_guess > 1 && (bracketed || s_guess == 2);
+        let speculate = attempt > 0 && s_guess > 1 && (bracketed || s_guess == 2);
         let mut inner: Option<Vec<(f64, usize, usize)>> = None;
-        let (fb, fs) = if f0.is_none() {
-            let (fb, fs) = rayon::join(
+        let candidates: Vec<ShiftedFactor> = if attempt == 0 {
+            let (f1, f2) = rayon::join(
                 || sys.factor(b, 1e-6 * b.abs()),
-                || sys.factor(sigma0, 1e-3 * sigma0.abs()),
+                || sys.factor(b_second, 1e-6 * b_second.abs()),
             );
             info.factorizations += 2;
-            (fb?, Some(fs?))
+            vec![f1?, f2?]
         } else if speculate {
-            let s0 = f0.as_ref().map_or(sigma0, |f| f.shift);
+            let s0 = sigma0_for(b);
             let w = (b - s0) / s_guess as f64;
-            let xs = interior_boundaries(s0, b, s_guess);
+            let xs = interior_boundaries(s0, b, s_guess, true);
             let (fb, fi) = rayon::join(
                 || sys.factor(b, 1e-6 * b.abs()),
                 || {
@@ -165,19 +192,39 @@ pub fn smallest_eigenpairs(
             info.factorizations += 1 + xs.len();
             inner = Some(fi?);
             spec_sigma0 = s0;
-            (fb?, None)
+            vec![fb?]
         } else {
             info.factorizations += 1;
-            (sys.factor(b, 1e-6 * b.abs())?, None)
+            vec![sys.factor(b, 1e-6 * b.abs())?]
         };
-        if let Some(fs) = fs {
-            f0 = Some(fs);
+        let mut accepted_now = false;
+        for fb in candidates {
+            info.nudged_shifts += usize::from(fb.nudges > 0);
+            let c = fb.inertia;
+            let bb = fb.shift;
+            if !accepted_now && c >= k && c <= k + slack {
+                accepted = Some(fb);
+                accepted_now = true;
+                continue;
+            }
+            if c > k + slack {
+                // A smaller bound with the same count (all n eigenvalues still below it:
+                // the spectrum far below Weyl's estimate, e.g. a point cloud in large
+                // coordinates) must still move the upper end, or every retry repeats the
+                // same step.
+                if hi_pt.is_none_or(|(bh, hc)| c < hc || (c == hc && bb < bh)) {
+                    hi_pt = Some((bb, c));
+                }
+                if fallback.as_ref().is_none_or(|f| c < f.inertia) {
+                    fallback = Some(fb);
+                }
+            } else if c < k && lo_pt.is_none_or(|(bl, lc)| c > lc || (c == lc && bb > bl)) {
+                // A larger bound with the same count (a wide gap above it, e.g. λ₀ = 0 and
+                // a far λ₁) must still move the lower end, or every retry repeats the step.
+                lo_pt = Some((bb, c));
+            }
         }
-        info.nudged_shifts += usize::from(fb.nudges > 0);
-        let c = fb.inertia;
-        let bb = fb.shift;
-        if c >= k && c <= k + slack {
-            accepted = Some(fb);
+        if accepted_now {
             spec_interior = inner;
             break;
         }
@@ -189,21 +236,6 @@ pub fn smallest_eigenpairs(
             } else if cx < k && lo_pt.is_none_or(|(xl, lc)| cx > lc || (cx == lc && x > xl)) {
                 lo_pt = Some((x, cx));
             }
-        }
-        if c > k + slack {
-            // A smaller bound with the same count (all n eigenvalues still below it: the
-            // spectrum far below Weyl's estimate, e.g. a point cloud in large coordinates)
-            // must still move the upper end, or every retry repeats the same step.
-            if hi_pt.is_none_or(|(bh, hc)| c < hc || (c == hc && bb < bh)) {
-                hi_pt = Some((bb, c));
-            }
-            if fallback.as_ref().is_none_or(|f| c < f.inertia) {
-                fallback = Some(fb);
-            }
-        } else if lo_pt.is_none_or(|(bl, lc)| c > lc || (c == lc && bb > bl)) {
-            // A larger bound with the same count (a wide gap above it, e.g. λ₀ = 0 and
-            // a far λ₁) must still move the lower end, or every retry repeats the step.
-            lo_pt = Some((bb, c));
         }
         // Next candidate: log–log secant between the bracketing points, else a step
         // assuming the 2-manifold counting law ν(b) ∝ b.
@@ -243,46 +275,14 @@ pub fn smallest_eigenpairs(
             });
         }
     };
-    // σ₀ must have no eigenvalue below it (W semi-definite up to round-off).
-    let mut fs = f0.ok_or_else(|| EigenError::Factorization("σ₀ not factorised".into()))?;
-    // σ₀ was placed from Weyl's estimate of λ_k. Where the spectrum lies far below it
-    // (b ≪ the estimate: a point cloud in large coordinates), that σ₀ leaves the first
-    // slice's shift-invert without separation (every 1/(λ − σ) ≈ 1/|σ₀|) and sets a
-    // residual floor above the eigenvalues themselves: place it at the same relative
-    // distance from the bound found.
-    let sigma_scaled = -0.05 * fb.shift / k as f64;
-    if fs.shift < 10.0 * sigma_scaled {
-        sigma0 = sigma_scaled;
-        fs = sys.factor(sigma0, 1e-3 * sigma0.abs())?;
-        info.factorizations += 1;
-    }
-    let mut tries = 0;
-    while fs.inertia > 0 {
-        tries += 1;
-        if tries > 30 {
-            return Err(EigenError::NotSemiDefinite {
-                shift: fs.shift,
-                count: fs.inertia,
-            });
-        }
-        sigma0 = fs.shift * 10.0;
-        fs = sys.factor(sigma0, 1e-3 * sigma0.abs())?;
-        info.factorizations += 1;
-    }
-    info.nudged_shifts += usize::from(fs.nudges > 0);
-    let sigma0 = fs.shift;
     let b = fb.shift;
     let count_b = fb.inertia;
-    info.lower_bound = sigma0;
+    // Only the shift and count of the bound are needed from here on.
+    drop(fb);
+    let mut sigma0 = sigma0_for(b);
     info.upper_bound = b;
     info.count_below_upper = count_b;
-    let floor = sigma0.abs();
-    info.residual_floor = floor;
     timings.bounds = t.elapsed().as_secs_f64();
-
-    // Only the shifts and counts of the bounding factorisations are needed from here on,
-    // and the (positive definite) factor at σ₀ for the refinement of the first slice.
-    drop(fb);
 
     // 3. Slices and their exact counts.
     let t = Instant::now();
@@ -298,132 +298,78 @@ pub fn smallest_eigenpairs(
             && v.first().is_some_and(|f| f.0 > sigma0)
             && v.last().is_some_and(|f| f.0 < b)
     });
-    let interior_counts: Vec<(f64, usize, usize)> = match reuse {
-        Some(v) => v,
-        None => {
-            let interior = interior_boundaries(sigma0, b, s_count);
-            let counts: Vec<(f64, usize, usize)> = interior
-                .par_iter()
-                .map(|&x| {
-                    sys.factor(x, 1e-6 * width)
-                        .map(|f| (f.shift, f.inertia, f.nudges))
-                })
-                .collect::<Result<_, _>>()?;
-            info.factorizations += counts.len();
-            counts
-        }
-    };
+    // σ₀ must have no eigenvalue below it (W semi-definite up to round-off). Its factor is
+    // needed for that count and for the refinement of the first slice. Where the interior
+    // boundaries were factorised beside the accepted bound, it is factorised at the start
+    // of the first slice's task (on its core, in the time the other core factorises the
+    // second slice's centre); otherwise beside the interior boundaries.
+    let (interior_counts, mut f_sigma0): (Vec<(f64, usize, usize)>, Option<ShiftedFactor>) =
+        match reuse {
+            Some(v) => (v, None),
+            None => {
+                let interior = interior_boundaries(sigma0, b, s_count, false);
+                let (counts, fs) = rayon::join(
+                    || {
+                        interior
+                            .par_iter()
+                            .map(|&x| {
+                                sys.factor(x, 1e-6 * width)
+                                    .map(|f| (f.shift, f.inertia, f.nudges))
+                            })
+                            .collect::<Result<Vec<_>, _>>()
+                    },
+                    || sys.factor(sigma0, 1e-3 * sigma0.abs()),
+                );
+                info.factorizations += interior.len() + 1;
+                (counts?, Some(fs?))
+            }
+        };
     info.nudged_shifts += interior_counts.iter().filter(|f| f.2 > 0).count();
-    let mut bounds = vec![(sigma0, 0usize)];
-    bounds.extend(interior_counts.iter().map(|f| (f.0, f.1)));
-    bounds.push((b, count_b));
-    for w in bounds.windows(2) {
-        if w[1].1 < w[0].1 || w[1].0 <= w[0].0 {
-            return Err(EigenError::Factorization(format!(
-                "inconsistent inertia: {} eigenvalues below {} but {} below {}",
-                w[0].1, w[0].0, w[1].1, w[1].0
-            )));
-        }
-    }
-    let tasks: Vec<SliceTask> = (0..s_count)
-        .map(|i| SliceTask {
-            index: i,
-            lower: bounds[i].0,
-            upper: bounds[i + 1].0,
-            expected: bounds[i + 1].1 - bounds[i].1,
-            lambda_floor: floor,
-        })
-        .collect();
     timings.boundaries = t.elapsed().as_secs_f64();
 
     // Each slice: factorisation at its centre, Lanczos, then the refinement in the original
     // coordinates (Rayleigh–Ritz of (W, M), after one inverse-iteration step with the
     // slice's factor wherever the pairs miss `tol` without it). The factor and the Lanczos
-    // basis are freed inside the task.
+    // basis are freed inside the task. If the first slice's own factorisation of σ₀ finds
+    // eigenvalues below it, σ₀ is moved down (below) and the slices are run again.
     let t = Instant::now();
-    // Run order: the higher slices hold more eigenvalues and take more blocks (the count
-    // grows with λ), and rayon's halving hands each thread a contiguous half of the list,
-    // so pair them as (0, S−1), (1, S−2), … to balance the two halves. The results are put
-    // back in slice order, so nothing depends on the schedule.
-    let order: Vec<usize> = (0..s_count)
-        .map(|i| {
-            if i % 2 == 0 {
-                i / 2
-            } else {
-                s_count - 1 - i / 2
+    let results: Vec<SliceOut> = loop {
+        if let Some(fs) = f_sigma0.take() {
+            let fs = lower_sigma0(&sys, fs, &mut info)?;
+            sigma0 = fs.shift;
+            f_sigma0 = Some(fs);
+        }
+        let floor = sigma0.abs();
+        info.lower_bound = sigma0;
+        info.residual_floor = floor;
+        match run_slices(
+            &sys,
+            stiffness,
+            mass,
+            &dperm,
+            options,
+            sigma0,
+            f_sigma0.as_ref(),
+            &interior_counts,
+            (b, count_b),
+        ) {
+            Ok(r) => {
+                info.factorizations += s_count + usize::from(f_sigma0.is_none());
+                break r;
             }
-        })
-        .collect();
-    let mut unordered: Vec<(usize, SliceOut)> = order
-        .par_iter()
-        .map(|&i| (i, &tasks[i]))
-        .map(|(i, task)| -> Result<(usize, SliceOut), EigenError> {
-            let tf = Instant::now();
-            let centre = 0.5 * (task.lower + task.upper);
-            let f = sys.factor(centre, 1e-6 * (task.upper - task.lower))?;
-            let factor_seconds = tf.elapsed().as_secs_f64();
-            let r = run_slice(&sys, &f, &dperm, task, options);
-            let mut slice_info = r.info;
-            slice_info.factor_seconds = factor_seconds;
-            let tr = Instant::now();
-            // Slices above the first: the Rayleigh–Ritz of (W, M) on the Lanczos vectors
-            // alone usually meets the tolerance already (measured: ≤ 8.4e-11 on the 3K–10K
-            // MFLO clouds and FAUST's k = 300 LBO); that is checked with the exact residuals
-            // and the inverse-iteration step below is only run where it is not.
-            let mut accepted = None;
-            if task.index > 0 {
-                let phi = unscale(&sys, &dperm, r.vectors.as_ref());
-                let (values, vectors, dropped) =
-                    rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq);
-                drop(phi);
-                let spec = Spectrum { values, vectors };
-                if residuals(stiffness, mass, &spec, floor)
-                    .iter()
-                    .all(|&x| x <= options.tol)
-                {
-                    accepted = Some((spec.values, spec.vectors, dropped));
-                }
+            Err(SliceFailure::Eigen(e)) => return Err(e),
+            Err(SliceFailure::Sigma0(fs)) => {
+                // Counted: the factorisation inside the task and the wasted centres.
+                info.factorizations += 1 + s_count;
+                f_sigma0 = Some(fs);
             }
-            let (values, vectors, dropped) = match accepted {
-                Some(x) => {
-                    drop(f);
-                    x
-                }
-                None => {
-                    slice_info.refined = true;
-                    // The residual left by one inverse-iteration step is ~ δ·|λ − σ| (δ:
-                    // error of the Lanczos vector): relative to |λ| that is small except for
-                    // λ ≈ 0 in the first slice, whose centre is far from 0. That slice is
-                    // refined with K(σ₀) instead (|σ₀| is the residual floor; K(σ₀) is
-                    // positive definite, so its LDLᵀ is also free of element growth).
-                    let phi = if task.index == 0 {
-                        drop(f);
-                        inverse_iteration(&sys, &fs, &dperm, r.vectors)
-                    } else {
-                        let phi = inverse_iteration(&sys, &f, &dperm, r.vectors);
-                        drop(f);
-                        phi
-                    };
-                    rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq)
-                }
-            };
-            slice_info.refine_seconds = tr.elapsed().as_secs_f64();
-            Ok((
-                i,
-                SliceOut {
-                    values,
-                    vectors,
-                    info: slice_info,
-                    complete: r.complete,
-                    dropped,
-                },
-            ))
-        })
-        .collect::<Result<_, _>>()?;
-    unordered.sort_by_key(|x| x.0);
-    let results: Vec<SliceOut> = unordered.into_iter().map(|x| x.1).collect();
-    drop(fs);
-    info.factorizations += s_count;
+        }
+    };
+    // (A σ₀ factorised inside the first slice's task was not nudged: it would have been
+    // sent back.)
+    info.nudged_shifts += usize::from(f_sigma0.as_ref().is_some_and(|f| f.nudges > 0));
+    drop(f_sigma0);
+    let floor = sigma0.abs();
     info.duplicates_removed += results.iter().map(|r| r.dropped).sum::<usize>();
     info.slices = results.iter().map(|r| r.info.clone()).collect();
     timings.slices = t.elapsed().as_secs_f64();
@@ -585,14 +531,220 @@ pub(crate) fn default_slices(k: usize) -> usize {
 /// (k = 100), 0.52–0.56 balanced the bases ([192, 232] → [200, 216–224]).
 const TWO_SLICE_SPLIT: f64 = 0.54;
 
+/// The same where the first slice's task also factorises K(σ₀) (the interior boundary
+/// was factorised beside the accepted bound): one factorisation more on its core. On the
+/// same clouds 0.52 took the fewest block steps and extractions (50/50/51 and 8 at 3K/4K/10K,
+/// against 51/52/52 and 9 at 0.54 and 51/51/52 and 9 at 0.50) and balanced the two cores'
+/// busy times within 5–6 %.
+const TWO_SLICE_SPLIT_WITH_SIGMA0: f64 = 0.52;
+
 /// The s − 1 interior boundaries of s slices of [σ₀, b): equal widths, except for two
-/// slices ([`TWO_SLICE_SPLIT`]).
-fn interior_boundaries(sigma0: f64, b: f64, s: usize) -> Vec<f64> {
+/// slices ([`TWO_SLICE_SPLIT`], or [`TWO_SLICE_SPLIT_WITH_SIGMA0`] if `first_factors_sigma0`).
+fn interior_boundaries(sigma0: f64, b: f64, s: usize, first_factors_sigma0: bool) -> Vec<f64> {
     if s == 2 {
-        return vec![sigma0 + TWO_SLICE_SPLIT * (b - sigma0)];
+        let split = if first_factors_sigma0 {
+            TWO_SLICE_SPLIT_WITH_SIGMA0
+        } else {
+            TWO_SLICE_SPLIT
+        };
+        return vec![sigma0 + split * (b - sigma0)];
     }
     let width = (b - sigma0) / s as f64;
     (1..s).map(|i| sigma0 + width * i as f64).collect()
+}
+
+/// A bound candidate from the trace of M⁻¹W (see the bracketing step of
+/// [`smallest_eigenpairs`]): 4·target·tr(M⁻¹W)/n², or `None` if that is not a positive
+/// finite number.
+fn trace_candidate(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    target: usize,
+) -> Option<f64> {
+    let n = mass.len();
+    let mut trace = 0.0;
+    for (j, &mj) in mass.iter().enumerate() {
+        let rows = stiffness.symbolic().row_idx_of_col_raw(j);
+        let vals = stiffness.val_of_col(j);
+        for (&r, &v) in rows.iter().zip(vals) {
+            if r == j {
+                trace += v / mj;
+            }
+        }
+    }
+    let b = 4.0 * target as f64 * trace / (n as f64 * n as f64);
+    (b.is_finite() && b > 0.0).then_some(b)
+}
+
+/// Move σ₀ down (×10 each time) until no eigenvalue lies below it.
+fn lower_sigma0(
+    sys: &ShiftedSystem<'_>,
+    mut fs: ShiftedFactor,
+    info: &mut EigenInfo,
+) -> Result<ShiftedFactor, EigenError> {
+    let mut tries = 0;
+    while fs.inertia > 0 {
+        tries += 1;
+        if tries > 30 {
+            return Err(EigenError::NotSemiDefinite {
+                shift: fs.shift,
+                count: fs.inertia,
+            });
+        }
+        let sigma0 = fs.shift * 10.0;
+        fs = sys.factor(sigma0, 1e-3 * sigma0.abs())?;
+        info.factorizations += 1;
+    }
+    Ok(fs)
+}
+
+/// Why the slice phase stopped: an error, or the first slice's factorisation of σ₀ (done
+/// inside its task) found σ₀ unusable (eigenvalues below it, or nudged off the value the
+/// slices were cut at): σ₀ is then moved and the phase rerun.
+enum SliceFailure {
+    Eigen(EigenError),
+    Sigma0(ShiftedFactor),
+}
+
+impl From<EigenError> for SliceFailure {
+    fn from(e: EigenError) -> Self {
+        SliceFailure::Eigen(e)
+    }
+}
+
+/// The slices [σ₀, x₁), [x₁, x₂), …, [x_{s−1}, b), each counted exactly by the inertia at
+/// its ends, run in parallel; results in slice order. `f_sigma0`: the factor of K(σ₀) if
+/// already computed, else the first slice's task computes it.
+#[allow(clippy::too_many_arguments)]
+fn run_slices(
+    sys: &ShiftedSystem<'_>,
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    dperm: &[f64],
+    options: &EigenOptions,
+    sigma0: f64,
+    f_sigma0: Option<&ShiftedFactor>,
+    interior_counts: &[(f64, usize, usize)],
+    (b, count_b): (f64, usize),
+) -> Result<Vec<SliceOut>, SliceFailure> {
+    let floor = sigma0.abs();
+    let s_count = interior_counts.len() + 1;
+    let mut bounds = vec![(sigma0, 0usize)];
+    bounds.extend(interior_counts.iter().map(|f| (f.0, f.1)));
+    bounds.push((b, count_b));
+    for w in bounds.windows(2) {
+        if w[1].1 < w[0].1 || w[1].0 <= w[0].0 {
+            return Err(EigenError::Factorization(format!(
+                "inconsistent inertia: {} eigenvalues below {} but {} below {}",
+                w[0].1, w[0].0, w[1].1, w[1].0
+            ))
+            .into());
+        }
+    }
+    let tasks: Vec<SliceTask> = (0..s_count)
+        .map(|i| SliceTask {
+            index: i,
+            lower: bounds[i].0,
+            upper: bounds[i + 1].0,
+            expected: bounds[i + 1].1 - bounds[i].1,
+            lambda_floor: floor,
+        })
+        .collect();
+    // Run order: the higher slices hold more eigenvalues and take more blocks (the count
+    // grows with λ), and rayon's halving hands each thread a contiguous half of the list,
+    // so pair them as (0, S−1), (1, S−2), … to balance the two halves. The results are put
+    // back in slice order, so nothing depends on the schedule.
+    let order: Vec<usize> = (0..s_count)
+        .map(|i| {
+            if i % 2 == 0 {
+                i / 2
+            } else {
+                s_count - 1 - i / 2
+            }
+        })
+        .collect();
+    let mut unordered: Vec<(usize, SliceOut)> = order
+        .par_iter()
+        .map(|&i| -> Result<(usize, SliceOut), SliceFailure> {
+            let task = &tasks[i];
+            let tf = Instant::now();
+            // The first slice's refinement needs K(σ₀); factorised here if not yet.
+            let own_sigma0 = if task.index == 0 && f_sigma0.is_none() {
+                let fs = sys.factor(sigma0, 1e-3 * sigma0.abs())?;
+                if fs.inertia > 0 || fs.shift != sigma0 {
+                    return Err(SliceFailure::Sigma0(fs));
+                }
+                Some(fs)
+            } else {
+                None
+            };
+            let centre = 0.5 * (task.lower + task.upper);
+            let f = sys.factor(centre, 1e-6 * (task.upper - task.lower))?;
+            let factor_seconds = tf.elapsed().as_secs_f64();
+            let r = run_slice(sys, &f, dperm, task, options);
+            let mut slice_info = r.info;
+            slice_info.factor_seconds = factor_seconds;
+            let tr = Instant::now();
+            // Slices above the first: the Rayleigh–Ritz of (W, M) on the Lanczos vectors
+            // alone usually meets the tolerance already (measured: ≤ 8.4e-11 on the 3K–10K
+            // MFLO clouds and FAUST's k = 300 LBO); that is checked with the exact residuals
+            // and the inverse-iteration step below is only run where it is not.
+            let mut accepted = None;
+            if task.index > 0 {
+                let phi = unscale(sys, dperm, r.vectors.as_ref());
+                let (values, vectors, dropped) =
+                    rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq);
+                drop(phi);
+                let spec = Spectrum { values, vectors };
+                if residuals(stiffness, mass, &spec, floor)
+                    .iter()
+                    .all(|&x| x <= options.tol)
+                {
+                    accepted = Some((spec.values, spec.vectors, dropped));
+                }
+            }
+            let (values, vectors, dropped) = match accepted {
+                Some(x) => {
+                    drop(f);
+                    x
+                }
+                None => {
+                    slice_info.refined = true;
+                    // The residual left by one inverse-iteration step is ~ δ·|λ − σ| (δ:
+                    // error of the Lanczos vector): relative to |λ| that is small except for
+                    // λ ≈ 0 in the first slice, whose centre is far from 0. That slice is
+                    // refined with K(σ₀) instead (|σ₀| is the residual floor; K(σ₀) is
+                    // positive definite, so its LDLᵀ is also free of element growth).
+                    let phi = if task.index == 0 {
+                        drop(f);
+                        let fs = own_sigma0
+                            .as_ref()
+                            .or(f_sigma0)
+                            .ok_or_else(|| EigenError::Factorization("σ₀ not factorised".into()))?;
+                        inverse_iteration(sys, fs, dperm, r.vectors)
+                    } else {
+                        let phi = inverse_iteration(sys, &f, dperm, r.vectors);
+                        drop(f);
+                        phi
+                    };
+                    rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq)
+                }
+            };
+            slice_info.refine_seconds = tr.elapsed().as_secs_f64();
+            Ok((
+                i,
+                SliceOut {
+                    values,
+                    vectors,
+                    info: slice_info,
+                    complete: r.complete,
+                    dropped,
+                },
+            ))
+        })
+        .collect::<Result<_, _>>()?;
+    unordered.sort_by_key(|x| x.0);
+    Ok(unordered.into_iter().map(|x| x.1).collect())
 }
 
 /// Refined pairs of one slice, in the original coordinates.
@@ -930,6 +1082,51 @@ mod tests {
             }
             assert!(info.max_residual <= 1e-8, "{}", info.max_residual);
         }
+    }
+
+    #[test]
+    fn sigma0_above_a_negative_eigenvalue_is_moved_and_the_slices_rerun() {
+        // W = 5·L − 0.025·I on a 30 × 30 grid: eigenvalues 5·μ − 0.025, one of them
+        // negative (the constant vector). Weyl's candidate (unit masses) is far below λ_k,
+        // so the bound is accepted after the first round with the interior boundary
+        // factorised beside it, and σ₀ (−7e-4 from Weyl's estimate, above −0.025) is first
+        // factorised inside the first slice's task: it must find the eigenvalue below σ₀,
+        // hand the factor back, and the slices must be rerun from σ₀ moved below −0.025,
+        // returning the negative eigenvalue with the others.
+        let (l, exact) = grid(30, 30);
+        let n = l.nrows();
+        let mut t = Vec::new();
+        for j in 0..n {
+            for (&r, &v) in l
+                .symbolic()
+                .row_idx_of_col_raw(j)
+                .iter()
+                .zip(l.val_of_col(j))
+            {
+                let x = 5.0 * v - if r == j { 0.025 } else { 0.0 };
+                t.push(faer::sparse::Triplet::new(r, j, x));
+            }
+        }
+        let w = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let mass = vec![1.0; n];
+        let k = 40; // enough for two slices of 8-column blocks
+        let opts = EigenOptions::default();
+        let (s, info) = smallest_eigenpairs(&w, &mass, k, &opts).unwrap();
+        assert_eq!(info.method, EigenMethod::SparseSlicing);
+        assert!(
+            info.bound_attempts >= 2,
+            "bound accepted in the first round"
+        );
+        assert!(info.lower_bound < -0.025, "σ₀ = {}", info.lower_bound);
+        for i in 0..k {
+            let want = 5.0 * exact[i] - 0.025;
+            assert!(
+                (s.values[i] - want).abs() <= 1e-9 * want.abs().max(1e-2),
+                "λ{i} = {}, exact {want}",
+                s.values[i]
+            );
+        }
+        assert!(info.max_residual <= 1e-8, "{}", info.max_residual);
     }
 
     #[test]

@@ -57,7 +57,11 @@ impl Stage for SpectrumStage {
     const NAME: &'static str = "spectrum";
     // 2 (20 Dec): blocked W·X products (another summation order: every spectrum differs
     // from version 1 at round-off level) and, for k ≤ 200, two slices split at 0.54.
-    const ALGORITHM_VERSION: u32 = 2;
+    // 3 (20 Dec): the bound search's first round also tries a candidate from tr(M⁻¹W), and
+    // σ₀ is factorised later (often inside the first slice, split then at 0.52): where the
+    // first candidate is not accepted the bound and the slices differ, and so does every
+    // eigenpair at round-off level (meshes at k = 300 are bit-identical).
+    const ALGORITHM_VERSION: u32 = 3;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "operator";
     const CLAIM: Claim = Claim::Keys(&["k", "solver"]);
