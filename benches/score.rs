@@ -15,6 +15,11 @@
 //! matrices (written by this benchmark to `$TMPDIR/shapeprint-bench/`) for a side-by-side
 //! ratio.
 
+/// The same allocator as the `shapeprint` binary (README, "Dependencies"), so the bench
+/// measures what the binary does.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use shapeprint::eval::matrix::{Dissimilarity, to_npy_f64};
 use shapeprint::eval::metrics::{Average, average, query_set, score_matrix};
 use shapeprint::eval::significance::{SignificanceConfig, bootstrap_ci, paired_tests};

@@ -26,6 +26,11 @@
 //! was 4–9× slower than one thread (measured while writing this bench), so one thread
 //! is the peer's best configuration there.
 
+/// The same allocator as the `shapeprint` binary (README, "Dependencies"), so the bench
+/// measures what the binary does.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use shapeprint::geometry::primitives::torus;
 use shapeprint::geometry::sampling::{SamplingParams, poisson_disk_sample};
 use shapeprint::io_util::{create_dir_all, write_atomic_with};

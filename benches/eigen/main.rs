@@ -14,6 +14,11 @@
 //! SciPy on the same files and reports its peak memory (ru_maxrss). The parent prints a
 //! table: times, ratio, memory, max relative eigenvalue difference.
 
+/// The same allocator as the `shapeprint` binary (README, "Dependencies"), so the bench
+/// measures what the binary does.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use faer::sparse::{SparseColMat, Triplet};
 use shapeprint::io_util::{create_dir_all, write_atomic_with};
 use shapeprint::operator::lbo::{LboOptions, lbo};

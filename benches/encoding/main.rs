@@ -27,6 +27,11 @@
 //! `shapeprint describe MESH --descriptor hks --out NPYDIR/NAME.npy` for the 29 training
 //! shapes of an experiment).
 
+/// The same allocator as the `shapeprint` binary (README, "Dependencies"), so the bench
+/// measures what the binary does.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use faer::Mat;
 use shapeprint::dictionary::{Dictionary, DictionaryModel, GmmParams, KMeansParams, gmm, kmeans};
 use shapeprint::distance::{Distance, EmrParams, pca};
