@@ -498,60 +498,45 @@ pub(crate) fn run_slice(
             since_rr = 0;
             let t0 = Instant::now();
             info.rayleigh_ritz += 1;
-            let nb = j + 1;
             let bj = &betas[j];
+            // Entry (r, c), r ≥ c, of H: the diagonal blocks A_b and the subdiagonal B_b.
+            let entry = |r: usize, c: usize| -> f64 {
+                let (br, bc) = (r / p, c / p);
+                if br == bc {
+                    alphas[br][(r % p, c % p)]
+                } else if br == bc + 1 {
+                    betas[bc][(r % p, c % p)]
+                } else {
+                    0.0
+                }
+            };
             // Before the last block, check first with the Ritz values and the last block
             // rows of H's eigenvectors alone (`band_eig_bottom`, O(m² p)): most checks find
             // the slice incomplete and need nothing more. Only when that check counts all
             // the slice's pairs converged is the dense eigendecomposition (with the Ritz
             // vectors) computed, and completion decided from it, as at the last block.
-            if !last {
-                let entry = |r: usize, c: usize| -> f64 {
-                    let (br, bc) = (r / p, c / p);
-                    if br == bc {
-                        alphas[br][(r % p, c % p)]
-                    } else if br == bc + 1 {
-                        betas[bc][(r % p, c % p)]
-                    } else {
-                        0.0
-                    }
-                };
-                if let Some((theta, bottom)) = band_eig_bottom(m, p, p, entry) {
-                    let mut bs = Mat::<f64>::zeros(p, m);
-                    mm(
-                        bs.as_mut(),
-                        Accum::Replace,
-                        bj.as_ref(),
-                        bottom.as_ref(),
-                        1.0,
-                    );
-                    let mut check = classify_ritz(&theta, bs.as_ref(), sigma, task, options.tol);
-                    if check.inside < c_exp {
-                        info.found = check.inside;
-                        wait =
-                            schedule_next(&mut check.inside_res, c_exp, j, &mut prev_rr, options);
-                        info.rayleigh_ritz_seconds += t0.elapsed().as_secs_f64();
-                        m += p;
-                        j += 1;
-                        continue;
-                    }
+            if !last && let Some((theta, bottom)) = band_eig_bottom(m, p, p, entry) {
+                let mut bs = Mat::<f64>::zeros(p, m);
+                mm(
+                    bs.as_mut(),
+                    Accum::Replace,
+                    bj.as_ref(),
+                    bottom.as_ref(),
+                    1.0,
+                );
+                let mut check = classify_ritz(&theta, bs.as_ref(), sigma, task, options.tol);
+                if check.inside < c_exp {
+                    info.found = check.inside;
+                    wait = schedule_next(&mut check.inside_res, c_exp, j, &mut prev_rr, options);
+                    info.rayleigh_ritz_seconds += t0.elapsed().as_secs_f64();
+                    m += p;
+                    j += 1;
+                    continue;
                 }
             }
             info.dense_extractions += 1;
-            let mut h = Mat::<f64>::zeros(m, m);
-            for b in 0..nb {
-                h.as_mut()
-                    .submatrix_mut(b * p, b * p, p, p)
-                    .copy_from(&alphas[b]);
-                if b + 1 < nb {
-                    h.as_mut()
-                        .submatrix_mut((b + 1) * p, b * p, p, p)
-                        .copy_from(&betas[b]);
-                    h.as_mut()
-                        .submatrix_mut(b * p, (b + 1) * p, p, p)
-                        .copy_from(betas[b].transpose());
-                }
-            }
+            let h =
+                Mat::<f64>::from_fn(m, m, |r, c| if r >= c { entry(r, c) } else { entry(c, r) });
             let (theta, s) = sym_eig(h.as_ref());
             // Residual norms ‖B_j s_last‖ for every Ritz vector.
             let s_last = s.as_ref().subrows(m - p, p);

@@ -141,6 +141,22 @@ pub fn smallest_eigenpairs(
             from_weyl
         }
     };
+    // A point (x, ν(x)) of the counting function outside the acceptance window moves the
+    // bracket's lower end (ν < k) or upper end (ν > k + slack). A point with the same count
+    // as the current end but further in still replaces it: above, all n eigenvalues can
+    // still lie below a smaller bound (the spectrum far below Weyl's estimate, e.g. a point
+    // cloud in large coordinates); below, a wide gap can sit above a larger one (λ₀ = 0
+    // and a far λ₁); without the move every retry would repeat the same step.
+    let bracket_with =
+        |x: f64, c: usize, lo_pt: &mut Option<(f64, usize)>, hi_pt: &mut Option<(f64, usize)>| {
+            if c > k + slack {
+                if hi_pt.is_none_or(|(xh, hc)| c < hc || (c == hc && x < xh)) {
+                    *hi_pt = Some((x, c));
+                }
+            } else if c < k && lo_pt.is_none_or(|(xl, lc)| c > lc || (c == lc && x > xl)) {
+                *lo_pt = Some((x, c));
+            }
+        };
     let mut b = b_weyl;
     let mut lo_pt: Option<(f64, usize)> = None; // (b, count) with count < k
     let mut hi_pt: Option<(f64, usize)> = None; // (b, count) with count > k + slack
@@ -207,21 +223,9 @@ pub fn smallest_eigenpairs(
                 accepted_now = true;
                 continue;
             }
-            if c > k + slack {
-                // A smaller bound with the same count (all n eigenvalues still below it:
-                // the spectrum far below Weyl's estimate, e.g. a point cloud in large
-                // coordinates) must still move the upper end, or every retry repeats the
-                // same step.
-                if hi_pt.is_none_or(|(bh, hc)| c < hc || (c == hc && bb < bh)) {
-                    hi_pt = Some((bb, c));
-                }
-                if fallback.as_ref().is_none_or(|f| c < f.inertia) {
-                    fallback = Some(fb);
-                }
-            } else if c < k && lo_pt.is_none_or(|(bl, lc)| c > lc || (c == lc && bb > bl)) {
-                // A larger bound with the same count (a wide gap above it, e.g. λ₀ = 0 and
-                // a far λ₁) must still move the lower end, or every retry repeats the step.
-                lo_pt = Some((bb, c));
+            bracket_with(bb, c, &mut lo_pt, &mut hi_pt);
+            if c > k + slack && fallback.as_ref().is_none_or(|f| c < f.inertia) {
+                fallback = Some(fb);
             }
         }
         if accepted_now {
@@ -229,13 +233,7 @@ pub fn smallest_eigenpairs(
             break;
         }
         for &(x, cx, _) in inner.iter().flatten() {
-            if cx > k + slack {
-                if hi_pt.is_none_or(|(xh, hc)| cx < hc || (cx == hc && x < xh)) {
-                    hi_pt = Some((x, cx));
-                }
-            } else if cx < k && lo_pt.is_none_or(|(xl, lc)| cx > lc || (cx == lc && x > xl)) {
-                lo_pt = Some((x, cx));
-            }
+            bracket_with(x, cx, &mut lo_pt, &mut hi_pt);
         }
         // Next candidate: log–log secant between the bracketing points, else a step
         // assuming the 2-manifold counting law ν(b) ∝ b.
