@@ -1,4 +1,5 @@
-//! `shapeprint sample` and `shapeprint spectrum --operator gl|wgl|mflo` end to end.
+//! `shapeprint sample` and `shapeprint spectrum --operator gl|wgl|mflo` end to end (to a
+//! file and to stdout).
 
 use shapeprint::geometry::primitives::icosphere;
 use shapeprint::shape::off::write_mesh_off;
@@ -79,6 +80,29 @@ fn sample_then_cloud_spectrum() {
             m2 / m1
         );
     }
+    // Without --eigenvalues-out the eigenvalues go to stdout (the bare command),
+    // the same text as the file; the diagnostics stay on stderr.
+    let out = Command::new(BIN)
+        .args([
+            "spectrum",
+            cloud.to_str().unwrap(),
+            "--operator",
+            "mflo",
+            "--k",
+            "9",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8(out.stdout).unwrap(),
+        std::fs::read_to_string(dir.path().join("mflo.txt")).unwrap()
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("MFLO: 600 points"));
     // A mesh operator on a cloud is a clear error.
     let out = Command::new(BIN)
         .args(["spectrum", cloud.to_str().unwrap(), "--operator", "lbo"])

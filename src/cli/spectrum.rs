@@ -16,6 +16,7 @@ use shapeprint::operator::wgl::{WglParams, wgl};
 use shapeprint::shape::{Shape, read_shape};
 use shapeprint::spectrum::{EigenInfo, EigenOptions, smallest_eigenpairs};
 use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -81,9 +82,10 @@ pub struct SpectrumArgs {
     /// Seed of the eigensolver's random starting blocks.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Where to write the eigenvalues (one per line).
+    /// Where to write the eigenvalues (one per line). Without it they are printed to
+    /// stdout, one per line (the diagnostics always go to stderr).
     #[arg(long, value_name = "FILE")]
-    pub eigenvalues_out: PathBuf,
+    pub eigenvalues_out: Option<PathBuf>,
     /// Where to write the eigenvectors (.npy, n × k, float64).
     #[arg(long, value_name = "FILE.npy")]
     pub vectors_out: Option<PathBuf>,
@@ -242,7 +244,19 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     for v in &spectrum.values {
         let _ = writeln!(text, "{v:.17e}");
     }
-    write_atomic(&args.eigenvalues_out, text.as_bytes())?;
+    match &args.eigenvalues_out {
+        Some(path) => write_atomic(path, text.as_bytes())?,
+        None => {
+            let mut out = std::io::stdout().lock();
+            match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+                // A closed pipe (`| head`) is the reader's choice, not a failure.
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                    return Err(e).context("writing the eigenvalues to stdout");
+                }
+                _ => {}
+            }
+        }
+    }
     if let Some(path) = &args.vectors_out {
         let k = spectrum.values.len();
         let mut row_major = Vec::with_capacity(n * k);
