@@ -44,21 +44,25 @@ fn sample_then_cloud_spectrum() {
             "rotation keeps points on the sphere: {r}"
         );
     }
+    // `shapeprint spectrum CLOUD --operator OP --k 9 [--eigenvalues-out FILE]`.
+    let spectrum = |op: &str, vals: Option<&std::path::Path>| {
+        let mut cmd = Command::new(BIN);
+        cmd.args([
+            "spectrum",
+            cloud.to_str().unwrap(),
+            "--operator",
+            op,
+            "--k",
+            "9",
+        ]);
+        if let Some(v) = vals {
+            cmd.arg("--eigenvalues-out").arg(v);
+        }
+        cmd.output().unwrap()
+    };
     for op in ["gl", "wgl", "mflo"] {
         let vals = dir.path().join(format!("{op}.txt"));
-        let out = Command::new(BIN)
-            .args([
-                "spectrum",
-                cloud.to_str().unwrap(),
-                "--operator",
-                op,
-                "--k",
-                "9",
-            ])
-            .arg("--eigenvalues-out")
-            .arg(&vals)
-            .output()
-            .unwrap();
+        let out = spectrum(op, Some(&vals));
         assert!(
             out.status.success(),
             "{op}: {}",
@@ -82,17 +86,7 @@ fn sample_then_cloud_spectrum() {
     }
     // Without --eigenvalues-out the eigenvalues go to stdout (the bare command),
     // the same text as the file; the diagnostics stay on stderr.
-    let out = Command::new(BIN)
-        .args([
-            "spectrum",
-            cloud.to_str().unwrap(),
-            "--operator",
-            "mflo",
-            "--k",
-            "9",
-        ])
-        .output()
-        .unwrap();
+    let out = spectrum("mflo", None);
     assert!(
         out.status.success(),
         "{}",
