@@ -10,6 +10,7 @@
 //! global state: plain types in, plain types out.
 
 pub mod convergence;
+pub mod dataset;
 pub mod descriptor;
 pub mod dictionary;
 pub mod distance;

@@ -244,14 +244,14 @@ fn control_errors_name_the_key() {
     );
     let e = errors(dir, &exp("true"));
     assert!(e.contains("dataset.control"), "{e}");
-    // A folder dataset without a class file.
+    // A folder dataset without a class file: refused whether or not a control is asked for.
     std::fs::create_dir_all(dir.join("shapes")).unwrap();
     let e = errors(
         dir,
         "[experiment]\nname = \"x\"\n[dataset]\npath = \"shapes\"\ncontrol = { shuffled_labels = [0] }\n[descriptor]\nkind = \"hks\"\n",
     );
     assert!(
-        e.contains("dataset.control: a shuffled-label control permutes the class labels: expected `dataset.classes`"),
+        e.contains("dataset.classes: the `retrieval` pipeline scores retrieval against ground truth, but the dataset has none"),
         "{e}"
     );
     // A pipeline without retrieval scores.

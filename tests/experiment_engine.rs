@@ -199,7 +199,10 @@ fn failed_item_is_listed_others_are_cached() {
     assert_eq!(counts(&o, "load").0, 3);
     assert_eq!(counts(&o, "square").0, 3);
     assert_eq!(o.stage("square").unwrap().skipped, 1);
-    assert_eq!(o.stage("sum").unwrap().skipped, 1);
+    // The dataset-level stage needs every item: it does not run, and the run says why.
+    assert!(o.stage("sum").is_none());
+    let why = o.stopped.as_deref().unwrap_or_default();
+    assert!(why.contains("on_failure = \"exclude\""), "{why}");
     assert!(
         fx.read("r/failures.csv")
             .starts_with(b"stage,dataset,file,reason")

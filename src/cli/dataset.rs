@@ -3,6 +3,11 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
+use shapeprint::dataset::info::{ShapeSummary, duplicate_groups, min_median_max, summarize};
+use shapeprint::dataset::{
+    ClassSource, GroundTruth, IdSource, PoseSource, SHAPE_EXTENSIONS, TruthSpec, file_name,
+    list_files,
+};
 use shapeprint::geometry::builtin::{
     self, ALGORITHM_VERSION, BuiltinParams, BuiltinShape, ShapeLabel, generate,
 };
@@ -21,6 +26,85 @@ pub enum DatasetCommand {
     /// order), `names.txt` (one shape name per line) and `params.toml` (the generator's
     /// parameters and version).
     Builtin(BuiltinArgs),
+    /// Overview of a dataset folder before a long run: how many shapes (meshes, point
+    /// clouds), their sizes, the classes and their sizes, and the problems a run will
+    /// meet (non-manifold edges, several components, zero-area and thin faces, coincident
+    /// points, files with the same content). With a class source, the ground truth is
+    /// checked as `run` checks it (exit status 1 if it is refused).
+    Info(InfoArgs),
+    /// Write a PSB class file (`.cla`) from a CSV or a file-name pattern, for contest use:
+    /// model id k is the number in the k-th file's name when every file has a distinct
+    /// one, else the file's position in natural order (printed).
+    Classes(ClassesArgs),
+}
+
+/// Where the classes and poses of a folder come from (at most one class source).
+#[derive(Debug, Args)]
+pub struct TruthArgs {
+    /// Class file: a PSB `.cla` (models by the number in the file name) or a CSV with
+    /// columns `file,class` (and optionally `pose`), file names relative to DIR.
+    #[arg(long, value_name = "FILE", conflicts_with = "pattern")]
+    pub classes: Option<PathBuf>,
+    /// Regular expression over each file's stem whose first capture group is its class,
+    /// e.g. '^([a-z]+)[0-9]+'.
+    #[arg(long, value_name = "REGEX")]
+    pub pattern: Option<String>,
+    /// Pose file: one label per line, line id + 1 for model id.
+    #[arg(long, value_name = "FILE", conflicts_with = "pose_pattern")]
+    pub poses: Option<PathBuf>,
+    /// Regular expression over each file's stem giving its pose: the group named `pose`,
+    /// else the first group, else the whole match.
+    #[arg(long, value_name = "REGEX")]
+    pub pose_pattern: Option<String>,
+    /// The folder may hold only part of the models the class source lists.
+    #[arg(long)]
+    pub subset: bool,
+}
+
+impl TruthArgs {
+    fn spec(&self) -> Option<TruthSpec> {
+        let classes = match (&self.classes, &self.pattern) {
+            (Some(f), _) => ClassSource::from_file(f.clone()),
+            (None, Some(p)) => ClassSource::Pattern(p.clone()),
+            (None, None) => return None,
+        };
+        let poses = match (&self.poses, &self.pose_pattern) {
+            (Some(f), _) => Some(PoseSource::File(f.clone())),
+            (None, Some(p)) => Some(PoseSource::Pattern(p.clone())),
+            (None, None) => None,
+        };
+        Some(TruthSpec {
+            classes,
+            poses,
+            subset: self.subset,
+        })
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The dataset folder (its .off, .obj and .ply files; subfolders are not read).
+    pub dir: PathBuf,
+    #[command(flatten)]
+    pub truth: TruthArgs,
+    /// List every shape with a problem (default: the first 20).
+    #[arg(long)]
+    pub all: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ClassesArgs {
+    /// The dataset folder.
+    pub dir: PathBuf,
+    #[command(flatten)]
+    pub truth: TruthArgs,
+    /// The class file to write (PSB 1).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Also write the pose labels, one per model id (needs --poses, --pose-pattern or a
+    /// CSV `pose` column).
+    #[arg(long, value_name = "FILE")]
+    pub poses_out: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -43,6 +127,8 @@ pub struct BuiltinArgs {
 pub fn run(cmd: DatasetCommand) -> Result<ExitCode> {
     match cmd {
         DatasetCommand::Builtin(args) => builtin_cmd(args),
+        DatasetCommand::Info(args) => info_cmd(args),
+        DatasetCommand::Classes(args) => classes_cmd(args),
     }
 }
 
@@ -104,4 +190,208 @@ fn write_dataset(dir: &Path, params: &BuiltinParams, shapes: &[BuiltinShape]) ->
     );
     write_atomic(&dir.join("params.toml"), (header + &toml).as_bytes())?;
     Ok(())
+}
+
+/// The folder's shape files and their names, refusing an empty folder.
+fn folder_files(dir: &Path) -> Result<(Vec<PathBuf>, Vec<String>)> {
+    if !dir.is_dir() {
+        bail!("{}: not a directory", dir.display());
+    }
+    let paths = list_files(dir, SHAPE_EXTENSIONS)?;
+    if paths.is_empty() {
+        bail!(
+            "{}: no shape file (extensions {})",
+            dir.display(),
+            SHAPE_EXTENSIONS.join(", ")
+        );
+    }
+    let names = paths.iter().map(|p| file_name(p)).collect();
+    Ok((paths, names))
+}
+
+/// Resolve a class source given relative to the folder (a relative class or pose file is
+/// looked up in the current directory first, then in the folder).
+fn resolve_truth(dir: &Path, spec: &TruthSpec, names: &[String]) -> Result<GroundTruth> {
+    let near = |p: &Path| -> PathBuf {
+        if p.is_relative() && !p.exists() && dir.join(p).exists() {
+            dir.join(p)
+        } else {
+            p.to_path_buf()
+        }
+    };
+    let mut spec = spec.clone();
+    spec.classes = match spec.classes {
+        ClassSource::Cla(p) => ClassSource::Cla(near(&p)),
+        ClassSource::Csv(p) => ClassSource::Csv(near(&p)),
+        other => other,
+    };
+    spec.poses = spec.poses.map(|p| match p {
+        PoseSource::File(f) => PoseSource::File(near(&f)),
+        other => other,
+    });
+    Ok(shapeprint::dataset::truth::resolve(&spec, names)?)
+}
+
+fn info_cmd(a: InfoArgs) -> Result<ExitCode> {
+    use rayon::prelude::*;
+    let (paths, names) = folder_files(&a.dir)?;
+    let truth = match a.truth.spec() {
+        Some(spec) => Some(resolve_truth(&a.dir, &spec, &names)?),
+        None => None,
+    };
+    eprintln!("reading {} files…", paths.len());
+    let read: Vec<Result<(ShapeSummary, String)>> = paths
+        .par_iter()
+        .map(|p| {
+            let bytes =
+                std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            let key = blake3::hash(&bytes).to_hex().to_string();
+            let shape = shapeprint::shape::read_shape(p)?;
+            Ok((summarize(&shape), key))
+        })
+        .collect();
+    let mut summaries = Vec::with_capacity(read.len());
+    let mut keys = Vec::with_capacity(read.len());
+    for r in read {
+        let (s, k) = r?;
+        summaries.push(s);
+        keys.push(k);
+    }
+    print_overview(&a.dir, &names, &summaries);
+    if let Some(t) = &truth {
+        print_truth(&a.truth, t);
+    }
+    print_problems(&names, &summaries, &duplicate_groups(&keys), a.all);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_overview(dir: &Path, names: &[String], s: &[ShapeSummary]) {
+    let meshes = s.iter().filter(|x| x.is_mesh).count();
+    outln!(
+        "{}: {} shapes ({meshes} meshes, {} point clouds)",
+        dir.display(),
+        names.len(),
+        names.len() - meshes
+    );
+    let stat = |label: &str, v: Vec<usize>| {
+        if let Some((lo, med, hi)) = min_median_max(&v) {
+            outln!("  {label}: min {lo}, median {med}, max {hi}");
+        }
+    };
+    stat("vertices", s.iter().map(|x| x.vertices).collect());
+    stat(
+        "faces (meshes)",
+        s.iter().filter(|x| x.is_mesh).map(|x| x.faces).collect(),
+    );
+}
+
+fn print_truth(a: &TruthArgs, t: &GroundTruth) {
+    let source = a
+        .classes
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .or_else(|| a.pattern.as_ref().map(|p| format!("pattern {p:?}")))
+        .unwrap_or_default();
+    let sizes = t.class_sizes();
+    outln!("classes ({source}): {}", t.class_names.len());
+    let width = t
+        .class_names
+        .iter()
+        .map(|n| n.chars().count())
+        .max()
+        .unwrap_or(0);
+    for (name, n) in t.class_names.iter().zip(&sizes) {
+        outln!("  {name:<width$}  {n}");
+    }
+    if let Some(p) = &t.poses {
+        outln!("poses: {} labels ({})", p.names.len(), p.names.join(", "));
+    }
+    outln!(
+        "model ids: {}",
+        match t.ids {
+            IdSource::FileNames => "the number in each file name",
+            IdSource::FileOrder =>
+                "the files' positions in natural order (not every file has a distinct number)",
+        }
+    );
+}
+
+fn print_problems(names: &[String], s: &[ShapeSummary], dups: &[Vec<usize>], all: bool) {
+    let with: Vec<usize> = (0..s.len())
+        .filter(|&i| !s[i].problems.is_empty())
+        .collect();
+    if with.is_empty() && dups.is_empty() {
+        outln!("problems: none found");
+        return;
+    }
+    outln!("problems: {} shape(s)", with.len());
+    let shown = if all { with.len() } else { with.len().min(20) };
+    for &i in &with[..shown] {
+        let p: Vec<String> = s[i].problems.iter().map(|p| p.to_string()).collect();
+        outln!("  {}: {}", names[i], p.join("; "));
+    }
+    if shown < with.len() {
+        outln!("  … and {} more (--all lists them)", with.len() - shown);
+    }
+    for g in dups {
+        let n: Vec<&str> = g.iter().map(|&i| names[i].as_str()).collect();
+        outln!("  same content: {}", n.join(", "));
+    }
+}
+
+fn classes_cmd(a: ClassesArgs) -> Result<ExitCode> {
+    let (_, names) = folder_files(&a.dir)?;
+    let Some(spec) = a.truth.spec() else {
+        bail!("give the classes with --pattern REGEX or --classes FILE.csv");
+    };
+    let truth = resolve_truth(&a.dir, &spec, &names)?;
+    let text = truth.class_file()?.to_text();
+    let poses = match (&a.poses_out, &truth.poses) {
+        (None, _) => None,
+        (Some(_), None) => {
+            bail!("--poses-out needs pose labels: --poses, --pose-pattern or a CSV pose column")
+        }
+        (Some(out), Some(p)) => Some((out, pose_lines(&truth, p)?)),
+    };
+    write_atomic(&a.out, text.as_bytes())?;
+    if let Some((out, lines)) = poses {
+        write_atomic(out, lines.as_bytes())?;
+    }
+    outln!(
+        "wrote {} ({} classes, {} models)",
+        a.out.display(),
+        truth.class_names.len(),
+        names.len()
+    );
+    if truth.ids == IdSource::FileOrder {
+        eprintln!(
+            "note: model id k is the k-th file of {} in natural order (file names do not all carry a distinct number): {} = 0, {} = {}",
+            a.dir.display(),
+            names[0],
+            names[names.len() - 1],
+            names.len() - 1
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One pose label per model id 0..=max id (a pose file's layout); ids without a file are
+/// refused (the file would need a label for them).
+fn pose_lines(t: &GroundTruth, p: &shapeprint::shape::poses::Poses) -> Result<String> {
+    let max = t.item_id.iter().copied().max().unwrap_or(0) as usize;
+    let mut lines = vec![None; max + 1];
+    for (row, &id) in t.item_id.iter().enumerate() {
+        lines[id as usize] = Some(p.names[p.row_pose[row]].as_str());
+    }
+    let mut out = String::new();
+    for (id, l) in lines.iter().enumerate() {
+        let Some(l) = l else {
+            bail!(
+                "--poses-out: model id {id} has no file, so a pose file (line id + 1) cannot be written"
+            );
+        };
+        out.push_str(l);
+        out.push('\n');
+    }
+    Ok(out)
 }

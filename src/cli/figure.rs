@@ -6,8 +6,8 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use rayon::prelude::*;
+use shapeprint::dataset::model_id;
 use shapeprint::descriptor::{DescriptorKind, DescriptorParams, LogNormParams, ShiftParams};
-use shapeprint::experiment::plan::model_id;
 use shapeprint::experiment::retrieval::operator::{
     OperatorKind, OperatorParams, OperatorValue, build_on_points,
 };

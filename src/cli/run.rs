@@ -2,13 +2,17 @@
 
 use anyhow::Context;
 use clap::Args;
+use shapeprint::report::{TABLE_VALUE_CHARS, abbreviate};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Compute every cell of an experiment's grid (reusing the cache) and write the report
 /// to reports/<experiment>/ (or --out DIR): scores.csv, summary.md, manifest.json, ...
-/// A failed item does not stop the run: the others are computed and cached, the
-/// failures are listed at the end (and in failures.csv) and the exit status is 1.
+/// A failed shape does not stop the per-shape stages: the others are computed and
+/// cached, each failure is printed as it happens and listed at the end (and in
+/// failures.csv), and the exit status is 1. The dataset-level stages (dictionaries,
+/// distances, scores) then do not run, unless the dataset sets `on_failure = "exclude"`:
+/// the failed shapes are left out and the report names them.
 /// Results do not depend on --jobs.
 #[derive(Debug, Args)]
 pub struct RunArgs {
@@ -65,16 +69,23 @@ pub fn print_outcome(outcome: &shapeprint::experiment::RunOutcome) {
     for c in &outcome.corrupt {
         eprintln!("warning: {c}");
     }
+    if !outcome.excluded.is_empty() {
+        eprintln!(
+            "{} shape(s) excluded (on_failure = \"exclude\"):",
+            outcome.excluded.len()
+        );
+        for (ds, e) in &outcome.excluded {
+            eprintln!("  {ds}: {} [{}]: {}", e.path.display(), e.stage, e.reason);
+        }
+    }
     if !outcome.failures.is_empty() {
         eprintln!("{} failure(s):", outcome.failures.len());
         for f in &outcome.failures {
-            let file = f
-                .file
-                .as_ref()
-                .map(|p| p.display().to_string())
-                .unwrap_or_else(|| format!("dataset {}", f.dataset));
-            eprintln!("  {} [{}]: {}", file, f.stage, f.reason);
+            eprintln!("  {f}");
         }
+    }
+    if let Some(why) = &outcome.stopped {
+        eprintln!("error: {why}");
     }
     if outcome.aborted {
         eprintln!("stopped at the first failure (--fail-fast)");
@@ -145,11 +156,13 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         print_table(&exp, &out.join("scores.csv"));
         eprintln!("report: {}", out.display());
     }
-    Ok(if outcome.failures.is_empty() && !outcome.aborted {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    Ok(
+        if outcome.failures.is_empty() && !outcome.aborted && outcome.stopped.is_none() {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        },
+    )
 }
 
 /// The scores table on stdout: cell, the axes, and the result columns without their
@@ -180,7 +193,7 @@ fn print_table(exp: &shapeprint::experiment::Experiment, scores: &std::path::Pat
     for rec in r.records().flatten() {
         rows.push(
             keep.iter()
-                .map(|&i| rec.get(i).unwrap_or("").to_string())
+                .map(|&i| abbreviate(rec.get(i).unwrap_or(""), TABLE_VALUE_CHARS))
                 .collect(),
         );
     }

@@ -77,7 +77,8 @@ pub struct ScoreArgs {
     pub seed: u64,
     /// Folder of the shapes (OFF/OBJ/PLY), matched to matrix rows by model id (the last
     /// number in the file name, as the class file names models): adds thumbnails and the
-    /// 3D viewer (coloured by curvature) to index.html.
+    /// 3D viewer (coloured by curvature) to index.html. Every file needs a distinct id
+    /// that the class file lists, and every listed id a file.
     #[arg(long, value_name = "DIR")]
     pub shapes: Option<PathBuf>,
     /// Title of summary.md.
@@ -123,6 +124,10 @@ pub fn run(a: ScoreArgs) -> Result<ExitCode> {
     });
     let assignment = classes.assign(order, &a.classes.display().to_string())?;
     let n = assignment.len();
+    let shape_files = match &a.shapes {
+        Some(dir) => shape_files(dir, &classes, &a.classes)?,
+        None => Default::default(),
+    };
     let poses: Option<Poses> = if let Some(p) = &a.poses {
         let bytes = std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
         Some(poses::parse_pose_labels(poses::as_text(&bytes, p)?, p, n)?)
@@ -159,7 +164,12 @@ pub fn run(a: ScoreArgs) -> Result<ExitCode> {
         files.extend(e.export(&report));
     }
     let (shapes, meshes, notes) = match &a.shapes {
-        Some(dir) => load_shapes(dir, &assignment.row_model, &assignment.row_class)?,
+        Some(dir) => load_shapes(
+            dir,
+            &shape_files,
+            &assignment.row_model,
+            &assignment.row_class,
+        )?,
         None => (Vec::new(), Vec::new(), Vec::new()),
     };
     let html = HtmlExporter {
@@ -193,38 +203,32 @@ pub fn run(a: ScoreArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The shape file of every model id of the class file, checked as an experiment's
+/// dataset is: every file has a distinct id that the class file lists, and every listed
+/// id has a file.
+fn shape_files(
+    dir: &Path,
+    classes: &shapeprint::shape::classes::ClassFile,
+    cla_path: &Path,
+) -> Result<std::collections::HashMap<u64, PathBuf>> {
+    use shapeprint::dataset::{SHAPE_EXTENSIONS, file_name, list_files, truth};
+    let paths = list_files(dir, SHAPE_EXTENSIONS).with_context(|| "--shapes")?;
+    let names: Vec<String> = paths.iter().map(|p| file_name(p)).collect();
+    let t = truth::from_cla(classes, cla_path, &names, false)
+        .with_context(|| format!("--shapes {}", dir.display()))?;
+    Ok(t.item_id.into_iter().zip(paths).collect())
+}
+
 /// Thumbnails and display meshes of the shapes in `dir` for the rows with these model
 /// ids (rows without a file get neither; a note says how many).
 fn load_shapes(
     dir: &Path,
+    by_id: &std::collections::HashMap<u64, PathBuf>,
     row_model: &[u64],
     row_class: &[usize],
 ) -> Result<(Vec<ShapeEntry>, Vec<DisplayShape>, Vec<String>)> {
     use rayon::prelude::*;
     use shapeprint::shape::Shape;
-    let mut by_id: std::collections::HashMap<u64, PathBuf> = std::collections::HashMap::new();
-    let rd = std::fs::read_dir(dir).with_context(|| format!("--shapes {}", dir.display()))?;
-    let mut paths: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
-    paths.sort();
-    for p in paths {
-        let ext = p
-            .extension()
-            .map(|e| e.to_string_lossy().to_lowercase())
-            .unwrap_or_default();
-        if !["off", "obj", "ply"].contains(&ext.as_str()) {
-            continue;
-        }
-        if let Some(id) = shapeprint::experiment::plan::model_id(&p) {
-            if let Some(prev) = by_id.get(&id) {
-                bail!(
-                    "--shapes: {} and {} both have model id {id}",
-                    prev.display(),
-                    p.display()
-                );
-            }
-            by_id.insert(id, p);
-        }
-    }
     let budget = vertex_budget(row_model.len(), 2, 12_000_000);
     let loaded: Vec<Result<Option<(String, Option<Vec<u8>>, DisplayShape)>>> = row_model
         .par_iter()

@@ -35,6 +35,15 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<ExitCode> {
                 invalid = true;
             }
             Ok(e) => {
+                let problems = shapeprint::experiment::plan::check_datasets(&e);
+                if !problems.is_empty() {
+                    for p in &problems {
+                        eprintln!("error: {}: {p}", f.display());
+                    }
+                    eprintln!("{}: invalid ({} error(s))", f.display(), problems.len());
+                    invalid = true;
+                    continue;
+                }
                 for m in &e.missing {
                     eprintln!("missing dataset: {m}");
                     missing = true;

@@ -9,7 +9,7 @@
 use super::cache::{Cache, CacheError, Lookup, Origin, Record};
 use super::plan::{self, MissReason, NodeInput, Plan, PlanError};
 use super::schema::Experiment;
-use super::stage::{Ctx, Input, ReportCtx, Scope, Value};
+use super::stage::{Ctx, ExcludedItem, Input, ReportCtx, Scope, Value};
 use crate::io_util::PathError;
 use std::collections::HashMap;
 use std::io::IsTerminal;
@@ -106,6 +106,19 @@ pub struct Failure {
     pub reason: String,
 }
 
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.file {
+            Some(p) => write!(f, "{} [{}]: {}", p.display(), self.stage, self.reason),
+            None => write!(
+                f,
+                "dataset {} [{}]: {}",
+                self.dataset, self.stage, self.reason
+            ),
+        }
+    }
+}
+
 /// The result of a run.
 #[derive(Debug, Clone, Default)]
 pub struct RunOutcome {
@@ -118,6 +131,12 @@ pub struct RunOutcome {
     pub written: Vec<PathBuf>,
     /// Size of the run's thread pool (recorded in the manifest as `threads`).
     pub threads: usize,
+    /// Shapes left out of a dataset (`[dataset] on_failure = "exclude"`) because one of
+    /// their per-shape stages failed, by dataset name.
+    pub excluded: Vec<(String, ExcludedItem)>,
+    /// Why the dataset-level stages did not run: some per-shape stage failed and a
+    /// dataset with failures is strict (the message names the option).
+    pub stopped: Option<String>,
 }
 
 impl RunOutcome {
@@ -163,6 +182,9 @@ struct Runner<'a> {
     keep: Vec<bool>,
     /// Per node: computed and published by this run.
     published: Vec<AtomicBool>,
+    /// Print each failure as it happens (above the current progress bar).
+    progress: bool,
+    bar: Mutex<Option<indicatif::ProgressBar>>,
 }
 
 /// This machine's host name (for provenance; empty if unknown).
@@ -340,6 +362,15 @@ impl Runner<'_> {
         }
     }
 
+    /// Whether a per-shape node (one that needs only per-shape inputs) has failed.
+    fn item_failed(&self) -> bool {
+        self.failures.lock().is_ok_and(|f| {
+            f.iter().any(|(id, _)| {
+                self.plan.nodes[*id].item.is_some() && self.plan.nodes[*id].item_only
+            })
+        })
+    }
+
     fn fail(&self, id: usize, file: Option<PathBuf>, reason: String) -> Fail {
         let n = &self.plan.nodes[id];
         let st = &self.exp.pipeline.stages[n.stage];
@@ -352,16 +383,21 @@ impl Runner<'_> {
         if let Ok(mut m) = self.done_bad.lock() {
             m.insert(id, true);
         }
+        let failure = Failure {
+            stage: st.name().to_string(),
+            file,
+            dataset: self.plan.datasets[n.dataset].name.clone(),
+            reason,
+        };
+        if self.progress {
+            let line = format!("failed: {failure}");
+            match self.bar.lock().ok().and_then(|b| b.clone()) {
+                Some(pb) => pb.suspend(|| eprintln!("{line}")),
+                None => eprintln!("{line}"),
+            }
+        }
         if let Ok(mut f) = self.failures.lock() {
-            f.push((
-                id,
-                Failure {
-                    stage: st.name().to_string(),
-                    file,
-                    dataset: self.plan.datasets[n.dataset].name.clone(),
-                    reason,
-                },
-            ));
+            f.push((id, failure));
         }
         Fail::Failed
     }
@@ -414,7 +450,6 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
             }
         }
     }
-    let plan = plan::build(exp, &opts.cache_dir)?;
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(j) = opts.jobs {
         pool = pool.num_threads(j.max(1));
@@ -423,6 +458,128 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         .build()
         .map_err(|e| RunError::Pool(opts.jobs.unwrap_or(0), e.to_string()))?;
 
+    let mut plan = plan::build(exp, &opts.cache_dir)?;
+    let mut pass = execute(exp, &plan, &cache, &pool, opts);
+    let mut excluded = Vec::new();
+    let mut stopped = None;
+    if pass.held_back {
+        match exclusions(exp, &pass.failures) {
+            Err(message) => stopped = Some(message),
+            Ok(ex) => {
+                plan = plan::build_excluding(exp, &opts.cache_dir, &ex)?;
+                if opts.progress {
+                    let n: usize = ex.iter().map(Vec::len).sum();
+                    eprintln!(
+                        "excluding {n} shape(s) whose per-shape stages failed (on_failure = \"exclude\")"
+                    );
+                }
+                let second = execute(exp, &plan, &cache, &pool, opts);
+                pass = merge_passes(pass, second);
+                for (d, items) in ex.into_iter().enumerate() {
+                    excluded.extend(items.into_iter().map(|i| (exp.datasets[d].name.clone(), i)));
+                }
+            }
+        }
+    }
+    let mut outcome = RunOutcome {
+        stats: pass.stats,
+        failures: pass.failures,
+        corrupt: pass.corrupt,
+        aborted: pass.aborted,
+        written: Vec::new(),
+        threads: pool.current_num_threads(),
+        excluded,
+        stopped,
+    };
+    if opts.shard.is_none()
+        && let Some(out) = &opts.out_dir
+    {
+        outcome.written = super::report::write(exp, &plan, &pass.memo, &outcome, opts, out)?;
+    }
+    Ok(outcome)
+}
+
+/// What one pass over a plan did.
+struct Pass {
+    stats: Vec<StageStats>,
+    failures: Vec<Failure>,
+    corrupt: Vec<String>,
+    aborted: bool,
+    memo: HashMap<usize, Value>,
+    /// Stopped before the dataset-level stages because a per-shape stage failed.
+    held_back: bool,
+}
+
+/// The shapes to exclude per dataset, if every dataset with a failed shape allows it;
+/// else the message that names the option.
+fn exclusions(exp: &Experiment, failures: &[Failure]) -> Result<Vec<Vec<ExcludedItem>>, String> {
+    let mut out: Vec<Vec<ExcludedItem>> = vec![Vec::new(); exp.datasets.len()];
+    let mut strict = 0;
+    for f in failures {
+        let (Some(path), Some(d)) = (
+            &f.file,
+            exp.datasets.iter().position(|d| d.name == f.dataset),
+        ) else {
+            continue;
+        };
+        if exp.datasets[d].on_failure != super::schema::OnFailure::Exclude {
+            strict += 1;
+            continue;
+        }
+        if !out[d].iter().any(|e| &e.path == path) {
+            out[d].push(ExcludedItem {
+                name: crate::dataset::file_name(path),
+                path: path.clone(),
+                stage: f.stage.clone(),
+                reason: f.reason.clone(),
+            });
+        }
+    }
+    if strict > 0 {
+        return Err(format!(
+            "{strict} per-shape failure(s), so the dataset-level stages (dictionaries, distances, scores) did not run: fix or remove the shapes named above, or set `on_failure = \"exclude\"` in the [dataset] section to leave them out of the training sets and the scored set (the report names them)"
+        ));
+    }
+    Ok(out)
+}
+
+/// The counters of a first pass (which computed the per-shape stages and stopped) and
+/// of the second (over the dataset without the excluded shapes), as one run's.
+fn merge_passes(first: Pass, second: Pass) -> Pass {
+    let mut stats = second.stats;
+    for line in &mut stats {
+        if let Some(f) = first.stats.iter().find(|f| f.stage == line.stage) {
+            line.computed += f.computed;
+            line.failed += f.failed;
+            line.skipped += f.skipped;
+            line.total = line.total.max(f.total);
+            line.cached = line
+                .total
+                .saturating_sub(line.computed + line.failed + line.skipped);
+            line.seconds += f.seconds;
+        }
+    }
+    let mut corrupt = first.corrupt;
+    corrupt.extend(second.corrupt);
+    Pass {
+        stats,
+        failures: second.failures,
+        corrupt,
+        aborted: first.aborted || second.aborted,
+        memo: second.memo,
+        held_back: second.held_back,
+    }
+}
+
+/// Compute the needed nodes of `plan` stage by stage. Stops before the first
+/// dataset-level stage when a per-shape stage has failed (`Pass::held_back`).
+fn execute(
+    exp: &Experiment,
+    plan: &Plan,
+    cache: &Cache,
+    pool: &rayon::ThreadPool,
+    opts: &RunOptions,
+) -> Pass {
     let nn = plan.nodes.len();
     let stages = &exp.pipeline.stages;
     let finals = exp.pipeline.finals();
@@ -482,8 +639,8 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         .collect();
     let runner = Runner {
         exp,
-        plan: &plan,
-        cache: &cache,
+        plan,
+        cache,
         memo: Mutex::new(HashMap::new()),
         done_bad: Mutex::new(HashMap::new()),
         remaining: consumers.into_iter().map(AtomicUsize::new).collect(),
@@ -505,6 +662,8 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         origin: opts.origin.clone(),
         host: host_name(),
         excuses: opts.excuses.clone(),
+        progress: opts.progress,
+        bar: Mutex::new(None),
     };
     // Last stage consuming each stage (to free values).
     let mut last_consumer = vec![0usize; stages.len()];
@@ -516,7 +675,13 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         }
     }
     let mut stats = Vec::new();
+    let mut held_back = false;
     for (s, st) in stages.iter().enumerate() {
+        // The dataset-level stages need every shape: none runs after a per-shape failure.
+        if opts.shard.is_none() && st.scope() != Scope::Item && runner.item_failed() {
+            held_back = true;
+            break;
+        }
         let ids: Vec<usize> = plan.by_stage[s]
             .iter()
             .copied()
@@ -534,6 +699,9 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
         let idle = ids.len() - work.len();
         let t0 = Instant::now();
         let pb = progress_bar(opts.progress, ids.len(), st.name());
+        if let Ok(mut b) = runner.bar.lock() {
+            *b = Some(pb.clone());
+        }
         pb.set_position(idle as u64);
         let c = &runner.counters[s];
         let update = |pb: &indicatif::ProgressBar| {
@@ -554,6 +722,9 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
             });
         });
         pb.finish_and_clear();
+        if let Ok(mut b) = runner.bar.lock() {
+            *b = None;
+        }
         let secs = t0.elapsed().as_secs_f64();
         let computed = c.computed.load(Ordering::Relaxed);
         let failed = c.failed.load(Ordering::Relaxed);
@@ -604,22 +775,14 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
     let mut failures = runner.failures.into_inner().unwrap_or_default();
     failures.sort_by_key(|(id, _)| *id);
     let failures: Vec<Failure> = failures.into_iter().map(|(_, f)| f).collect();
-    let corrupt = runner.corrupt.into_inner().unwrap_or_default();
-    let memo = runner.memo.into_inner().unwrap_or_default();
-    let mut outcome = RunOutcome {
+    Pass {
         stats,
         failures,
-        corrupt,
+        corrupt: runner.corrupt.into_inner().unwrap_or_default(),
         aborted,
-        written: Vec::new(),
-        threads: pool.current_num_threads(),
-    };
-    if opts.shard.is_none()
-        && let Some(out) = &opts.out_dir
-    {
-        outcome.written = super::report::write(exp, &plan, &memo, &outcome, opts, out)?;
+        memo: runner.memo.into_inner().unwrap_or_default(),
+        held_back,
     }
-    Ok(outcome)
 }
 
 /// Plan only: every node with its status, for `plan` / `plan --explain`.

@@ -3,8 +3,9 @@
 //! computed from parameters and source-file bytes only, without computing anything.
 
 use super::cache::{Cache, Corruption, Key, KeyBuilder, Lookup};
-use super::schema::Experiment;
-use super::stage::{DATASET, DatasetInfo, ItemSource, SOURCE, Scope};
+use super::schema::{DatasetSpec, Experiment};
+use super::stage::{DATASET, DatasetInfo, ExcludedItem, ItemSource, SOURCE, Scope};
+use crate::dataset::{ClassSource, GroundTruth, PoseSource, TruthSpec};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -20,6 +21,12 @@ pub enum PlanError {
         dataset: String,
         folder: PathBuf,
         extensions: String,
+    },
+    #[error("dataset `{dataset}`: {source}")]
+    Truth {
+        dataset: String,
+        #[source]
+        source: crate::dataset::TruthError,
     },
     #[error("dataset `{dataset}`: built-in dataset `{builtin}` is not available in this build")]
     NoBuiltin { dataset: String, builtin: String },
@@ -72,68 +79,13 @@ fn hash_file(p: &std::path::Path) -> Result<String, crate::io_util::PathError> {
     Ok(blake3::hash(&bytes).to_hex().to_string())
 }
 
-/// One piece of a file name for natural ordering: text, or a number compared by value.
-#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
-pub enum NamePart {
-    Text(String),
-    /// (value, digit count): `T01` and `T1` stay distinct and ordered.
-    Number(u128, usize),
-}
-
-/// Natural ordering key of a file name: runs of digits compare by value.
-pub fn natural_key(name: &str) -> Vec<NamePart> {
-    let mut out = Vec::new();
-    let mut text = String::new();
-    let mut digits = String::new();
-    for ch in name.chars() {
-        if ch.is_ascii_digit() {
-            if !text.is_empty() {
-                out.push(NamePart::Text(std::mem::take(&mut text)));
-            }
-            digits.push(ch);
-        } else {
-            if !digits.is_empty() {
-                out.push(number_part(&std::mem::take(&mut digits)));
-            }
-            text.push(ch);
-        }
-    }
-    if !digits.is_empty() {
-        out.push(number_part(&digits));
-    }
-    if !text.is_empty() {
-        out.push(NamePart::Text(text));
-    }
-    out
-}
-
-fn number_part(digits: &str) -> NamePart {
-    // More than 38 digits: compare such runs as text (still a total order).
-    match digits.parse::<u128>() {
-        Ok(v) => NamePart::Number(v, digits.len()),
-        Err(_) => NamePart::Text(digits.to_string()),
-    }
-}
-
-/// The model id of a shape file: the last run of digits in its stem (`T12.off` → 12,
-/// `tr_reg_007.ply` → 7), as PSB class files name models.
-pub fn model_id(path: &std::path::Path) -> Option<u64> {
-    let stem = path.file_stem()?.to_string_lossy();
-    let bytes = stem.as_bytes();
-    let end = bytes.iter().rposition(|b| b.is_ascii_digit())? + 1;
-    let start = bytes[..end]
-        .iter()
-        .rposition(|b| !b.is_ascii_digit())
-        .map_or(0, |i| i + 1);
-    stem[start..end].parse().ok()
-}
-
-/// List and hash a dataset's items.
-pub fn dataset_info(
+/// A dataset's files in natural order, after `limit` (no hashing), with the folder
+/// they are in; built-in datasets are generated into the cache first.
+pub fn dataset_files(
     exp: &Experiment,
     index: usize,
     cache_dir: &Path,
-) -> Result<DatasetInfo, PlanError> {
+) -> Result<(DatasetSpec, Vec<PathBuf>), PlanError> {
     let mut spec = exp.datasets[index].clone();
     if let Some(b) = &spec.builtin {
         let m = super::builtin::materialize(b, cache_dir).map_err(|reason| PlanError::Builtin {
@@ -142,11 +94,10 @@ pub fn dataset_info(
             reason,
         })?;
         spec.folder = Some(m.folder);
-        spec.classes = Some(m.classes);
-        spec.poses = m.poses;
+        spec.classes = Some(ClassSource::Cla(m.classes));
+        spec.poses = m.poses.map(PoseSource::File);
     }
-    let spec = &spec;
-    let Some(folder) = &spec.folder else {
+    let Some(folder) = spec.folder.clone() else {
         return Err(PlanError::NoBuiltin {
             dataset: spec.name.clone(),
             builtin: spec.builtin.clone().unwrap_or_default(),
@@ -155,76 +106,149 @@ pub fn dataset_info(
     if !folder.is_dir() {
         return Err(PlanError::MissingDataset {
             dataset: spec.name.clone(),
-            folder: folder.clone(),
+            folder,
         });
     }
     let exts = exp.pipeline.item_extensions;
-    let rd = std::fs::read_dir(folder).map_err(|e| crate::io_util::PathError::new(folder, e))?;
-    let mut paths: Vec<PathBuf> = rd
-        .filter_map(|e| e.ok())
-        .map(|e| e.path())
-        .filter(|p| {
-            p.is_file()
-                && p.extension()
-                    .map(|x| exts.contains(&x.to_string_lossy().to_lowercase().as_str()))
-                    .unwrap_or(false)
-        })
-        .collect();
-    // Natural order (`T2` before `T10`), so that numbered files (SHREC's `T0.off` …
-    // `T199.off`) come in model-id order, which "the first N models" refers to.
-    paths.sort_by_cached_key(|p| {
-        natural_key(
-            &p.file_name()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-        )
-    });
+    let mut paths = crate::dataset::list_files(&folder, exts)?;
     if let Some(l) = spec.limit {
         paths.truncate(l);
     }
     if paths.is_empty() {
         return Err(PlanError::EmptyDataset {
             dataset: spec.name.clone(),
-            folder: folder.clone(),
+            folder,
             extensions: exts.join(", "),
         });
     }
+    Ok((spec, paths))
+}
+
+/// The ground truth of a dataset's files, when it has a class source (`limit` makes the
+/// files a subset of the listed models).
+pub fn dataset_truth(
+    spec: &DatasetSpec,
+    names: &[String],
+) -> Result<Option<GroundTruth>, PlanError> {
+    let Some(classes) = &spec.classes else {
+        return Ok(None);
+    };
+    let truth_spec = TruthSpec {
+        classes: classes.clone(),
+        poses: spec.poses.clone(),
+        subset: spec.subset || spec.limit.is_some(),
+    };
+    crate::dataset::truth::resolve(&truth_spec, names)
+        .map(Some)
+        .map_err(|source| PlanError::Truth {
+            dataset: spec.name.clone(),
+            source,
+        })
+}
+
+/// Check the files and ground truth of every dataset whose folder is present, without
+/// hashing or computing anything (`shapeprint validate`). Built-in datasets are skipped:
+/// their ground truth is generated with them.
+pub fn check_datasets(exp: &Experiment) -> Vec<PlanError> {
+    let mut errors = Vec::new();
+    for (i, spec) in exp.datasets.iter().enumerate() {
+        if spec.builtin.is_some() || !spec.present {
+            continue;
+        }
+        let r = dataset_files(exp, i, Path::new(".")).and_then(|(spec, paths)| {
+            let names: Vec<String> = paths.iter().map(|p| crate::dataset::file_name(p)).collect();
+            dataset_truth(&spec, &names)
+        });
+        if let Err(e) = r {
+            errors.push(e);
+        }
+    }
+    errors
+}
+
+/// List and hash a dataset's items (without the `excluded` shapes) and resolve their
+/// ground truth (checked over every file of the folder, then restricted to the items).
+pub fn dataset_info(
+    exp: &Experiment,
+    index: usize,
+    cache_dir: &Path,
+    excluded: &[ExcludedItem],
+) -> Result<DatasetInfo, PlanError> {
+    let (spec, paths) = dataset_files(exp, index, cache_dir)?;
+    let names: Vec<String> = paths.iter().map(|p| crate::dataset::file_name(p)).collect();
+    let mut truth = dataset_truth(&spec, &names)?;
+    let ids = match &truth {
+        Some(t) => t.item_id.clone(),
+        None => crate::dataset::truth::item_ids(&names).0,
+    };
+    let keep: Vec<bool> = paths
+        .iter()
+        .map(|p| !excluded.iter().any(|e| &e.path == p))
+        .collect();
+    if let Some(t) = &mut truth {
+        t.retain(&keep);
+    }
     let mut items = Vec::with_capacity(paths.len());
     let mut kb = KeyBuilder::new("dataset");
-    for (i, p) in paths.into_iter().enumerate() {
+    for (folder_index, (p, name)) in paths.into_iter().zip(names).enumerate() {
+        if !keep[folder_index] {
+            continue;
+        }
         let content_key = hash_file(&p)?;
         kb.bytes(content_key.as_bytes());
         items.push(ItemSource {
-            index: i,
-            name: p
-                .file_name()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            model: model_id(&p),
+            index: items.len(),
+            name,
+            model: ids[folder_index],
+            folder_index,
             path: p,
             content_key,
         });
     }
-    for f in [&spec.classes, &spec.poses] {
-        match f {
-            Some(p) => kb.bytes(hash_file(p)?.as_bytes()),
-            None => kb.bytes(b"-"),
-        };
-    }
+    key_truth_sources(&mut kb, &spec)?;
     Ok(DatasetInfo {
         name: spec.name.clone(),
-        root: folder.clone(),
+        root: spec.folder.clone().unwrap_or_default(),
         items,
         classes: spec.classes.clone(),
         poses: spec.poses.clone(),
+        truth,
+        excluded: excluded.to_vec(),
         key: kb.finish().hex(),
     })
 }
 
+/// Key the class and pose sources: a file by its bytes (as before patterns existed),
+/// a pattern by its text.
+fn key_truth_sources(kb: &mut KeyBuilder, spec: &DatasetSpec) -> Result<(), PlanError> {
+    let sources = [
+        spec.classes.as_ref().map(|c| (c.file(), c.describe())),
+        spec.poses.as_ref().map(|p| (p.file(), p.describe())),
+    ];
+    for s in sources {
+        match s {
+            Some((Some(f), _)) => kb.bytes(hash_file(f)?.as_bytes()),
+            Some((None, text)) => kb.bytes(format!("pattern\u{0}{text}").as_bytes()),
+            None => kb.bytes(b"-"),
+        };
+    }
+    Ok(())
+}
+
 /// Build the graph.
 pub fn build(exp: &Experiment, cache_dir: &Path) -> Result<Plan, PlanError> {
+    build_excluding(exp, cache_dir, &[])
+}
+
+/// Build the graph over the datasets without the shapes `excluded[d]` of dataset `d`
+/// (missing entries: none).
+pub fn build_excluding(
+    exp: &Experiment,
+    cache_dir: &Path,
+    excluded: &[Vec<ExcludedItem>],
+) -> Result<Plan, PlanError> {
     let datasets: Vec<DatasetInfo> = (0..exp.datasets.len())
-        .map(|i| dataset_info(exp, i, cache_dir))
+        .map(|i| dataset_info(exp, i, cache_dir, excluded.get(i).map_or(&[], |v| v)))
         .collect::<Result<_, _>>()?;
     let stages = &exp.pipeline.stages;
     let ns = stages.len();
@@ -504,32 +528,5 @@ pub fn miss_reason(exp: &Experiment, plan: &Plan, cache: &Cache, id: usize) -> M
 pub fn corrupt(c: &Corruption) -> MissReason {
     MissReason::CorruptEntry {
         reason: c.to_string(),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn natural_order_puts_numbers_in_value_order() {
-        let mut names = vec!["T10.off", "T2.off", "T1.off", "T100.off", "T0.off", "a.off"];
-        names.sort_by_key(|n| natural_key(n));
-        assert_eq!(
-            names,
-            ["T0.off", "T1.off", "T2.off", "T10.off", "T100.off", "a.off"]
-        );
-        let mut padded = vec!["item10.txt", "item02.txt", "item01.txt"];
-        padded.sort_by_key(|n| natural_key(n));
-        assert_eq!(padded, ["item01.txt", "item02.txt", "item10.txt"]);
-    }
-
-    #[test]
-    fn model_ids_are_the_last_digit_run_of_the_stem() {
-        use std::path::Path;
-        assert_eq!(model_id(Path::new("/d/T12.off")), Some(12));
-        assert_eq!(model_id(Path::new("tr_reg_007.ply")), Some(7));
-        assert_eq!(model_id(Path::new("b3x.off")), Some(3));
-        assert_eq!(model_id(Path::new("dog.off")), None);
     }
 }

@@ -330,6 +330,7 @@ pub fn write(
     if let Some(d) = &exp.description {
         md.push_str(&format!("{d}\n\n"));
     }
+    md.push_str(&run_state_md(plan, outcome));
     let axis_cols: Vec<usize> = scores
         .header
         .iter()
@@ -380,7 +381,7 @@ pub fn write(
             .iter()
             .map(|&i| match (best.get(&i), r[i].parse::<f64>()) {
                 (Some(b), Ok(x)) if x == *b => format!("**{}**", r[i]),
-                _ => r[i].clone(),
+                _ => crate::report::abbreviate(&r[i], crate::report::TABLE_VALUE_CHARS),
             })
             .collect();
         md.push_str(&format!("| {} |\n", cells.join(" | ")));
@@ -586,10 +587,12 @@ pub fn write(
         "datasets": plan.datasets.iter().enumerate().map(|(i, d)| serde_json::json!({
             "name": d.name, "folder": d.root.display().to_string(), "items": d.items.len(),
             "key": d.key,
-            "classes": d.classes.as_ref().map(|p| p.display().to_string()),
-            "poses": d.poses.as_ref().map(|p| p.display().to_string()),
+            "classes": d.classes.as_ref().map(|c| c.describe()),
+            "poses": d.poses.as_ref().map(|p| p.describe()),
             "control": exp.datasets.get(i).and_then(|s| s.control.as_ref()),
+            "excluded": d.excluded,
         })).collect::<Vec<_>>(),
+        "stopped": outcome.stopped,
         "cells": cell_json,
         "stages": outcome.stats,
         "failures": outcome.failures,
@@ -1043,6 +1046,44 @@ fn dataset_page(
     page
 }
 
+/// One line per shape left out of a dataset, for the top of summary.md and index.html.
+fn excluded_lines(ds: &super::stage::DatasetInfo) -> Vec<String> {
+    if ds.excluded.is_empty() {
+        return Vec::new();
+    }
+    let mut v = vec![format!(
+        "{} shape(s) of `{}` excluded (on_failure = \"exclude\"): a per-shape stage failed, so they are in no dictionary's training set and not scored; {} shapes remain.",
+        ds.excluded.len(),
+        ds.name,
+        ds.items.len()
+    )];
+    v.extend(
+        ds.excluded
+            .iter()
+            .map(|e| format!("Excluded {} ({}: {})", e.name, e.stage, e.reason)),
+    );
+    v
+}
+
+/// The top of summary.md: excluded shapes, and why no score was computed.
+fn run_state_md(plan: &Plan, outcome: &RunOutcome) -> String {
+    let mut md = String::new();
+    for ds in &plan.datasets {
+        let lines = excluded_lines(ds);
+        if let Some((head, rest)) = lines.split_first() {
+            md.push_str(&format!("**{head}**\n\n"));
+            for l in rest {
+                md.push_str(&format!("- {}\n", l.trim_start_matches("Excluded ")));
+            }
+            md.push('\n');
+        }
+    }
+    if let Some(why) = &outcome.stopped {
+        md.push_str(&format!("**No scores: {why}.**\n\n"));
+    }
+    md
+}
+
 /// The pages: `index.html` (one per dataset, in the dataset's folder, when there are
 /// several) and, with several datasets, a top-level `index.html` linking to them; the
 /// thumbnails as `thumbnails/<stem>.png`. Also the "worst queries" section for
@@ -1067,6 +1108,7 @@ fn write_html(
     let mut md = String::new();
     for di in 0..plan.datasets.len() {
         let mut page = dataset_page(exp, plan, memo, opts, scores, di, &files, out);
+        page.notes.splice(0..0, excluded_lines(&plan.datasets[di]));
         if let Some(Some(note)) = control_notes.get(di) {
             page.notes.push(note.clone());
         }

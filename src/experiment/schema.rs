@@ -19,6 +19,7 @@
 
 use super::pipelines;
 use super::stage::{Claim, DynParams, ParseParamsError, Pipeline};
+use crate::dataset::{ClassSource, PoseSource};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -90,10 +91,14 @@ pub struct DatasetSpec {
     /// Absolute or data-root-relative folder, resolved (None for built-in datasets).
     pub folder: Option<PathBuf>,
     pub builtin: Option<String>,
-    pub classes: Option<PathBuf>,
-    pub poses: Option<PathBuf>,
+    pub classes: Option<ClassSource>,
+    pub poses: Option<PoseSource>,
     /// Use only the first `limit` items (sorted by name).
     pub limit: Option<usize>,
+    /// `subset = true`: the folder may hold only part of the models the class source lists.
+    pub subset: bool,
+    /// What a failed per-shape stage does to the dataset-level stages.
+    pub on_failure: OnFailure,
     /// Whether the folder exists.
     pub present: bool,
     /// `control`: the shuffled-class-label control of the report (none when absent).
@@ -165,10 +170,43 @@ struct DatasetSection {
     name: Option<String>,
     path: Option<String>,
     builtin: Option<String>,
-    classes: Option<String>,
-    poses: Option<String>,
+    classes: Option<LabelsValue>,
+    poses: Option<LabelsValue>,
     limit: Option<usize>,
+    subset: bool,
+    on_failure: OnFailure,
     control: Option<ControlSpec>,
+}
+
+/// `[dataset] on_failure`: what a shape whose per-shape stage (load, operator,
+/// spectrum, descriptor) failed does to the dataset-level stages.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnFailure {
+    /// No dataset-level stage runs (default): the run stops after the per-shape stages
+    /// and names the failed shapes and this option.
+    #[default]
+    Strict,
+    /// The failed shapes are left out of the dictionaries' training sets and the scored
+    /// set; the report names them.
+    Exclude,
+}
+
+/// `classes` / `poses`: a file name, or `{ pattern = "REGEX" }` over the files' stems.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(
+    untagged,
+    expecting = "a file name (a PSB .cla, a file,class .csv, or for poses a text file) or a table { pattern = \"REGEX\" }"
+)]
+enum LabelsValue {
+    File(String),
+    Pattern(PatternTable),
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PatternTable {
+    pattern: String,
 }
 
 /// A validated experiment.
@@ -729,8 +767,7 @@ fn parse_all(
                 }
             }
         }
-        let mut resolve_file = |key: &str, v: &Option<String>| -> Option<PathBuf> {
-            let v = v.as_ref()?;
+        let mut resolve_file = |key: &str, v: &str| -> PathBuf {
             let p = PathBuf::from(v);
             let p = if p.is_absolute() {
                 p
@@ -747,10 +784,49 @@ fn parse_all(
                 };
                 cx.errors.push(e);
             }
-            Some(p)
+            p
         };
-        let classes = resolve_file("classes", &spec.classes);
-        let poses = resolve_file("poses", &spec.poses);
+        let classes = spec.classes.as_ref().map(|v| match v {
+            LabelsValue::File(f) => ClassSource::from_file(resolve_file("classes", f)),
+            LabelsValue::Pattern(t) => ClassSource::Pattern(t.pattern.clone()),
+        });
+        let poses = spec.poses.as_ref().map(|v| match v {
+            LabelsValue::File(f) => PoseSource::File(resolve_file("poses", f)),
+            LabelsValue::Pattern(t) => PoseSource::Pattern(t.pattern.clone()),
+        });
+        for (key, v) in [("classes", &spec.classes), ("poses", &spec.poses)] {
+            if let Some(LabelsValue::Pattern(t)) = v
+                && let Err(e) = regex::Regex::new(&t.pattern)
+            {
+                cx.key_error(
+                    span_of(key),
+                    &format!("{prefix}.{key}.pattern"),
+                    format!("invalid regular expression: {e}"),
+                );
+            } else if key == "classes"
+                && let Some(LabelsValue::Pattern(t)) = v
+                && regex::Regex::new(&t.pattern).is_ok_and(|r| r.captures_len() < 2)
+            {
+                cx.key_error(
+                    span_of(key),
+                    &format!("{prefix}.{key}.pattern"),
+                    "expected a capture group: the first group of each file's stem is its class, e.g. '^([a-z]+)[0-9]+'",
+                );
+            }
+        }
+        if pipeline.stage_index("score").is_some()
+            && spec.builtin.is_none()
+            && spec.classes.is_none()
+        {
+            cx.key_error(
+                raw.span(),
+                &format!("{prefix}.classes"),
+                format!(
+                    "the `{}` pipeline scores retrieval against ground truth, but the dataset has none: expected `classes = \"classes.cla\"` (PSB, by model id), `classes = \"classes.csv\"` (columns file,class) or `classes = {{ pattern = \"REGEX\" }}` (first group of each file stem)",
+                    pipeline.name
+                ),
+            );
+        }
         if spec.limit == Some(0) {
             cx.key_error(
                 span_of("limit"),
@@ -795,14 +871,6 @@ fn parse_all(
                         c.permutations
                     ),
                 );
-            } else if spec.builtin.is_none() && spec.classes.is_none() {
-                cx.key_error(
-                    span_of("control"),
-                    &key,
-                    format!(
-                        "a shuffled-label control permutes the class labels: expected `{prefix}.classes` (a PSB .cla file)"
-                    ),
-                );
             }
         }
         if datasets.iter().any(|d: &DatasetSpec| d.name == name) {
@@ -820,6 +888,8 @@ fn parse_all(
             classes,
             poses,
             limit: spec.limit,
+            subset: spec.subset,
+            on_failure: spec.on_failure,
             present,
             control: spec.control.clone(),
         });
@@ -1267,6 +1337,22 @@ fn parse_all(
         });
         if !dup {
             cells.push(cell);
+        }
+    }
+
+    // An axis along which every cell takes the same value (a list of one value, such as
+    // one training list) is not an axis: it would only repeat that value in every row.
+    let constant: Vec<usize> = (0..axes_seen.len())
+        .filter(|&a| {
+            cells
+                .windows(2)
+                .all(|w| w[0].axis_values[a].1 == w[1].axis_values[a].1)
+        })
+        .collect();
+    for &a in constant.iter().rev() {
+        axes_seen.remove(a);
+        for c in &mut cells {
+            c.axis_values.remove(a);
         }
     }
 

@@ -48,11 +48,24 @@ pub struct ItemSource {
     /// File name without folder, as printed in reports.
     pub name: String,
     pub path: PathBuf,
-    /// The model id the class file uses for it: the last run of digits in the file
-    /// stem (`T12.off` → 12), if any.
-    pub model: Option<u64>,
+    /// Its model id (`dataset::truth`: the file name's number, or its position).
+    pub model: u64,
+    /// Its position among all the folder's files (before any exclusion; equal to
+    /// `index` when nothing is excluded).
+    pub folder_index: usize,
     /// blake3 of the file's bytes (hex).
     pub content_key: String,
+}
+
+/// A shape left out of a dataset because one of its per-shape stages failed.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ExcludedItem {
+    /// File name.
+    pub name: String,
+    pub path: PathBuf,
+    /// The stage that failed and why.
+    pub stage: String,
+    pub reason: String,
 }
 
 /// The dataset as the stages see it.
@@ -61,9 +74,13 @@ pub struct DatasetInfo {
     pub name: String,
     pub root: PathBuf,
     pub items: Vec<ItemSource>,
-    pub classes: Option<PathBuf>,
-    pub poses: Option<PathBuf>,
-    /// blake3 over the items' keys, the class and pose files' bytes (hex).
+    pub classes: Option<crate::dataset::ClassSource>,
+    pub poses: Option<crate::dataset::PoseSource>,
+    /// The classes and poses of the items, resolved and checked (None without a class source).
+    pub truth: Option<crate::dataset::GroundTruth>,
+    /// Shapes left out (`[dataset] on_failure = "exclude"`): not items, not scored.
+    pub excluded: Vec<ExcludedItem>,
+    /// blake3 over the items' keys, the class and pose sources (hex).
     pub key: String,
 }
 

@@ -89,19 +89,19 @@ impl Exporter for CsvExporter {
         }
         add("per-class.csv", s);
 
-        let mut s = line(
-            &[
-                "method", "row", "model", "class", "NN", "FT", "ST", "E", "DCG", "AP",
-            ]
-            .map(String::from),
-        );
+        let named = !r.row_names.is_empty();
+        let mut head: Vec<String> = ["method", "row", "model"].map(String::from).to_vec();
+        if named {
+            head.push("file".into());
+        }
+        head.extend(["class", "NN", "FT", "ST", "E", "DCG", "AP"].map(String::from));
+        let mut s = line(&head);
         for q in &r.per_query {
-            let mut cells = vec![
-                q.method.clone(),
-                q.row.to_string(),
-                q.model.to_string(),
-                q.class.clone(),
-            ];
+            let mut cells = vec![q.method.clone(), q.row.to_string(), q.model.to_string()];
+            if named {
+                cells.push(r.row_names.get(q.row).cloned().unwrap_or_default());
+            }
+            cells.push(q.class.clone());
             cells.extend(q.scores.iter().map(|&v| num(v)));
             s.push_str(&line(&cells));
         }

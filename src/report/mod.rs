@@ -126,6 +126,9 @@ pub struct ScoreReport {
     pub pr: Vec<Curve>,
     pub per_class: Vec<ClassRow>,
     pub per_query: Vec<QueryRow>,
+    /// The file name of each matrix row, when known (`per-query.csv` then has a `file`
+    /// column); empty otherwise.
+    pub row_names: Vec<String>,
     pub poses: Option<PoseSummary>,
     pub tests: Vec<PairRow>,
     pub config: SignificanceConfig,
@@ -318,6 +321,7 @@ pub fn score_report(
         pr,
         per_class: per_class_rows,
         per_query,
+        row_names: Vec::new(),
         poses,
         tests,
         config: *cfg,
@@ -350,5 +354,19 @@ pub fn class_error_totals(r: &ScoreReport) -> Vec<(String, usize, f64)> {
             None => out.push((row.class.clone(), row.models, e)),
         }
     }
+    out
+}
+
+/// Longest value a table cell shows before it is abbreviated (`abbreviate`).
+pub const TABLE_VALUE_CHARS: usize = 32;
+
+/// A value as a table cell shows it: values longer than `max` characters are cut to their
+/// first `max − 1` characters and `…` (full values stay in the CSV files).
+pub fn abbreviate(value: &str, max: usize) -> String {
+    if value.chars().count() <= max {
+        return value.to_string();
+    }
+    let mut out: String = value.chars().take(max.saturating_sub(1)).collect();
+    out.push('…');
     out
 }

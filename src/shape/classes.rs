@@ -350,6 +350,18 @@ fn shorten(s: &str) -> String {
 }
 
 impl ClassFile {
+    /// The file as `.cla` text (PSB 1), as [`parse_cla`] reads it.
+    pub fn to_text(&self) -> String {
+        let mut out = format!("PSB 1\n{} {}\n", self.classes.len(), self.n_models);
+        for c in &self.classes {
+            out.push_str(&format!("\n{} {} {}\n", c.name, c.parent, c.models.len()));
+            for id in &c.models {
+                out.push_str(&format!("{id}\n"));
+            }
+        }
+        out
+    }
+
     /// Model ids in listing order.
     pub fn listed_ids(&self) -> impl Iterator<Item = u64> + '_ {
         self.classes.iter().flat_map(|c| c.models.iter().copied())

@@ -10,7 +10,8 @@
 
 use super::{postcard_bytes, postcard_value};
 use crate::dictionary::{
-    DictionaryModel, DictionaryParams, GmmParams, KMeansParams, TrainingParams, select_training,
+    DictionaryModel, DictionaryParams, GmmParams, KMeansParams, TrainingModels, TrainingParams,
+    select_training,
 };
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
 use faer::{Mat, MatRef};
@@ -117,6 +118,38 @@ impl Serialize for DictionaryStageParams {
 
 pub struct DictionaryStage;
 
+/// The training models of a dataset some of whose shapes were excluded: the models the
+/// parameters select among all the folder's files, less the excluded ones, as positions
+/// among the remaining items (the same selection as without exclusion, minus those).
+fn without_excluded(
+    training: &TrainingParams,
+    ds: &crate::experiment::stage::DatasetInfo,
+) -> Result<TrainingParams, String> {
+    if ds.excluded.is_empty() {
+        return Ok(training.clone());
+    }
+    let folder = ds.items.len() + ds.excluded.len();
+    let wanted = training
+        .indices(folder)
+        .map_err(|e| format!("dictionary training set ({folder} shapes in the folder): {e}"))?;
+    let position: std::collections::HashMap<usize, usize> =
+        ds.items.iter().map(|i| (i.folder_index, i.index)).collect();
+    let kept: Vec<usize> = wanted
+        .iter()
+        .filter_map(|f| position.get(f).copied())
+        .collect();
+    if kept.is_empty() {
+        return Err(format!(
+            "every one of the {} training models was excluded after a failure",
+            wanted.len()
+        ));
+    }
+    Ok(TrainingParams {
+        models: TrainingModels::List(kept),
+        ..training.clone()
+    })
+}
+
 impl Stage for DictionaryStage {
     const NAME: &'static str = "dictionary";
     const ALGORITHM_VERSION: u32 = 1;
@@ -144,13 +177,13 @@ impl Stage for DictionaryStage {
     fn compute(p: &DictionaryStageParams, ctx: &Ctx<'_>) -> Result<DictionaryModel, String> {
         let descriptors: Vec<&Mat<f64>> = ctx.all::<Mat<f64>>(0)?;
         let views: Vec<MatRef<'_, f64>> = descriptors.iter().map(|m| m.as_ref()).collect();
-        let (data, weights) =
-            select_training(&views, None, &p.training, ctx.seed).map_err(|e| {
-                format!(
-                    "dictionary training set ({} shapes in the dataset): {e}",
-                    views.len()
-                )
-            })?;
+        let training = without_excluded(&p.training, ctx.dataset)?;
+        let (data, weights) = select_training(&views, None, &training, ctx.seed).map_err(|e| {
+            format!(
+                "dictionary training set ({} shapes in the dataset): {e}",
+                views.len()
+            )
+        })?;
         if data.nrows() < p.size {
             return Err(format!(
                 "dictionary.size = {} but the training set has only {} descriptors",

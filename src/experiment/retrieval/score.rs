@@ -4,9 +4,9 @@
 //! report of `shapeprint score` (per-class, per-query, PR curves, significance, pose
 //! analysis when the dataset has a pose file).
 //!
-//! Rows of the matrix are the dataset's shapes in item order; each shape's class is
-//! looked up by its model id (the last number in its file name) in the class file, and
-//! its pose label is line `id + 1` of the pose file (one label per model id).
+//! Rows of the matrix are the dataset's shapes in item order; their classes and poses are
+//! the dataset's ground truth (`dataset::truth`: a PSB class file by model id, a CSV or a
+//! file-name pattern), resolved and checked before anything is computed.
 //!
 //! `[evaluation]`: `resamples` (bootstrap, default 1000), `flips` (randomisation test,
 //! 10000), `level` (0.95), `alpha` (0.05), `seed`.
@@ -19,8 +19,8 @@ use crate::experiment::stage::{
     CellReport, Claim, Ctx, DATASET, DatasetInfo, ParamError, ReportCtx, Scope, Stage, SummaryCell,
 };
 use crate::report::{all_exporters, score_report};
-use crate::shape::classes::{Assignment, Order, read_cla};
-use crate::shape::poses::{Poses, as_text, parse_pose_labels};
+use crate::shape::classes::Assignment;
+use crate::shape::poses::Poses;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,73 +84,15 @@ impl ScoreValue {
     }
 }
 
-/// The ground truth of a dataset's items: classes by model id, and poses if given.
+/// The ground truth of a dataset's items (resolved and checked when the plan was built).
 pub fn ground_truth(ds: &DatasetInfo) -> Result<(Assignment, Option<Poses>), String> {
-    let Some(cla_path) = &ds.classes else {
+    let Some(t) = &ds.truth else {
         return Err(format!(
-            "dataset `{}` has no class file (dataset.classes): retrieval scores need one",
+            "dataset `{}` has no ground truth (dataset.classes): retrieval scores need one",
             ds.name
         ));
     };
-    let cla = read_cla(cla_path).map_err(|e| e.to_string())?;
-    let mut class_of = std::collections::HashMap::new();
-    for (c, class) in cla.classes.iter().enumerate() {
-        for &id in &class.models {
-            class_of.insert(id, c);
-        }
-    }
-    let mut row_class = Vec::with_capacity(ds.items.len());
-    let mut row_model = Vec::with_capacity(ds.items.len());
-    for item in &ds.items {
-        let id = item.model.ok_or_else(|| {
-            format!(
-                "{}: no model id in the file name (the class file {} names models by number)",
-                item.path.display(),
-                cla_path.display()
-            )
-        })?;
-        let c = class_of.get(&id).ok_or_else(|| {
-            format!(
-                "{}: model id {id} is not listed in the class file {}",
-                item.path.display(),
-                cla_path.display()
-            )
-        })?;
-        row_class.push(*c);
-        row_model.push(id);
-    }
-    let assignment = Assignment {
-        class_names: cla.classes.iter().map(|c| c.name.clone()).collect(),
-        distractor: cla.classes.iter().map(|c| c.is_distractor()).collect(),
-        row_class,
-        row_model: row_model.clone(),
-        order: Order::Id,
-    };
-    let poses = match &ds.poses {
-        None => None,
-        Some(p) => {
-            let bytes = std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()))?;
-            let all = parse_pose_labels(
-                as_text(&bytes, p).map_err(|e| e.to_string())?,
-                p,
-                cla.n_models,
-            )
-            .map_err(|e| e.to_string())?;
-            let mut labels = Vec::with_capacity(row_model.len());
-            for &id in &row_model {
-                let k = all.row_pose.get(id as usize).ok_or_else(|| {
-                    format!(
-                        "{}: no pose label for model id {id} ({} lines)",
-                        p.display(),
-                        all.row_pose.len()
-                    )
-                })?;
-                labels.push(all.names[*k].clone());
-            }
-            Some(Poses::from_labels(&labels))
-        }
-    };
-    Ok((assignment, poses))
+    Ok((t.assignment(), t.poses.clone()))
 }
 
 pub struct ScoreStage;
@@ -260,6 +202,7 @@ impl Stage for ScoreStage {
             .map(|c| (format!("cell-{}", c.cell), c.value.matrix.clone()))
             .collect();
         let mut report = score_report(&first.dataset.name, &methods, &a, poses.as_ref(), &cfg);
+        report.row_names = first.dataset.items.iter().map(|i| i.name.clone()).collect();
         let names: Vec<String> = first.axis_values.iter().map(|(k, _)| k.clone()).collect();
         for table in [&mut report.psb, &mut report.all, &mut report.class_macro] {
             table.param_names = names.clone();

@@ -554,15 +554,7 @@ pub fn class_file(labels: &[ShapeLabel]) -> ClassFile {
 
 /// [`class_file`] as `.cla` text (PSB 1), as [`crate::shape::classes::parse_cla`] reads it.
 pub fn cla_text(labels: &[ShapeLabel]) -> String {
-    let cf = class_file(labels);
-    let mut out = format!("PSB 1\n{} {}\n", cf.classes.len(), cf.n_models);
-    for c in &cf.classes {
-        out.push_str(&format!("\n{} {} {}\n", c.name, c.parent, c.models.len()));
-        for id in &c.models {
-            out.push_str(&format!("{id}\n"));
-        }
-    }
-    out
+    class_file(labels).to_text()
 }
 
 /// The pose labels of the set, one per shape in order.
