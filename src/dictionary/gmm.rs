@@ -364,6 +364,71 @@ fn responsibilities_generic(
 }
 
 impl GmmModel {
+    /// A model from its parameters (fitted elsewhere): K weights (≥ 0, sum 1 to 1e-9),
+    /// K × D means, K × D variances (> 0), all finite. `info` is empty (no fit ran).
+    pub fn from_parts(
+        weights: Vec<f64>,
+        means: Mat<f64>,
+        variances: Mat<f64>,
+    ) -> Result<GmmModel, DictionaryError> {
+        let k = weights.len();
+        if k == 0
+            || means.nrows() != k
+            || variances.nrows() != k
+            || means.ncols() != variances.ncols()
+        {
+            return Err(invalid(
+                "model",
+                format!(
+                    "{k} weights, {}×{} means and {}×{} variances: expected K, K×D and K×D with K ≥ 1",
+                    means.nrows(),
+                    means.ncols(),
+                    variances.nrows(),
+                    variances.ncols()
+                ),
+            ));
+        }
+        if let Some(w) = weights.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+            return Err(invalid(
+                "weights",
+                format!("must be finite and >= 0, got {w}"),
+            ));
+        }
+        let sum: f64 = weights.iter().sum();
+        if (sum - 1.0).abs() > 1e-9 {
+            return Err(invalid("weights", format!("must sum to 1, sum to {sum}")));
+        }
+        for a in 0..k {
+            for j in 0..means.ncols() {
+                let (m, v) = (means[(a, j)], variances[(a, j)]);
+                if !m.is_finite() || !(v.is_finite() && v > 0.0) {
+                    return Err(invalid(
+                        "model",
+                        format!(
+                            "component {a}, dimension {j}: mean {m}, variance {v} (expected finite, variance > 0)"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(GmmModel {
+            weights,
+            means,
+            variances,
+            info: GmmInfo {
+                log_likelihood: Vec::new(),
+                iterations: 0,
+                converged: false,
+                kmeans: kmeans::KMeansInfo {
+                    iterations: 0,
+                    converged: false,
+                    inertia: Vec::new(),
+                    reseeded: 0,
+                },
+            },
+        })
+    }
+
     /// Mean per-sample log-likelihood of the (weighted) rows of `x`.
     pub fn mean_log_likelihood(&self, x: MatRef<'_, f64>, w: Option<&[f64]>) -> f64 {
         let shift = vec![0.0; x.ncols()];
