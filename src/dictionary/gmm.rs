@@ -401,7 +401,7 @@ impl GmmModel {
         for a in 0..k {
             for j in 0..means.ncols() {
                 let (m, v) = (means[(a, j)], variances[(a, j)]);
-                if !m.is_finite() || !(v.is_finite() && v > 0.0) {
+                if !(m.is_finite() && v.is_finite() && v > 0.0) {
                     return Err(invalid(
                         "model",
                         format!(
