@@ -4,7 +4,7 @@
 use faer::Mat;
 use shapeprint::dictionary::{
     Dictionary, DictionaryModel, DictionaryParams, GmmModel, GmmParams, KMeansParams, Posterior,
-    TrainingModels, TrainingParams, gmm, kmeans, select_training,
+    TrainingModels, TrainingParams, kmeans, select_training,
 };
 use shapeprint::distance::{
     Distance, DistanceParams, EmrParams, EuclideanParams, MrParams, PcaParams, emr,
@@ -49,22 +49,27 @@ fn sample_mixture(
 
 fn gmm_model(weights: Vec<f64>, means: &[Vec<f64>], vars: &[Vec<f64>]) -> GmmModel {
     let (k, d) = (means.len(), means[0].len());
-    GmmModel {
+    GmmModel::from_parts(
         weights,
-        means: Mat::from_fn(k, d, |a, j| means[a][j]),
-        variances: Mat::from_fn(k, d, |a, j| vars[a][j]),
-        info: gmm::GmmInfo {
-            log_likelihood: vec![],
-            iterations: 0,
-            converged: true,
-            kmeans: kmeans::KMeansInfo {
-                iterations: 0,
-                converged: true,
-                inertia: vec![],
-                reseeded: 0,
-            },
-        },
-    }
+        Mat::from_fn(k, d, |a, j| means[a][j]),
+        Mat::from_fn(k, d, |a, j| vars[a][j]),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_gmm_from_parts_refuses_what_is_not_a_mixture() {
+    let m = |k: usize, d: usize, v: f64| Mat::from_fn(k, d, |_, _| v);
+    let err = |w: Vec<f64>, mu: Mat<f64>, var: Mat<f64>| {
+        GmmModel::from_parts(w, mu, var).unwrap_err().to_string()
+    };
+    assert!(err(vec![0.5, 0.6], m(2, 3, 0.0), m(2, 3, 1.0)).contains("sum to 1"));
+    assert!(err(vec![1.0], m(2, 3, 0.0), m(2, 3, 1.0)).contains("1 weights, 2×3 means"));
+    assert!(err(vec![0.5, 0.5], m(2, 3, 0.0), m(2, 3, 0.0)).contains("variance 0"));
+    assert!(err(vec![1.5, -0.5], m(2, 3, 0.0), m(2, 3, 1.0)).contains(">= 0"));
+    assert!(err(vec![0.5, 0.5], m(2, 3, f64::NAN), m(2, 3, 1.0)).contains("mean NaN"));
+    let g = GmmModel::from_parts(vec![0.25, 0.75], m(2, 3, 0.0), m(2, 3, 2.0)).unwrap();
+    assert_eq!(g.info.iterations, 0);
 }
 
 fn random_mat(n: usize, d: usize, seed: u64) -> Mat<f64> {
