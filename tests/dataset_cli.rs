@@ -157,9 +157,16 @@ fn a_csv_or_a_pattern_gives_the_true_classes() {
     }
     expected.sort();
     assert_eq!(expected.len(), 3);
+    // The same as a CSV beside the folder, paths relative to it, classes in `label`.
+    let mut csv = String::from("file,label\n");
+    for (f, c) in &truth {
+        csv.push_str(&format!("tosca/{f},{c}\n"));
+    }
+    std::fs::write(dir.parent().unwrap().join("outside.csv"), csv).unwrap();
     for line in [
         "classes = \"labels.csv\"",
         "classes = { pattern = '^([a-z]+)[0-9]+' }",
+        "classes = { csv = \"../outside.csv\", column = \"label\" }",
     ] {
         let exp = experiment(&dir, line);
         let v = sp(&["validate", exp.to_str().unwrap()]);

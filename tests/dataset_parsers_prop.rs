@@ -54,7 +54,7 @@ proptest! {
     #[test]
     fn random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..400)) {
         let text = String::from_utf8_lossy(&bytes);
-        if let Ok(rows) = parse_class_csv(&text, Path::new("c.csv")) {
+        if let Ok(rows) = parse_class_csv(&text, Path::new("c.csv"), "class") {
             let names: Vec<String> = rows.iter().map(|r| r.file.clone()).collect();
             let t = from_csv(&rows, Path::new("c.csv"), &names, false).unwrap();
             prop_assert_eq!(t.item_class.len(), names.len());
@@ -73,7 +73,7 @@ proptest! {
         let bytes = mutate(csv.into_bytes(), &edits);
         let text = String::from_utf8_lossy(&bytes);
         let names: Vec<String> = ds.iter().map(|(f, _)| f.clone()).collect();
-        if let Ok(rows) = parse_class_csv(&text, Path::new("c.csv"))
+        if let Ok(rows) = parse_class_csv(&text, Path::new("c.csv"), "class")
             && let Ok(t) = from_csv(&rows, Path::new("c.csv"), &names, true)
         {
             prop_assert_eq!(t.item_class.len(), names.len());
@@ -97,7 +97,7 @@ proptest! {
             let note = "\"a, \"\"quoted\"\" note\"";
             csv.push_str(&if class_first { format!("{c},{note},{f}\n") } else { format!("{f},{c},{note}\n") });
         }
-        let parsed = parse_class_csv(&csv, Path::new("c.csv")).unwrap();
+        let parsed = parse_class_csv(&csv, Path::new("c.csv"), "class").unwrap();
         let names: Vec<String> = ds.iter().map(|(f, _)| f.clone()).collect();
         let t = from_csv(&parsed, Path::new("c.csv"), &names, false).unwrap();
         check_truth(&ds, &names, &t.class_names, &t.item_class);

@@ -45,6 +45,9 @@ pub struct TruthArgs {
     /// columns `file,class` (and optionally `pose`), file names relative to DIR.
     #[arg(long, value_name = "FILE", conflicts_with = "pattern")]
     pub classes: Option<PathBuf>,
+    /// With a CSV --classes: the column holding the classes (default `class`).
+    #[arg(long, value_name = "NAME", requires = "classes")]
+    pub class_column: Option<String>,
     /// Regular expression over each file's stem whose first capture group is its class,
     /// e.g. '^([a-z]+)[0-9]+'.
     #[arg(long, value_name = "REGEX")]
@@ -64,7 +67,13 @@ pub struct TruthArgs {
 impl TruthArgs {
     fn spec(&self) -> Option<TruthSpec> {
         let classes = match (&self.classes, &self.pattern) {
-            (Some(f), _) => ClassSource::from_file(f.clone()),
+            (Some(f), _) => match (ClassSource::from_file(f.clone()), &self.class_column) {
+                (ClassSource::Csv { path, .. }, Some(c)) => ClassSource::Csv {
+                    path,
+                    column: c.clone(),
+                },
+                (source, _) => source,
+            },
             (None, Some(p)) => ClassSource::Pattern(p.clone()),
             (None, None) => return None,
         };
@@ -222,14 +231,17 @@ fn resolve_truth(dir: &Path, spec: &TruthSpec, names: &[String]) -> Result<Groun
     let mut spec = spec.clone();
     spec.classes = match spec.classes {
         ClassSource::Cla(p) => ClassSource::Cla(near(&p)),
-        ClassSource::Csv(p) => ClassSource::Csv(near(&p)),
+        ClassSource::Csv { path, column } => ClassSource::Csv {
+            path: near(&path),
+            column,
+        },
         other => other,
     };
     spec.poses = spec.poses.map(|p| match p {
         PoseSource::File(f) => PoseSource::File(near(&f)),
         other => other,
     });
-    Ok(shapeprint::dataset::truth::resolve(&spec, names)?)
+    Ok(shapeprint::dataset::truth::resolve(&spec, dir, names)?)
 }
 
 fn info_cmd(a: InfoArgs) -> Result<ExitCode> {
@@ -286,12 +298,7 @@ fn print_overview(dir: &Path, names: &[String], s: &[ShapeSummary]) {
 }
 
 fn print_truth(a: &TruthArgs, t: &GroundTruth) {
-    let source = a
-        .classes
-        .as_ref()
-        .map(|p| p.display().to_string())
-        .or_else(|| a.pattern.as_ref().map(|p| format!("pattern {p:?}")))
-        .unwrap_or_default();
+    let source = a.spec().map(|s| s.classes.describe()).unwrap_or_default();
     let sizes = t.class_sizes();
     outln!("classes ({source}): {}", t.class_names.len());
     let width = t

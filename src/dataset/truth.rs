@@ -40,8 +40,9 @@ use std::path::{Path, PathBuf};
 pub enum ClassSource {
     /// A PSB `.cla` file (by model id).
     Cla(PathBuf),
-    /// A CSV with columns `file,class` (and optionally `pose`).
-    Csv(PathBuf),
+    /// A CSV with a `file` column and a class column (`class` unless another is named;
+    /// optionally `pose`).
+    Csv { path: PathBuf, column: String },
     /// A regular expression whose first capture group of a file's stem is its class.
     Pattern(String),
 }
@@ -54,7 +55,10 @@ impl ClassSource {
             .extension()
             .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("csv"));
         if csv {
-            ClassSource::Csv(path)
+            ClassSource::Csv {
+                path,
+                column: DEFAULT_CLASS_COLUMN.to_string(),
+            }
         } else {
             ClassSource::Cla(path)
         }
@@ -63,19 +67,26 @@ impl ClassSource {
     /// The file it reads, if any.
     pub fn file(&self) -> Option<&Path> {
         match self {
-            ClassSource::Cla(p) | ClassSource::Csv(p) => Some(p),
+            ClassSource::Cla(p) | ClassSource::Csv { path: p, .. } => Some(p),
             ClassSource::Pattern(_) => None,
         }
     }
 
-    /// How it is shown to a user (`classes.cla`, `pattern '^([a-z]+)'`).
+    /// How it is shown to a user (`classes.cla`, `f.csv column subject`, `pattern '^([a-z]+)'`).
     pub fn describe(&self) -> String {
         match self {
-            ClassSource::Cla(p) | ClassSource::Csv(p) => p.display().to_string(),
+            ClassSource::Cla(p) => p.display().to_string(),
+            ClassSource::Csv { path, column } if column == DEFAULT_CLASS_COLUMN => {
+                path.display().to_string()
+            }
+            ClassSource::Csv { path, column } => format!("{} column {column}", path.display()),
             ClassSource::Pattern(r) => format!("pattern {r:?}"),
         }
     }
 }
+
+/// The class column of a class CSV unless another is named.
+pub const DEFAULT_CLASS_COLUMN: &str = "class";
 
 /// Where the pose labels come from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -320,12 +331,14 @@ pub enum TruthError {
 pub enum CsvErrorKind {
     #[error("empty file: expected a header row naming the columns file and class")]
     Empty,
-    #[error("the header has no `{0}` column (expected a header row such as file,class)")]
-    MissingColumn(&'static str),
+    #[error(
+        "the header has no `{column}` column (its columns: {found}); name the class column with classes = {{ csv = \"...\", column = \"...\" }}"
+    )]
+    MissingColumn { column: String, found: String },
     #[error("{0}")]
     Malformed(String),
     #[error("empty `{0}` field")]
-    EmptyField(&'static str),
+    EmptyField(String),
     #[error("{file} is listed twice (first on line {first})")]
     Duplicate { file: String, first: usize },
 }
@@ -462,8 +475,9 @@ pub struct CsvRow {
     pub pose: Option<String>,
 }
 
-/// Parse a class CSV's text (see the module documentation); `path` names it in errors.
-pub fn parse_class_csv(text: &str, path: &Path) -> Result<Vec<CsvRow>, TruthError> {
+/// Parse a class CSV's text (see the module documentation) with the classes in `column`;
+/// `path` names it in errors.
+pub fn parse_class_csv(text: &str, path: &Path, column: &str) -> Result<Vec<CsvRow>, TruthError> {
     let err = |line: usize, kind| TruthError::Csv {
         path: path.to_path_buf(),
         line,
@@ -479,14 +493,24 @@ pub fn parse_class_csv(text: &str, path: &Path) -> Result<Vec<CsvRow>, TruthErro
         None => return Err(err(1, CsvErrorKind::Empty)),
         Some(r) => r.map_err(|e| err(csv_line(&e), CsvErrorKind::Malformed(e.to_string())))?,
     };
-    let col = |name: &'static str| {
+    let col = |name: &str| {
         header
             .iter()
             .position(|h| h.trim_start_matches('\u{feff}').eq_ignore_ascii_case(name))
+            .ok_or_else(|| {
+                let found: Vec<&str> = header.iter().collect();
+                err(
+                    1,
+                    CsvErrorKind::MissingColumn {
+                        column: name.to_string(),
+                        found: found.join(", "),
+                    },
+                )
+            })
     };
-    let file_col = col("file").ok_or_else(|| err(1, CsvErrorKind::MissingColumn("file")))?;
-    let class_col = col("class").ok_or_else(|| err(1, CsvErrorKind::MissingColumn("class")))?;
-    let pose_col = col("pose");
+    let file_col = col("file")?;
+    let class_col = col(column)?;
+    let pose_col = col("pose").ok();
     let mut rows: Vec<CsvRow> = Vec::new();
     let mut first_line: HashMap<String, usize> = HashMap::new();
     for r in records {
@@ -495,15 +519,15 @@ pub fn parse_class_csv(text: &str, path: &Path) -> Result<Vec<CsvRow>, TruthErro
         if r.iter().all(str::is_empty) {
             continue;
         }
-        let field = |c: usize, name: &'static str| -> Result<String, TruthError> {
+        let field = |c: usize, name: &str| -> Result<String, TruthError> {
             match r.get(c) {
                 Some(v) if !v.is_empty() => Ok(v.to_string()),
-                _ => Err(err(line, CsvErrorKind::EmptyField(name))),
+                _ => Err(err(line, CsvErrorKind::EmptyField(name.to_string()))),
             }
         };
         let file = field(file_col, "file")?;
         let file = file.strip_prefix("./").unwrap_or(&file).to_string();
-        let class = field(class_col, "class")?;
+        let class = field(class_col, column)?;
         let pose = pose_col
             .and_then(|c| r.get(c))
             .filter(|v| !v.is_empty())
@@ -697,8 +721,44 @@ fn read_text(path: &Path) -> Result<String, TruthError> {
     })
 }
 
-/// Read the sources and resolve the ground truth of the files `names` (natural order).
-pub fn resolve(spec: &TruthSpec, names: &[String]) -> Result<GroundTruth, TruthError> {
+/// Lexically normalised path (`a/./b/../c` → `a/c`).
+fn normalise(p: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            std::path::Component::CurDir => {}
+            std::path::Component::ParentDir if out.file_name().is_some() => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out
+}
+
+/// File names of a CSV that is not in the dataset folder are relative to the CSV's own
+/// folder: rewrite them relative to the dataset folder (rows outside it stay as given).
+fn rebase_rows(rows: &mut [CsvRow], csv: &Path, folder: &Path) {
+    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| normalise(p));
+    let csv_dir = canon(csv.parent().unwrap_or(Path::new(".")));
+    let folder = canon(folder);
+    if csv_dir == folder {
+        return;
+    }
+    for r in rows {
+        if let Ok(rel) = normalise(&csv_dir.join(&r.file)).strip_prefix(&folder) {
+            r.file = rel.to_string_lossy().into_owned();
+        }
+    }
+}
+
+/// Read the sources and resolve the ground truth of the files `names` (natural order) of
+/// the dataset folder `folder`.
+pub fn resolve(
+    spec: &TruthSpec,
+    folder: &Path,
+    names: &[String],
+) -> Result<GroundTruth, TruthError> {
     let (mut truth, models) = match &spec.classes {
         ClassSource::Cla(p) => {
             let cla = read_cla(p).map_err(|e| match e {
@@ -707,9 +767,10 @@ pub fn resolve(spec: &TruthSpec, names: &[String]) -> Result<GroundTruth, TruthE
             })?;
             (from_cla(&cla, p, names, spec.subset)?, cla.n_models)
         }
-        ClassSource::Csv(p) => {
-            let rows = parse_class_csv(&read_text(p)?, p)?;
-            (from_csv(&rows, p, names, spec.subset)?, 0)
+        ClassSource::Csv { path, column } => {
+            let mut rows = parse_class_csv(&read_text(path)?, path, column)?;
+            rebase_rows(&mut rows, path, folder);
+            (from_csv(&rows, path, names, spec.subset)?, 0)
         }
         ClassSource::Pattern(r) => {
             let re = compile("dataset.classes.pattern", r)?;
@@ -802,7 +863,7 @@ mod tests {
     #[test]
     fn csv_rows_give_classes_in_file_order_and_poses() {
         let text = "class,file,pose\ncat,cat1.off,b\ncat,./cat0.off,a\ndog,dog0.off,a\n";
-        let rows = parse_class_csv(text, Path::new("c.csv")).unwrap();
+        let rows = parse_class_csv(text, Path::new("c.csv"), "class").unwrap();
         assert_eq!(rows[1].file, "cat0.off");
         assert_eq!(rows[1].line, 3);
         let n = names(&["cat0.off", "cat1.off", "dog0.off"]);
@@ -820,13 +881,16 @@ mod tests {
     #[test]
     fn csv_errors_name_line_and_files() {
         let p = Path::new("c.csv");
-        let e = parse_class_csv("file,label\n", p).unwrap_err();
+        let e = parse_class_csv("file,label\n", p, "class").unwrap_err();
         assert!(e.to_string().starts_with("c.csv:1:") && e.to_string().contains("`class`"));
-        let e = parse_class_csv("file,class\na.off,x\nb.off,\n", p).unwrap_err();
+        assert!(e.to_string().contains("its columns: file, label"), "{e}");
+        let rows = parse_class_csv("file,label\na.off,x\n", p, "label").unwrap();
+        assert_eq!(rows[0].class, "x");
+        let e = parse_class_csv("file,class\na.off,x\nb.off,\n", p, "class").unwrap_err();
         assert!(e.to_string().starts_with("c.csv:3:"), "{e}");
-        let e = parse_class_csv("file,class\na.off,x\na.off,y\n", p).unwrap_err();
+        let e = parse_class_csv("file,class\na.off,x\na.off,y\n", p, "class").unwrap_err();
         assert!(e.to_string().contains("first on line 2"), "{e}");
-        let rows = parse_class_csv("file,class\na.off,x\nz.off,y\n", p).unwrap();
+        let rows = parse_class_csv("file,class\na.off,x\nz.off,y\n", p, "class").unwrap();
         let e = from_csv(&rows, p, &names(&["a.off", "b.off"]), false).unwrap_err();
         assert!(matches!(&e, TruthError::CsvMissing { files, .. } if files == &["b.off"]));
         let e = from_csv(&rows, p, &names(&["a.off"]), false).unwrap_err();

@@ -130,6 +130,7 @@ pub fn dataset_truth(
     spec: &DatasetSpec,
     names: &[String],
 ) -> Result<Option<GroundTruth>, PlanError> {
+    let folder = spec.folder.clone().unwrap_or_default();
     let Some(classes) = &spec.classes else {
         return Ok(None);
     };
@@ -138,7 +139,7 @@ pub fn dataset_truth(
         poses: spec.poses.clone(),
         subset: spec.subset || spec.limit.is_some(),
     };
-    crate::dataset::truth::resolve(&truth_spec, names)
+    crate::dataset::truth::resolve(&truth_spec, &folder, names)
         .map(Some)
         .map_err(|source| PlanError::Truth {
             dataset: spec.name.clone(),

@@ -196,11 +196,21 @@ pub enum OnFailure {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(
     untagged,
-    expecting = "a file name (a PSB .cla, a file,class .csv, or for poses a text file) or a table { pattern = \"REGEX\" }"
+    expecting = "a file name (a PSB .cla, a file,class .csv, or for poses a text file), a table { pattern = \"REGEX\" }, or for classes { csv = \"FILE.csv\", column = \"NAME\" }"
 )]
 enum LabelsValue {
     File(String),
     Pattern(PatternTable),
+    Csv(CsvTable),
+}
+
+/// `classes = { csv = "labels.csv", column = "subject" }`: a CSV whose class column has
+/// another name than `class`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CsvTable {
+    csv: String,
+    column: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -789,11 +799,27 @@ fn parse_all(
         let classes = spec.classes.as_ref().map(|v| match v {
             LabelsValue::File(f) => ClassSource::from_file(resolve_file("classes", f)),
             LabelsValue::Pattern(t) => ClassSource::Pattern(t.pattern.clone()),
+            LabelsValue::Csv(t) => ClassSource::Csv {
+                path: resolve_file("classes", &t.csv),
+                column: t
+                    .column
+                    .clone()
+                    .unwrap_or_else(|| crate::dataset::truth::DEFAULT_CLASS_COLUMN.to_string()),
+            },
         });
-        let poses = spec.poses.as_ref().map(|v| match v {
-            LabelsValue::File(f) => PoseSource::File(resolve_file("poses", f)),
-            LabelsValue::Pattern(t) => PoseSource::Pattern(t.pattern.clone()),
-        });
+        let poses = match &spec.poses {
+            None => None,
+            Some(LabelsValue::File(f)) => Some(PoseSource::File(resolve_file("poses", f))),
+            Some(LabelsValue::Pattern(t)) => Some(PoseSource::Pattern(t.pattern.clone())),
+            Some(LabelsValue::Csv(_)) => {
+                cx.key_error(
+                    span_of("poses"),
+                    &format!("{prefix}.poses"),
+                    "expected a pose file or { pattern = \"REGEX\" } (a class CSV's `pose` column is read with the classes)",
+                );
+                None
+            }
+        };
         for (key, v) in [("classes", &spec.classes), ("poses", &spec.poses)] {
             if let Some(LabelsValue::Pattern(t)) = v
                 && let Err(e) = regex::Regex::new(&t.pattern)
