@@ -1,5 +1,6 @@
 //! See ARCHITECTURE.md for what this module holds.
 
+pub mod adversarial;
 pub mod builtin;
 pub mod cloud_curvature;
 pub mod curvature;

@@ -21,7 +21,9 @@
 //! magnitude where the surface is concave: C = ε there); its rows are the cleaned
 //! mesh's vertices (`report.lbo.kept_vertices`).
 
-use super::lbo::{LboOptions, LboReport, OperatorError, assemble, assert_finite, report_of};
+use super::lbo::{
+    LboOptions, LboReport, OperatorError, assemble, assert_finite, check_options, report_of,
+};
 use crate::geometry::curvature::curvatures;
 use crate::geometry::mesh_check::{self, CleanMesh};
 use crate::operator::LaplaceOperator;
@@ -91,13 +93,7 @@ pub fn klbo(mesh: &Mesh, options: &KlboOptions) -> Result<Klbo, OperatorError> {
             expected: "finite and > 0",
         });
     }
-    if !(options.lbo.max_cotangent.is_finite() && options.lbo.max_cotangent > 0.0) {
-        return Err(OperatorError::InvalidOption {
-            name: "max_cotangent",
-            value: options.lbo.max_cotangent,
-            expected: "finite and > 0",
-        });
-    }
+    check_options(&options.lbo)?;
     let clean: CleanMesh = mesh_check::clean(mesh, options.lbo.non_manifold)?;
     let asm = assemble(&clean.mesh, &options.lbo)?;
     assert_finite(&asm.operator)?;

@@ -21,8 +21,10 @@
 //! vertices are dropped (the operator is indexed by the remaining vertices,
 //! `report.kept_vertices[new] = old`), non-manifold edges are kept (each
 //! triangle adds its own PSD cotangent stiffness) and counted, or refused with an
-//! error under `NonManifoldPolicy::Refuse`. Cotangents of nearly degenerate triangles are clamped to
-//! `±max_cotangent` in W (counted in the report); the mass uses exact values,
+//! error under `NonManifoldPolicy::Refuse`. A nearly degenerate triangle with a cotangent
+//! beyond `±max_cotangent` has its three cotangents scaled down by a common factor in W,
+//! so that its stiffness stays positive semi-definite (counted in the report; clamping
+//! each cotangent alone would make a sliver's stiffness indefinite); the mass uses exact values,
 //! which stay bounded because each cotangent is multiplied by the squared length
 //! of the short edge opposite the small angle. Every entry of W is finite and every
 //! mass entry is > 0. Several connected components give a block-diagonal W: the
@@ -32,6 +34,7 @@ use crate::geometry::mesh_check::{
     self, CleanMesh, CleanReport, MeshError, NonManifoldPolicy, cross, dot, norm, sub,
 };
 use crate::operator::LaplaceOperator;
+use crate::operator::intrinsic::{IntrinsicMesh, IntrinsicReport};
 use crate::shape::Mesh;
 use faer::sparse::{SparseColMat, Triplet};
 use rayon::prelude::*;
@@ -50,14 +53,24 @@ pub enum MassKind {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LboOptions {
     pub mass: MassKind,
-    /// Cotangents in W are clamped to `[-max_cotangent, max_cotangent]` (an angle
-    /// below ~1/max_cotangent radians, or within that of π). Not from the thesis:
+    /// Cotangents in W are limited to `[-max_cotangent, max_cotangent]` (an angle
+    /// below ~1/max_cotangent radians, or within that of π): a triangle with a larger
+    /// one has all three cotangents scaled by `max_cotangent / max|cot|`, which keeps its
+    /// stiffness positive semi-definite (see [`limit_cotangents`]). Not from the thesis:
     /// a safeguard of ours; the default 1e5 only touches angles below 1e-5 rad.
     pub max_cotangent: f64,
     /// Edges shared by more than two triangles: keep (default; reported in
     /// `report.non_manifold_edges`) or refuse with an error. See
     /// [`mesh_check`](crate::geometry::mesh_check). Not from the thesis.
     pub non_manifold: NonManifoldPolicy,
+    /// Build W and the mass on the intrinsic Delaunay triangulation of the mesh (edge
+    /// flips until every edge weight is ≥ 0; [`crate::operator::intrinsic`]) instead of
+    /// on its own triangles. Not from the thesis; default false.
+    pub intrinsic_delaunay: bool,
+    /// With `intrinsic_delaunay`: the mollification margin, a fraction of the mean edge
+    /// length ([`crate::operator::intrinsic::IntrinsicMesh::mollify`]; robust-laplacian's
+    /// default 1e-5). 0 disables it.
+    pub mollify_factor: f64,
 }
 
 impl Default for LboOptions {
@@ -66,6 +79,8 @@ impl Default for LboOptions {
             mass: MassKind::MixedVoronoi,
             max_cotangent: 1e5,
             non_manifold: NonManifoldPolicy::Keep,
+            intrinsic_delaunay: false,
+            mollify_factor: 1e-5,
         }
     }
 }
@@ -101,7 +116,8 @@ pub struct LboReport {
     pub dropped_faces: usize,
     /// `kept_vertices[new] = old`: input index of each operator row.
     pub kept_vertices: Vec<usize>,
-    /// Cotangents clamped to ±max_cotangent in W.
+    /// Cotangents beyond ±max_cotangent (their triangles' cotangents were scaled down
+    /// together, [`LboOptions::max_cotangent`]).
     pub clamped_cotangents: usize,
     /// Triangles with an obtuse angle (where the mixed area departs from Voronoi).
     pub obtuse_faces: usize,
@@ -110,6 +126,9 @@ pub struct LboReport {
     pub negative_weight_edges: usize,
     /// Total mass Σ A(i,i) (= surface area for both mass kinds).
     pub total_mass: f64,
+    /// The intrinsic triangulation's flips and mollification (with `intrinsic_delaunay`,
+    /// and for the tufted Laplacian).
+    pub intrinsic: Option<IntrinsicReport>,
     /// The clean-up's full report (input diagnostics, dropped faces and vertices).
     pub clean: CleanReport,
 }
@@ -119,15 +138,36 @@ pub(crate) struct Assembly {
     pub clamped_cotangents: usize,
     pub obtuse_faces: usize,
     pub negative_weight_edges: usize,
+    pub intrinsic: Option<IntrinsicReport>,
 }
 
 struct FaceTerms {
-    /// Clamped cotangent at each corner.
+    /// Cotangent at each corner (limited by [`limit_cotangents`]).
     cot: [f64; 3],
     clamped: u8,
     /// Mass contribution of each corner.
     mass: [f64; 3],
     obtuse: bool,
+}
+
+/// Limit a triangle's cotangents to `±max_cot` while keeping its stiffness positive
+/// semi-definite: all three are scaled by the same factor `max_cot / max|cot|`.
+///
+/// The triangle's 3 × 3 cotangent stiffness is PSD iff `cot₀cot₁ + cot₁cot₂ + cot₂cot₀ ≥ 0`
+/// (and their sum is ≥ 0); for a real triangle that pairwise sum is exactly 1. Clamping
+/// each cotangent on its own breaks it on a sliver (an angle near π beside two near 0:
+/// (+L, +L, −L) gives −L²), which made W indefinite. A common factor s keeps the pairwise
+/// sum at s² > 0: the element keeps its null space (constants) and the direction of its one
+/// stiff mode, only its stiffness is capped. Returns the cotangents and how many exceeded
+/// the limit.
+fn limit_cotangents(raw: [f64; 3], max_cot: f64) -> ([f64; 3], u8) {
+    let over = raw.iter().filter(|c| c.abs() > max_cot).count() as u8;
+    if over == 0 {
+        return (raw, 0);
+    }
+    let largest = raw.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+    let s = max_cot / largest;
+    ([raw[0] * s, raw[1] * s, raw[2] * s], over)
 }
 
 fn face_terms(p: [[f64; 3]; 3], kind: MassKind, max_cot: f64) -> FaceTerms {
@@ -140,25 +180,23 @@ fn face_terms(p: [[f64; 3]; 3], kind: MassKind, max_cot: f64) -> FaceTerms {
         -dot(e[1], e[0]), // corner 2: (p0-p2)·(p1-p2)
     ];
     let raw = [d[0] / da, d[1] / da, d[2] / da];
-    let mut clamped = 0u8;
-    let mut cot = raw;
-    for c in &mut cot {
-        if c.abs() > max_cot {
-            *c = c.signum() * max_cot;
-            clamped += 1;
-        }
-    }
-    let area = 0.5 * da;
-    let obtuse = d.iter().any(|&x| x < 0.0);
+    let l2 = [dot(e[0], e[0]), dot(e[1], e[1]), dot(e[2], e[2])];
+    terms_from(raw, l2, 0.5 * da, kind, max_cot)
+}
+
+/// A face's terms from its exact cotangents `raw` (> 0 area, so their signs are those of
+/// the angles' cosines), squared side lengths (opposite each corner) and area.
+fn terms_from(raw: [f64; 3], l2: [f64; 3], area: f64, kind: MassKind, max_cot: f64) -> FaceTerms {
+    let (cot, clamped) = limit_cotangents(raw, max_cot);
+    let obtuse = raw.iter().any(|&x| x < 0.0);
     let mass = match kind {
         MassKind::Barycentric => [area / 3.0; 3],
         MassKind::MixedVoronoi => {
-            if let Some(k) = (0..3).find(|&k| d[k] < 0.0) {
+            if let Some(k) = (0..3).find(|&k| raw[k] < 0.0) {
                 let mut m = [area / 4.0; 3];
                 m[k] = area / 2.0;
                 m
             } else {
-                let l2 = [dot(e[0], e[0]), dot(e[1], e[1]), dot(e[2], e[2])];
                 // corner 0: edges p0p1 (l2, opposite 2) and p0p2 (l1, opposite 1).
                 [
                     (l2[2] * raw[2] + l2[1] * raw[1]) / 8.0,
@@ -176,9 +214,14 @@ fn face_terms(p: [[f64; 3]; 3], kind: MassKind, max_cot: f64) -> FaceTerms {
     }
 }
 
-/// Assemble W and A of a mesh that has passed [`mesh_check::clean`].
+/// Assemble W and A of a mesh that has passed [`mesh_check::clean`]: the cotangents of
+/// its own triangles, or with `options.intrinsic_delaunay` those of its intrinsic
+/// Delaunay triangulation.
 pub(crate) fn assemble(mesh: &Mesh, options: &LboOptions) -> Result<Assembly, OperatorError> {
-    let n = mesh.vertices.len();
+    if options.intrinsic_delaunay {
+        let tri = IntrinsicMesh::from_mesh(&mesh.vertices, &mesh.faces);
+        return assemble_intrinsic(mesh.vertices.len(), tri, options);
+    }
     let v = &mesh.vertices;
     let kind = options.mass;
     let max_cot = options.max_cotangent;
@@ -191,23 +234,63 @@ pub(crate) fn assemble(mesh: &Mesh, options: &LboOptions) -> Result<Assembly, Op
         .with_min_len(4096)
         .map(|&[a, b, c]| face_terms([v[a], v[b], v[c]], kind, max_cot))
         .collect();
+    assemble_terms(v.len(), &mesh.faces, &terms, None)
+}
+
+/// Mollify and flip `tri` to intrinsic Delaunay, then assemble its cotangent operator
+/// (faces weighted as the triangulation says: ½ on a tufted cover).
+pub(crate) fn assemble_intrinsic(
+    n: usize,
+    mut tri: IntrinsicMesh,
+    options: &LboOptions,
+) -> Result<Assembly, OperatorError> {
+    let eps = tri.mollify(options.mollify_factor);
+    let mut report = tri.flip_to_delaunay();
+    report.mollify_epsilon = eps;
+    let faces = tri.cotangent_terms();
+    let corners: Vec<[usize; 3]> = faces.iter().map(|f| f.corners).collect();
+    let terms: Vec<FaceTerms> = faces
+        .iter()
+        .map(|f| {
+            let full_area = f.area / f.weight;
+            let mut t = terms_from(f.cot, f.l2, full_area, options.mass, options.max_cotangent);
+            if f.weight != 1.0 {
+                t.cot.iter_mut().for_each(|c| *c *= f.weight);
+                t.mass.iter_mut().for_each(|m| *m *= f.weight);
+            }
+            t
+        })
+        .collect();
+    assemble_terms(n, &corners, &terms, Some(report))
+}
+
+/// Sum the faces' stiffness and mass terms into W and A (sequentially, in face order).
+/// Sides joining a vertex to itself (possible in an intrinsic triangulation) add nothing.
+fn assemble_terms(
+    n: usize,
+    faces: &[[usize; 3]],
+    terms: &[FaceTerms],
+    intrinsic: Option<IntrinsicReport>,
+) -> Result<Assembly, OperatorError> {
     let mut diag = vec![0.0; n];
     let mut mass = vec![0.0; n];
-    let mut triplets: Vec<Triplet<usize, usize, f64>> =
-        Vec::with_capacity(6 * mesh.faces.len() + n);
+    let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(6 * faces.len() + n);
     let mut clamped_cotangents = 0usize;
     let mut obtuse_faces = 0usize;
-    for (f, t) in mesh.faces.iter().zip(&terms) {
+    for (f, t) in faces.iter().zip(terms) {
         clamped_cotangents += t.clamped as usize;
         obtuse_faces += t.obtuse as usize;
         for k in 0..3 {
+            mass[f[k]] += t.mass[k];
             let (i, j) = (f[(k + 1) % 3], f[(k + 2) % 3]);
+            if i == j {
+                continue;
+            }
             let w = 0.5 * t.cot[k];
             triplets.push(Triplet::new(i, j, -w));
             triplets.push(Triplet::new(j, i, -w));
             diag[i] += w;
             diag[j] += w;
-            mass[f[k]] += t.mass[k];
         }
     }
     for (i, &d) in diag.iter().enumerate() {
@@ -234,15 +317,23 @@ pub(crate) fn assemble(mesh: &Mesh, options: &LboOptions) -> Result<Assembly, Op
         clamped_cotangents,
         obtuse_faces,
         negative_weight_edges,
+        intrinsic,
     })
 }
 
-fn check_options(options: &LboOptions) -> Result<(), OperatorError> {
+pub(crate) fn check_options(options: &LboOptions) -> Result<(), OperatorError> {
     if !(options.max_cotangent.is_finite() && options.max_cotangent > 0.0) {
         return Err(OperatorError::InvalidOption {
             name: "max_cotangent",
             value: options.max_cotangent,
             expected: "finite and > 0",
+        });
+    }
+    if !(options.mollify_factor.is_finite() && options.mollify_factor >= 0.0) {
+        return Err(OperatorError::InvalidOption {
+            name: "mollify_factor",
+            value: options.mollify_factor,
+            expected: "finite and >= 0",
         });
     }
     Ok(())
@@ -263,6 +354,7 @@ pub(crate) fn report_of(clean: &CleanMesh, asm: &Assembly) -> LboReport {
         obtuse_faces: asm.obtuse_faces,
         negative_weight_edges: asm.negative_weight_edges,
         total_mass: asm.operator.mass.iter().sum(),
+        intrinsic: asm.intrinsic.clone(),
         clean: clean.report.clone(),
     }
 }
@@ -317,6 +409,40 @@ pub fn lbo_with_mesh(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Smallest over largest non-zero eigenvalue of a triangle's cotangent stiffness: with
+    /// edge weights w = cot/2 the two are Σw ∓ √((Σw)² − 3(w₀w₁ + w₁w₂ + w₂w₀)).
+    fn element_eigen_ratio(c: [f64; 3]) -> f64 {
+        let w = c.map(|x| 0.5 * x);
+        let sum = w[0] + w[1] + w[2];
+        let pair = w[0] * w[1] + w[1] * w[2] + w[2] * w[0];
+        let root = (sum * sum - 3.0 * pair).sqrt();
+        (sum - root) / (sum + root)
+    }
+
+    #[test]
+    fn limited_sliver_cotangents_keep_the_element_semi_definite() {
+        // Angles 1e-9, 2e-9 and π − 3e-9: cotangents ≈ (1e9, 5e8, −3.3e8).
+        let raw = [
+            1.0 / 1e-9f64.tan(),
+            1.0 / 2e-9f64.tan(),
+            -1.0 / 3e-9f64.tan(),
+        ];
+        let (c, over) = limit_cotangents(raw, 1e5);
+        assert_eq!(over, 3);
+        assert!((c[0] - 1e5).abs() < 1e-9);
+        assert!((c[1] / c[0] - raw[1] / raw[0]).abs() < 1e-15);
+        // The element stays PSD up to round-off (its exact pairwise sum is 1 > 0) ...
+        let r = element_eigen_ratio(c);
+        assert!(r >= -1e-12, "{r}");
+        // ... while clamping each one alone, (1e5, 1e5, −1e5), is indefinite.
+        let naive = raw.map(|x: f64| x.clamp(-1e5, 1e5));
+        let r = element_eigen_ratio(naive);
+        assert!(r < -0.1, "{r}");
+        // Below the limit nothing changes (bit for bit).
+        let ok = [0.5, 0.25, 1.0];
+        assert_eq!(limit_cotangents(ok, 1e5), (ok, 0));
+    }
 
     #[test]
     fn right_triangle_mixed_area_and_weights() {

@@ -14,6 +14,7 @@ pub struct LaplaceOperator {
 
 pub mod cloud;
 pub mod gl;
+pub mod intrinsic;
 pub mod klbo;
 pub mod lbo;
 pub mod mflo;

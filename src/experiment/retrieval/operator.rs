@@ -97,6 +97,27 @@ impl Default for KlboSection {
     }
 }
 
+/// Options of the cotangent operator's triangulation (`[operator] lbo = { ... }`; they
+/// apply to the LBO and to the KLBO's W and A).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LboSection {
+    /// Build the operator on the intrinsic Delaunay triangulation (not from the thesis).
+    pub intrinsic_delaunay: bool,
+    /// Mollification margin of the intrinsic triangulation, a fraction of the mean edge.
+    pub mollify_factor: f64,
+}
+
+impl Default for LboSection {
+    fn default() -> Self {
+        let d = LboOptions::default();
+        LboSection {
+            intrinsic_delaunay: d.intrinsic_delaunay,
+            mollify_factor: d.mollify_factor,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct OperatorSection {
@@ -105,6 +126,7 @@ struct OperatorSection {
     mass: MassName,
     max_cotangent: f64,
     non_manifold: NonManifoldName,
+    lbo: Option<LboSection>,
     klbo: Option<KlboSection>,
     gl: Option<GlParams>,
     wgl: Option<WglParams>,
@@ -121,6 +143,7 @@ impl Default for OperatorSection {
             mass: MassName::MixedVoronoi,
             max_cotangent: LboOptions::default().max_cotangent,
             non_manifold: NonManifoldName::Keep,
+            lbo: None,
             klbo: None,
             gl: None,
             wgl: None,
@@ -140,6 +163,10 @@ pub struct OperatorParams {
     pub mass: MassName,
     pub max_cotangent: f64,
     pub non_manifold: NonManifoldName,
+    /// Present only where it differs from the defaults (so the cache keys of operators
+    /// that do not use it are those of before it existed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lbo: Option<LboSection>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub klbo: Option<KlboSection>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -168,6 +195,7 @@ impl From<OperatorSection> for OperatorParams {
             mass: s.mass,
             max_cotangent: s.max_cotangent,
             non_manifold: s.non_manifold,
+            lbo: s.lbo.filter(|l| *l != LboSection::default()),
             klbo: (s.kind == OperatorKind::Klbo).then(|| s.klbo.unwrap_or_default()),
             gl: (s.kind == OperatorKind::Gl).then(|| s.gl.unwrap_or_default()),
             wgl: (s.kind == OperatorKind::Wgl).then(|| s.wgl.unwrap_or_default()),
@@ -196,6 +224,11 @@ impl OperatorParams {
                 NonManifoldName::Keep => NonManifoldPolicy::Keep,
                 NonManifoldName::Refuse => NonManifoldPolicy::Refuse,
             },
+            intrinsic_delaunay: self.lbo.as_ref().is_some_and(|l| l.intrinsic_delaunay),
+            mollify_factor: self
+                .lbo
+                .as_ref()
+                .map_or(LboOptions::default().mollify_factor, |l| l.mollify_factor),
         }
     }
 }
@@ -310,7 +343,9 @@ pub struct Operator;
 
 impl Stage for Operator {
     const NAME: &'static str = "operator";
-    const ALGORITHM_VERSION: u32 = 1;
+    /// 2: a triangle with a cotangent beyond `max_cotangent` has its three cotangents
+    /// scaled together (PSD) instead of each clamped (indefinite W on slivers).
+    const ALGORITHM_VERSION: u32 = 2;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "operator";
     const CLAIM: Claim = Claim::Rest;
@@ -321,6 +356,14 @@ impl Stage for Operator {
     fn check(p: &OperatorParams) -> Result<(), ParamError> {
         if !(p.max_cotangent.is_finite() && p.max_cotangent > 0.0) {
             return Err(ParamError::new("max_cotangent", "a finite number > 0"));
+        }
+        if let Some(l) = &p.lbo
+            && !(l.mollify_factor.is_finite() && l.mollify_factor >= 0.0)
+        {
+            return Err(ParamError::new(
+                "lbo.mollify_factor",
+                "a finite number >= 0",
+            ));
         }
         if let Some(k) = &p.klbo
             && !(k.epsilon.is_finite() && k.epsilon > 0.0)
