@@ -11,7 +11,7 @@ use shapeprint::geometry::adversarial::sliver_at_edge;
 use shapeprint::geometry::mesh_check::normalize_to_unit_area;
 use shapeprint::geometry::primitives::icosphere;
 use shapeprint::operator::LaplaceOperator;
-use shapeprint::operator::lbo::{LboOptions, lbo};
+use shapeprint::operator::lbo::{LboOptions, MassKind, lbo};
 use shapeprint::shape::{Mesh, Shape, read_shape};
 use shapeprint::spectrum::dense::smallest_eigenpairs_dense;
 use shapeprint::spectrum::{EigenOptions, smallest_eigenpairs};
@@ -107,4 +107,162 @@ fn shrec10_t0_sliver_spectrum_sparse_equals_dense() {
     let (_, _, diff, res) = sparse_vs_dense(&op, 300);
     assert!(diff <= 1e-8, "sparse vs dense: {diff}");
     assert!(res <= 1e-8, "residual {res}");
+}
+
+fn intrinsic(mass: MassKind) -> LboOptions {
+    LboOptions {
+        intrinsic_delaunay: true,
+        mass,
+        ..LboOptions::default()
+    }
+}
+
+/// Largest relative difference of eigenvalues 1..k (λ₀ = 0 skipped).
+fn max_rel(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .skip(1)
+        .map(|(x, y)| (x - y).abs() / y.abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn intrinsic_delaunay_weights_are_non_negative_on_a_sliver() {
+    // After the flips every edge weight (cot α + cot β)/2 is ≥ 0: W's off-diagonal
+    // entries are ≤ 0 (to round-off), while the mesh's own cotangent W has positive ones.
+    let m = sliver_at_edge(&unit(&icosphere(3, 1.0).unwrap()), 0, 0, 1e-9);
+    let (ext, ext_rep) = lbo(&m, &LboOptions::default()).unwrap();
+    assert!(ext_rep.negative_weight_edges >= 1);
+    let (op, rep) = lbo(&m, &intrinsic(MassKind::MixedVoronoi)).unwrap();
+    let ir = rep.intrinsic.clone().expect("intrinsic report");
+    assert!(ir.flips >= 1, "{ir:?}");
+    assert_eq!(ir.non_delaunay_edges, 0, "{ir:?}");
+    assert!(
+        ir.mollify_epsilon > 0.0,
+        "the sliver needs mollification: {ir:?}"
+    );
+    let w = op.stiffness.to_dense();
+    let scale = (0..w.nrows()).map(|i| w[(i, i)]).fold(0.0, f64::max);
+    for j in 0..w.ncols() {
+        for i in 0..w.nrows() {
+            assert!(
+                i == j || w[(i, j)] <= 1e-12 * scale,
+                "W({i},{j}) = {}",
+                w[(i, j)]
+            );
+        }
+    }
+    // Same surface area (the mass sums to it) up to the mollification.
+    let total: f64 = op.mass.iter().sum();
+    assert!((total - 1.0).abs() < 1e-3, "{total}");
+    let _ = ext;
+}
+
+#[test]
+fn intrinsic_delaunay_on_a_delaunay_mesh_is_the_cotangent_lbo() {
+    // An icosphere is already Delaunay: no flip, no mollification, the same W and mass.
+    let m = unit(&icosphere(3, 1.0).unwrap());
+    let (a, _) = lbo(&m, &LboOptions::default()).unwrap();
+    let (b, rep) = lbo(&m, &intrinsic(MassKind::MixedVoronoi)).unwrap();
+    let ir = rep.intrinsic.unwrap();
+    assert_eq!((ir.flips, ir.mollify_epsilon), (0, 0.0));
+    let (wa, wb) = (a.stiffness.to_dense(), b.stiffness.to_dense());
+    let mut d = 0.0f64;
+    for j in 0..wa.ncols() {
+        for i in 0..wa.nrows() {
+            d = d.max((wa[(i, j)] - wb[(i, j)]).abs());
+        }
+    }
+    assert!(d < 1e-11, "max |ΔW| = {d}");
+    let dm = a
+        .mass
+        .iter()
+        .zip(&b.mass)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(dm < 1e-15, "max |ΔM| = {dm}");
+}
+
+#[test]
+fn shrec10_t0_intrinsic_sliver_within_one_percent_of_clean() {
+    // T0 with the sliver: the intrinsic Delaunay LBO's 300 eigenvalues are within 1 % of the
+    // clean mesh's (robust-laplacian's intrinsic Laplacian: 0.7 %), and the sparse solver
+    // agrees with the dense one.
+    let Some(t0) = data_mesh("shrec10/T0.off") else {
+        return;
+    };
+    let clean = unit(&t0);
+    let m = sliver_at_edge(&clean, 0, 0, 1e-9);
+    let k = 300;
+    for mass in [MassKind::MixedVoronoi, MassKind::Barycentric] {
+        let (op, _) = lbo(&m, &intrinsic(mass)).unwrap();
+        let (s, d, diff, res) = sparse_vs_dense(&op, k);
+        assert!(diff <= 1e-8, "{mass:?}: sparse vs dense {diff}");
+        assert!(res <= 1e-8, "{mass:?}: residual {res}");
+        let (clean_id, _) = lbo(&clean, &intrinsic(mass)).unwrap();
+        let c = smallest_eigenpairs_dense(&clean_id.stiffness, &clean_id.mass, k).unwrap();
+        let rel = max_rel(&s, &c.values);
+        println!("{mass:?}: intrinsic sliver vs intrinsic clean: max rel {rel:.3e}");
+        assert!(rel <= 0.01, "{mass:?}: {rel}");
+        let _ = d;
+    }
+}
+
+/// Run `tests/dev/robust_laplacian_check.py` on `mesh` and our operator `op` (barycentric
+/// mass). Returns false (with a message) where python3 or robust-laplacian is missing.
+fn robust_laplacian_agrees(mesh: &Mesh, op: &LaplaceOperator, mollify: f64, tag: &str) -> bool {
+    let dir = tempfile::tempdir().unwrap();
+    let off = dir.path().join(format!("{tag}.off"));
+    std::fs::write(&off, shapeprint::shape::off::write_mesh_off(mesh)).unwrap();
+    let mut w = String::new();
+    for e in op.stiffness.as_ref().triplet_iter() {
+        w.push_str(&format!("{} {} {:.17e}\n", e.row, e.col, e.val));
+    }
+    let wp = dir.path().join("W.txt");
+    std::fs::write(&wp, w).unwrap();
+    let mp = dir.path().join("mass.txt");
+    let m: String = op.mass.iter().map(|x| format!("{x:.17e}\n")).collect();
+    std::fs::write(&mp, m).unwrap();
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/dev/robust_laplacian_check.py"
+    );
+    let out = std::process::Command::new("python3")
+        .arg(script)
+        .arg(&off)
+        .arg(&wp)
+        .arg(&mp)
+        .arg(mollify.to_string())
+        .output();
+    let Ok(out) = out else {
+        println!("SKIPPED: python3 not found");
+        return true;
+    };
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if stderr.contains("No module named") {
+        println!("SKIPPED: {stderr}");
+        return true;
+    }
+    println!("{tag}: {}{stderr}", String::from_utf8_lossy(&out.stdout));
+    out.status.success()
+}
+
+#[test]
+#[ignore = "development check against robust-laplacian (pip install robust-laplacian)"]
+fn intrinsic_delaunay_matches_robust_laplacian() {
+    let opts = intrinsic(MassKind::Barycentric);
+    let sphere = sliver_at_edge(&unit(&icosphere(3, 1.0).unwrap()), 0, 0, 1e-9);
+    let mut cases = vec![("icosphere-sliver", sphere)];
+    if let Some(t0) = data_mesh("shrec10/T0.off") {
+        let clean = unit(&t0);
+        cases.push(("t0-sliver", sliver_at_edge(&clean, 0, 0, 1e-9)));
+        cases.push(("t0", clean));
+    }
+    for (tag, m) in &cases {
+        let (op, _) = lbo(m, &opts).unwrap();
+        assert!(
+            robust_laplacian_agrees(m, &op, opts.mollify_factor, tag),
+            "{tag}"
+        );
+    }
 }

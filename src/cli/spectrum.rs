@@ -79,6 +79,10 @@ pub struct SpectrumArgs {
     /// A point cloud always keeps its scale (it has no area).
     #[arg(long)]
     pub no_unit_area: bool,
+    /// Build the LBO / KLBO on the mesh's intrinsic Delaunay triangulation (edge flips
+    /// until every cotangent weight is ≥ 0; robust on slivers and needles).
+    #[arg(long)]
+    pub intrinsic_delaunay: bool,
     /// Seed of the eigensolver's random starting blocks.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -129,6 +133,10 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         None => &points_of_cloud,
     };
     let neighbours = args.neighbours;
+    let lbo_options = LboOptions {
+        intrinsic_delaunay: args.intrinsic_delaunay,
+        ..LboOptions::default()
+    };
     let cloud_summary = |name: &str, op: &LaplaceOperator| {
         format!(
             "{name}: {} points, k = {neighbours} neighbours, {} stored entries",
@@ -193,10 +201,10 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         }
         (_, None) => bail!("{}: a mesh operator needs a mesh", args.shape.display()),
         (OperatorArg::Lbo, Some(mesh)) => {
-            let (op, r) = lbo(mesh, &LboOptions::default())
+            let (op, r) = lbo(mesh, &lbo_options)
                 .with_context(|| format!("{}: building the LBO", args.shape.display()))?;
-            let s = format!(
-                "LBO: {} vertices, {} faces, {} component(s), {} boundary edge(s), {} dropped face(s), {} clamped cotangent(s)",
+            let mut s = format!(
+                "LBO: {} vertices, {} faces, {} component(s), {} boundary edge(s), {} dropped face(s), {} limited cotangent(s)",
                 r.vertices,
                 r.faces,
                 r.components,
@@ -204,11 +212,24 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
                 r.dropped_faces,
                 r.clamped_cotangents
             );
+            if let Some(i) = &r.intrinsic {
+                let _ = write!(
+                    s,
+                    ", intrinsic Delaunay: {} flip(s), mollified by {:.2e}",
+                    i.flips, i.mollify_epsilon
+                );
+            }
             (op, s)
         }
         (OperatorArg::Klbo, Some(mesh)) => {
-            let k = klbo(mesh, &KlboOptions::default())
-                .with_context(|| format!("{}: building the KLBO", args.shape.display()))?;
+            let k = klbo(
+                mesh,
+                &KlboOptions {
+                    lbo: lbo_options.clone(),
+                    ..KlboOptions::default()
+                },
+            )
+            .with_context(|| format!("{}: building the KLBO", args.shape.display()))?;
             let r = &k.report;
             let s = format!(
                 "KLBO: {} vertices, {} faces, {} component(s), C clamped to ε at {} vertices, C range [{:.3e}, {:.3e}]",
