@@ -7,10 +7,11 @@
 //! message where it is absent. Slow tests are `#[ignore]`d:
 //! `cargo test --release --test degenerate_meshes -- --ignored`.
 
-use shapeprint::geometry::adversarial::sliver_at_edge;
+use shapeprint::geometry::adversarial::{bowl_with_peaks, sliver_at_edge};
 use shapeprint::geometry::mesh_check::normalize_to_unit_area;
 use shapeprint::geometry::primitives::icosphere;
 use shapeprint::operator::LaplaceOperator;
+use shapeprint::operator::klbo::{KlboOptions, klbo};
 use shapeprint::operator::lbo::{LboOptions, MassKind, lbo};
 use shapeprint::shape::{Mesh, Shape, read_shape};
 use shapeprint::spectrum::dense::smallest_eigenpairs_dense;
@@ -264,5 +265,86 @@ fn intrinsic_delaunay_matches_robust_laplacian() {
             robust_laplacian_agrees(m, &op, opts.mollify_factor, tag),
             "{tag}"
         );
+    }
+}
+
+#[test]
+fn klbo_with_most_weights_at_epsilon_matches_the_dense_solver() {
+    // A 1,600-vertex open bowl whose mean curvature is negative except on three narrow
+    // peaks: C = max(ε, H) is ε on all but a few dozen vertices, so λ_300 lies among the
+    // eigenvalues of the ε-weighted vertices, ~1e8 above the others. The uniform slicing
+    // used to stop here ("found … eigenvalues where the inertia counts …"; on benchmark
+    // meshes a zero pivot at σ ≈ 1e13); the solver must still return the 300 pairs the
+    // dense solver finds.
+    let m = unit(&bowl_with_peaks(40, 3, 1));
+    let kl = klbo(&m, &KlboOptions::default()).unwrap();
+    let op = &kl.operator;
+    let floor = KlboOptions::default().min_weight;
+    let weighted = kl.weight.iter().filter(|&&c| c > 2.0 * floor).count();
+    assert!(weighted < 300, "{weighted} vertices with C above the floor");
+    assert!(kl.report.floored_vertices > 1000, "{:?}", kl.report);
+    let k = 300;
+    let (s, info) =
+        smallest_eigenpairs(&op.stiffness, &op.mass, k, &EigenOptions::default()).unwrap();
+    let d = smallest_eigenpairs_dense(&op.stiffness, &op.mass, k).unwrap();
+    let diff = s
+        .values
+        .iter()
+        .zip(&d.values)
+        .map(|(a, b)| (a - b).abs() / b.abs().max(d.values[1]))
+        .fold(0.0, f64::max);
+    println!(
+        "KLBO bowl: {weighted} weighted vertices, λ_300 = {:.3e}, method {:?}, fallback {:?}, sparse vs dense {diff:.2e}",
+        d.values[k - 1],
+        info.method,
+        info.fallback
+    );
+    let first_bad = s
+        .values
+        .iter()
+        .zip(&d.values)
+        .position(|(a, b)| (a - b).abs() > 1e-8 * b.abs().max(d.values[1]));
+    if let Some(i) = first_bad {
+        let lo = i.saturating_sub(3);
+        println!(
+            "first difference at {i}: sparse {:?} dense {:?}",
+            &s.values[lo..(i + 4).min(k)],
+            &d.values[lo..(i + 4).min(k)]
+        );
+        let dr = shapeprint::spectrum::residuals(&op.stiffness, &op.mass, &d, 1e-3);
+        println!(
+            "dense residual max {:e}, sparse info max {:e}",
+            dr.iter().fold(0.0f64, |a, &b| a.max(b)),
+            info.max_residual
+        );
+        println!(
+            "slices {:?}",
+            info.slices
+                .iter()
+                .map(|x| (x.lower, x.upper, x.expected, x.found))
+                .collect::<Vec<_>>()
+        );
+    }
+    assert!(diff <= 1e-8, "sparse vs dense {diff}");
+}
+
+#[test]
+fn klbo_without_the_weight_floor_is_refused_not_returned_inaccurate() {
+    // The thesis's C = max(ε, H) alone (min_weight = 0) on the same bowl: masses span
+    // ~1e10 and no path reaches a residual of 1e-6 (the dense solver's was 10, the decade
+    // slicing's 1.5e-2): the solver must say so instead of returning those pairs.
+    let m = unit(&bowl_with_peaks(40, 3, 1));
+    let opts = KlboOptions {
+        min_weight: 0.0,
+        ..KlboOptions::default()
+    };
+    let op = klbo(&m, &opts).unwrap().operator;
+    match smallest_eigenpairs(&op.stiffness, &op.mass, 300, &EigenOptions::default()) {
+        Err(e) => {
+            let msg = e.to_string();
+            println!("{msg}");
+            assert!(msg.contains("ill-conditioned"), "{msg}");
+        }
+        Ok((_, info)) => assert!(info.max_residual <= 1e-6, "{info:?}"),
     }
 }

@@ -648,9 +648,14 @@ fn klbo_on_icosphere_is_bounded_by_weight_range() {
 
 #[test]
 fn klbo_weight_normalisation_and_concave_regions() {
-    // Torus with R < 2r: H < 0 on the inner side (cos v < −R/2r).
+    // Torus with R < 2r: H < 0 on the inner side (cos v < −R/2r). The thesis's weight
+    // alone (no floor on the normalised C).
     let m = torus(1.5, 1.0, 32, 16).unwrap();
-    let k = klbo(&m, &KlboOptions::default()).unwrap();
+    let thesis = KlboOptions {
+        min_weight: 0.0,
+        ..KlboOptions::default()
+    };
+    let k = klbo(&m, &thesis).unwrap();
     let total: f64 = k.area_mass.iter().sum();
     let weighted: f64 = k.area_mass.iter().zip(&k.weight).map(|(a, c)| a * c).sum();
     assert!(
@@ -687,11 +692,25 @@ fn klbo_weight_normalisation_and_concave_regions() {
         vertices: m.vertices.clone(),
         faces: m.faces.iter().map(|&[a, b, c]| [a, c, b]).collect(),
     };
-    let ki = klbo(&inward, &KlboOptions::default()).unwrap();
+    let ki = klbo(&inward, &thesis).unwrap();
     assert_eq!(ki.report.flipped_faces, m.faces.len());
     for (x, y) in ki.weight.iter().zip(&k.weight) {
         assert!((x - y).abs() <= 1e-12 * y.abs().max(1e-8));
     }
+    // The default floor raises exactly the weights below it to it, the others unchanged.
+    let floored = klbo(&m, &KlboOptions::default()).unwrap();
+    let floor = KlboOptions::default().min_weight;
+    let mut raised = 0;
+    for (x, y) in floored.weight.iter().zip(&k.weight) {
+        if *y < floor {
+            assert_eq!(*x, floor);
+            raised += 1;
+        } else {
+            assert_eq!(x, y);
+        }
+    }
+    assert_eq!(raised, floored.report.floored_vertices);
+    assert!(raised >= k.report.clamped_vertices);
 }
 
 fn mass_range(op: &LaplaceOperator) -> (f64, f64) {

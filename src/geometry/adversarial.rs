@@ -31,3 +31,41 @@ pub fn sliver_at_edge(mesh: &Mesh, face: usize, corner: usize, rel: f64) -> Mesh
 fn dist(p: [f64; 3], q: [f64; 3]) -> f64 {
     ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
 }
+
+/// An open height field over [−1, 1]² (`m` × `m` vertices, two triangles per cell): a bowl
+/// z = (x² + y²)/2, wound so that its normals point up (into the bowl: mean curvature < 0
+/// everywhere), with `peaks` narrow Gaussian bumps (height 0.2, width 0.1) at seeded
+/// positions, the only places with H > 0. With the KLBO's C = max(ε, H), nearly all of its
+/// mass is ε: fewer than ~100 vertices carry a weight above ε.
+pub fn bowl_with_peaks(m: usize, peaks: usize, seed: u64) -> Mesh {
+    let mut rng = crate::rng::Rng::seed_from(seed);
+    let centres: Vec<(f64, f64)> = (0..peaks)
+        .map(|_| (-0.7 + 1.4 * rng.uniform(), -0.7 + 1.4 * rng.uniform()))
+        .collect();
+    let g = |i: usize| -1.0 + 2.0 * i as f64 / (m - 1) as f64;
+    let mut vertices = Vec::with_capacity(m * m);
+    for i in 0..m {
+        for j in 0..m {
+            let (x, y) = (g(i), g(j));
+            let mut z = 0.5 * (x * x + y * y);
+            for &(cx, cy) in &centres {
+                z += 0.2 * (-((x - cx).powi(2) + (y - cy).powi(2)) / 0.01).exp();
+            }
+            vertices.push([x, y, z]);
+        }
+    }
+    let mut faces = Vec::with_capacity(2 * (m - 1) * (m - 1));
+    for i in 0..m - 1 {
+        for j in 0..m - 1 {
+            let (a, b, c, d) = (
+                i * m + j,
+                (i + 1) * m + j,
+                (i + 1) * m + j + 1,
+                i * m + j + 1,
+            );
+            faces.push([a, b, c]);
+            faces.push([a, c, d]);
+        }
+    }
+    Mesh { vertices, faces }
+}

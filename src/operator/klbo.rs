@@ -29,6 +29,9 @@ use crate::geometry::mesh_check::{self, CleanMesh};
 use crate::operator::LaplaceOperator;
 use crate::shape::Mesh;
 
+/// Default [`KlboOptions::min_weight`].
+pub const DEFAULT_MIN_WEIGHT: f64 = 1e-4;
+
 /// Options of the KLBO.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KlboOptions {
@@ -39,6 +42,10 @@ pub struct KlboOptions {
     pub normalize: bool,
     /// Make the winding consistent and outward before computing H.
     pub orient: bool,
+    /// Floor of the normalised weight C (whose area-weighted mean is 1), applied after
+    /// the normalisation: keeps the mass within `1/min_weight` of the area (module docs).
+    /// Not from the thesis; 0 keeps the thesis's C = max(ε, H)/mean alone.
+    pub min_weight: f64,
     /// Options of the underlying LBO (W and A).
     pub lbo: LboOptions,
 }
@@ -49,6 +56,7 @@ impl Default for KlboOptions {
             epsilon: 1e-8,
             normalize: true,
             orient: true,
+            min_weight: DEFAULT_MIN_WEIGHT,
             lbo: LboOptions::default(),
         }
     }
@@ -66,6 +74,8 @@ pub struct KlboReport {
     pub clamped_vertices: usize,
     /// The divisor applied to max(ε, H) (1 if `normalize` is false).
     pub normalization: f64,
+    /// Vertices whose normalised weight was raised to `min_weight`.
+    pub floored_vertices: usize,
     /// Smallest and largest C.
     pub weight_range: (f64, f64),
 }
@@ -86,6 +96,13 @@ pub struct Klbo {
 
 /// Build the KLBO of `mesh` (module docs).
 pub fn klbo(mesh: &Mesh, options: &KlboOptions) -> Result<Klbo, OperatorError> {
+    if !(options.min_weight.is_finite() && (0.0..1.0).contains(&options.min_weight)) {
+        return Err(OperatorError::InvalidOption {
+            name: "min_weight",
+            value: options.min_weight,
+            expected: "finite, >= 0 and < 1",
+        });
+    }
     if !(options.epsilon.is_finite() && options.epsilon > 0.0) {
         return Err(OperatorError::InvalidOption {
             name: "epsilon",
@@ -131,8 +148,13 @@ pub fn klbo(mesh: &Mesh, options: &KlboOptions) -> Result<Klbo, OperatorError> {
             "curvature normalisation is {normalization}"
         )));
     }
+    let mut floored_vertices = 0usize;
     for x in &mut c {
         *x /= normalization;
+        if *x < options.min_weight {
+            *x = options.min_weight;
+            floored_vertices += 1;
+        }
     }
     let mass: Vec<f64> = area.iter().zip(&c).map(|(a, c)| a * c).collect();
     let weight_range = c
@@ -156,6 +178,7 @@ pub fn klbo(mesh: &Mesh, options: &KlboOptions) -> Result<Klbo, OperatorError> {
             inconsistent_edges,
             clamped_vertices,
             normalization,
+            floored_vertices,
             weight_range,
         },
     })

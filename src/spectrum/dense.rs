@@ -38,12 +38,54 @@ pub fn validate(
         return Err(EigenError::NonPositiveMass { index, value });
     }
     let sym = stiffness.symbolic();
+    let mut diag_max = 0.0f64;
     for j in 0..cols {
         let rows_j = sym.row_idx_of_col_raw(j);
         let vals = stiffness.val_of_col(j);
         for (&i, v) in rows_j.iter().zip(vals) {
             if !v.is_finite() {
                 return Err(EigenError::NonFiniteStiffness { row: i, col: j });
+            }
+            if i == j {
+                diag_max = diag_max.max(v.abs());
+            }
+        }
+    }
+    check_symmetric(stiffness, 1e-14 * diag_max)
+}
+
+/// W must equal Wᵀ up to round-off (relative 1e-10, or `abs_tol`): the solvers read one
+/// triangle only, so an asymmetric input would be solved as another matrix.
+fn check_symmetric(stiffness: &SparseColMat<usize, f64>, abs_tol: f64) -> Result<(), EigenError> {
+    let a = stiffness.as_ref();
+    let sym = stiffness.symbolic();
+    let entry = |r: usize, c: usize| -> f64 {
+        let rows = sym.row_idx_of_col_raw(c);
+        let vals = stiffness.val_of_col(c);
+        // Sum duplicates, if any (rows are not required to be sorted here).
+        rows.iter()
+            .zip(vals)
+            .filter(|(i, _)| **i == r)
+            .map(|(_, v)| *v)
+            .sum()
+    };
+    for j in 0..a.ncols() {
+        for (&i, _) in sym
+            .row_idx_of_col_raw(j)
+            .iter()
+            .zip(stiffness.val_of_col(j))
+        {
+            if i <= j {
+                continue;
+            }
+            let (lower, upper) = (entry(i, j), entry(j, i));
+            if (lower - upper).abs() > 1e-10 * lower.abs().max(upper.abs()) + abs_tol {
+                return Err(EigenError::NotSymmetric {
+                    row: j,
+                    col: i,
+                    upper,
+                    lower,
+                });
             }
         }
     }

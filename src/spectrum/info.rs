@@ -21,6 +21,9 @@ pub struct EigenOptions {
     pub tol: f64,
     /// Problems with n below this use the dense solver.
     pub dense_below: usize,
+    /// Where both slicings give up on a pencil, problems with n up to this are solved by
+    /// the dense solver (O(n³): 5,000 takes about a minute on 2 cores).
+    pub dense_fallback_below: usize,
     /// Rayleigh–Ritz starts once the basis exceeds this multiple of the slice's count.
     pub rr_start_factor: f64,
     /// Rayleigh–Ritz every this many blocks after it started (with `rr_adaptive`: until
@@ -46,6 +49,7 @@ impl Default for EigenOptions {
             block_size: 8,
             tol: 1e-10,
             dense_below: 600,
+            dense_fallback_below: 5000,
             rr_start_factor: 2.5,
             rr_every: 2,
             rr_adaptive: true,
@@ -88,6 +92,20 @@ pub enum EigenMethod {
     Dense,
     /// Spectrum slicing with shift-invert block Lanczos.
     SparseSlicing,
+    /// Spectrum slicing with boundaries at decades of λ, after the uniform slicing gave up
+    /// (`EigenInfo::fallback` says why).
+    SparseDecadeSlicing,
+    /// The dense solver after both slicings gave up (n ≤ `dense_fallback_below`).
+    DenseFallback,
+}
+
+/// Why the solver left its first path (see [`EigenMethod`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EigenFallback {
+    /// The first path's error.
+    pub reason: String,
+    /// Errors of the further paths that also gave up, in order.
+    pub also_failed: Vec<String>,
 }
 
 /// What one slice did.
@@ -192,4 +210,8 @@ pub struct EigenInfo {
     /// ‖ΦᵀMΦ − I‖max (when `verify_orthogonality`, always on the dense path).
     pub orthogonality_error: Option<f64>,
     pub timings: PhaseTimings,
+    /// Set where the uniform slicing gave up on the pencil and another path produced the
+    /// spectrum (`method` says which).
+    #[serde(default)]
+    pub fallback: Option<EigenFallback>,
 }

@@ -182,6 +182,21 @@ impl<'a> ShiftedSystem<'a> {
         let mut negatives = 0usize;
         let mut min_ratio = f64::INFINITY;
         let mut worst = 0usize;
+        // A pivot is only suspect if it is also tiny against its own row's scale: with a
+        // mass spanning many orders of magnitude (a KLBO whose weight is ε on most of the
+        // surface) the rows of the small masses have entries ~1e-10 of the largest, and
+        // their pivots are small against the global scale without σ being near an
+        // eigenvalue.
+        let local_ratio = |p: usize, d: f64| -> f64 {
+            let o = self.perm_fwd.get(p).copied().unwrap_or(p);
+            let w = self.lower.val()[self.diag_pos[o]];
+            let row = (w - shift * self.mass[o])
+                .abs()
+                .max(w.abs())
+                .max((shift * self.mass[o]).abs());
+            d.abs() / row
+        };
+        let mut suspect = false;
         for s in 0..sn.n_supernodes() {
             let node = fact.supernode(s);
             let val = node.val();
@@ -194,13 +209,16 @@ impl<'a> ShiftedSystem<'a> {
                     negatives += 1;
                 }
                 let r = d.abs() / scale;
+                if r < PIVOT_GUARD && local_ratio(node.start() + c, d) < PIVOT_GUARD {
+                    suspect = true;
+                }
                 if r < min_ratio {
                     min_ratio = r;
                     worst = node.start() + c;
                 }
             }
         }
-        if min_ratio < PIVOT_GUARD {
+        if suspect {
             return Err(worst);
         }
         Ok((values, negatives, min_ratio))

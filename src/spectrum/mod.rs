@@ -20,7 +20,7 @@ mod ldlt;
 pub mod slicing;
 mod spmm;
 
-pub use info::{EigenInfo, EigenMethod, EigenOptions, PhaseTimings, SliceInfo};
+pub use info::{EigenFallback, EigenInfo, EigenMethod, EigenOptions, PhaseTimings, SliceInfo};
 pub use slicing::{max_residual, orthogonality_error, residuals, smallest_eigenpairs};
 
 /// Errors of the eigensolvers.
@@ -56,8 +56,34 @@ pub enum EigenError {
     },
     #[error("could not bracket λ_k for k = {k}: {count} eigenvalues below {upper}")]
     BoundNotFound { k: usize, upper: f64, count: usize },
-    #[error("W is not positive semi-definite: {count} eigenvalues below σ = {shift}")]
+    #[error(
+        "the pencil is not symmetric positive semi-definite: {count} eigenvalues below σ = {shift} (W must be PSD, M positive)"
+    )]
     NotSemiDefinite { shift: f64, count: usize },
+    #[error(
+        "{method} eigenpairs have a relative residual of {max_residual:.1e} (> {limit:.0e}): the pencil is too ill-conditioned for this solver (a mass spanning many orders of magnitude?)"
+    )]
+    Inaccurate {
+        method: &'static str,
+        max_residual: f64,
+        limit: f64,
+    },
+    #[error("the pencil is not symmetric: W({row}, {col}) = {upper} but W({col}, {row}) = {lower}")]
+    NotSymmetric {
+        row: usize,
+        col: usize,
+        upper: f64,
+        lower: f64,
+    },
+    #[error(
+        "the sparse solver gave up on this {n}×{n} pencil (uniform slices: {first}; slices at decades of λ: {second}) and n is above dense_fallback_below = {dense_fallback_below}"
+    )]
+    SlicingFailed {
+        n: usize,
+        first: String,
+        second: String,
+        dense_fallback_below: usize,
+    },
 }
 
 /// Small operators with closed-form spectra, shared by the unit tests of the solvers.

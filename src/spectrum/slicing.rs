@@ -16,7 +16,7 @@
 //!    returned, un-permuted and scaled back (φ = M^{-1/2} y), with their true residuals.
 
 use super::dense::{rayleigh_ritz_pencil, smallest_eigenpairs_dense, validate};
-use super::info::{EigenInfo, EigenMethod, EigenOptions, PhaseTimings, SliceInfo};
+use super::info::{EigenFallback, EigenInfo, EigenMethod, EigenOptions, PhaseTimings, SliceInfo};
 use super::lanczos::{SliceTask, run_slice};
 use super::ldlt::{ShiftedFactor, ShiftedSystem};
 use super::{EigenError, Spectrum, spmm};
@@ -70,6 +70,7 @@ pub fn smallest_eigenpairs(
         residual_floor: 0.0,
         orthogonality_error: None,
         timings: PhaseTimings::default(),
+        fallback: None,
     };
     if k == 0 {
         info.timings = timings;
@@ -82,23 +83,161 @@ pub fn smallest_eigenpairs(
         ));
     }
     if n < options.dense_below || 2 * k >= n {
-        info.method = EigenMethod::Dense;
-        let spec = smallest_eigenpairs_dense(stiffness, mass, k)?;
-        let t = Instant::now();
-        let top = spec.values.last().copied().unwrap_or(0.0).abs();
-        let floor = (1e-3 * top / k as f64).max(f64::MIN_POSITIVE);
-        info.residual_floor = floor;
-        info.max_residual = max_residual(stiffness, mass, &spec, floor);
-        info.orthogonality_error = Some(orthogonality_error(mass, spec.vectors.as_ref()));
-        info.lower_bound = spec.values.first().copied().unwrap_or(0.0);
-        info.upper_bound = top;
-        info.count_below_upper = k;
-        timings.finish = t.elapsed().as_secs_f64();
-        timings.total = t_total.elapsed().as_secs_f64();
-        info.timings = timings;
-        return Ok((spec, info));
+        return dense_path(stiffness, mass, k, info, timings, t_total);
     }
+    // The sparse path, then (where it gives up on a valid pencil) the same with slices cut
+    // at decades of λ, then the dense solver for n ≤ `dense_fallback_below`.
+    let validate_seconds = timings.validate;
+    let first = match sparse_path(
+        stiffness,
+        mass,
+        k,
+        options,
+        SlicePlan::Uniform,
+        info.clone(),
+    ) {
+        Ok(mut r) => {
+            r.1.timings.validate = validate_seconds;
+            return Ok(r);
+        }
+        Err(e) if !recoverable(&e) => return Err(e),
+        Err(e) => e,
+    };
+    let mut fallback = EigenFallback {
+        reason: first.to_string(),
+        also_failed: Vec::new(),
+    };
+    match sparse_path(
+        stiffness,
+        mass,
+        k,
+        options,
+        SlicePlan::Decades,
+        info.clone(),
+    ) {
+        Ok((spec, mut i)) => {
+            i.method = EigenMethod::SparseDecadeSlicing;
+            i.fallback = Some(fallback);
+            i.timings.validate = validate_seconds;
+            i.timings.total = t_total.elapsed().as_secs_f64();
+            return Ok((spec, i));
+        }
+        Err(e) if !recoverable(&e) => return Err(e),
+        Err(e) => fallback.also_failed.push(e.to_string()),
+    }
+    if n > options.dense_fallback_below {
+        return Err(EigenError::SlicingFailed {
+            n,
+            first: fallback.reason,
+            second: fallback.also_failed.join("; "),
+            dense_fallback_below: options.dense_fallback_below,
+        });
+    }
+    let (spec, mut i) = dense_path(stiffness, mass, k, info, timings, t_total)?;
+    i.method = EigenMethod::DenseFallback;
+    i.fallback = Some(fallback);
+    if !(i.max_residual <= RESIDUAL_LIMIT) {
+        return Err(EigenError::Inaccurate {
+            method: "the dense fallback's",
+            max_residual: i.max_residual,
+            limit: RESIDUAL_LIMIT,
+        });
+    }
+    Ok((spec, i))
+}
 
+/// A path whose output has a larger relative residual than this has failed (the
+/// refined pairs of a well-posed pencil reach `tol`, ~1e-10).
+const RESIDUAL_LIMIT: f64 = 1e-6;
+
+/// Errors after which another path may still succeed (the pencil was valid, the slicing
+/// could not resolve it); the others (invalid input, W not positive semi-definite) end
+/// the solve.
+fn recoverable(e: &EigenError) -> bool {
+    matches!(
+        e,
+        EigenError::NoConvergence { .. }
+            | EigenError::Inaccurate { .. }
+            | EigenError::ZeroPivot { .. }
+            | EigenError::BoundNotFound { .. }
+            | EigenError::Factorization(_)
+    )
+}
+
+/// How the bracket [σ₀, b) is cut into slices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SlicePlan {
+    /// S slices of equal width (two split at 0.52–0.54), the default.
+    Uniform,
+    /// Boundaries at b·10⁻ʲ (empty stretches joined to the slice above), intervals with
+    /// many eigenvalues cut further: for spectra spanning many orders of magnitude (a
+    /// KLBO whose weight is ε on most of the surface), where one wide slice's shift-invert
+    /// cannot separate the eigenvalues far below its centre.
+    Decades,
+}
+
+/// The dense solver, with the report filled in.
+fn dense_path(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    k: usize,
+    mut info: EigenInfo,
+    mut timings: PhaseTimings,
+    t_total: Instant,
+) -> Result<(Spectrum, EigenInfo), EigenError> {
+    info.method = EigenMethod::Dense;
+    let spec = smallest_eigenpairs_dense(stiffness, mass, k)?;
+    let t = Instant::now();
+    let top = spec.values.last().copied().unwrap_or(0.0).abs();
+    let floor = (1e-3 * top / k as f64).max(f64::MIN_POSITIVE);
+    info.residual_floor = floor;
+    info.max_residual = max_residual(stiffness, mass, &spec, floor);
+    info.orthogonality_error = Some(orthogonality_error(mass, spec.vectors.as_ref()));
+    info.lower_bound = spec.values.first().copied().unwrap_or(0.0);
+    info.upper_bound = top;
+    info.count_below_upper = k;
+    timings.finish = t.elapsed().as_secs_f64();
+    timings.total = t_total.elapsed().as_secs_f64();
+    info.timings = timings;
+    Ok((spec, info))
+}
+
+/// Factorise K(x), and where σ sits on an eigenvalue that nudging cannot leave (a dense
+/// cluster), try shifts 0.1 %, 0.2 %, … 3.2 % away (alternating sides).
+fn factor_near(sys: &ShiftedSystem<'_>, x: f64, step: f64) -> Result<ShiftedFactor, EigenError> {
+    let mut err = match sys.factor(x, step) {
+        Ok(f) => return Ok(f),
+        Err(e @ EigenError::ZeroPivot { .. }) => e,
+        Err(e) => return Err(e),
+    };
+    for i in 0..6 {
+        let rel = 1e-3 * (1u64 << (i / 2)) as f64 * if i % 2 == 0 { 1.0 } else { -1.0 };
+        let y = x + rel * x.abs();
+        match sys.factor(y, step) {
+            Ok(mut f) => {
+                f.nudges += 7;
+                return Ok(f);
+            }
+            Err(e @ EigenError::ZeroPivot { .. }) => err = e,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(err)
+}
+
+/// The sparse path (module docs) with the given slice plan.
+fn sparse_path(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    k: usize,
+    options: &EigenOptions,
+    plan: SlicePlan,
+    mut info: EigenInfo,
+) -> Result<(Spectrum, EigenInfo), EigenError> {
+    let t_total = Instant::now();
+    let mut timings = PhaseTimings::default();
+    let n = mass.len();
+    let weyl = info.weyl_estimate;
     // 1. Symbolic analysis.
     let t = Instant::now();
     let sys = ShiftedSystem::new(stiffness, mass)?;
@@ -185,8 +324,8 @@ pub fn smallest_eigenpairs(
         let mut inner: Option<Vec<(f64, usize, usize)>> = None;
         let candidates: Vec<ShiftedFactor> = if attempt == 0 {
             let (f1, f2) = rayon::join(
-                || sys.factor(b, 1e-6 * b.abs()),
-                || sys.factor(b_second, 1e-6 * b_second.abs()),
+                || factor_near(&sys, b, 1e-6 * b.abs()),
+                || factor_near(&sys, b_second, 1e-6 * b_second.abs()),
             );
             info.factorizations += 2;
             vec![f1?, f2?]
@@ -195,12 +334,11 @@ pub fn smallest_eigenpairs(
             let w = (b - s0) / s_guess as f64;
             let xs = interior_boundaries(s0, b, s_guess, true);
             let (fb, fi) = rayon::join(
-                || sys.factor(b, 1e-6 * b.abs()),
+                || factor_near(&sys, b, 1e-6 * b.abs()),
                 || {
                     xs.par_iter()
                         .map(|&x| {
-                            sys.factor(x, 1e-6 * w)
-                                .map(|f| (f.shift, f.inertia, f.nudges))
+                            factor_near(&sys, x, 1e-6 * w).map(|f| (f.shift, f.inertia, f.nudges))
                         })
                         .collect::<Result<Vec<_>, _>>()
                 },
@@ -211,7 +349,7 @@ pub fn smallest_eigenpairs(
             vec![fb?]
         } else {
             info.factorizations += 1;
-            vec![sys.factor(b, 1e-6 * b.abs())?]
+            vec![factor_near(&sys, b, 1e-6 * b.abs())?]
         };
         let mut accepted_now = false;
         for fb in candidates {
@@ -303,6 +441,13 @@ pub fn smallest_eigenpairs(
     // second slice's centre); otherwise beside the interior boundaries.
     let (interior_counts, mut f_sigma0): (Vec<(f64, usize, usize)>, Option<ShiftedFactor>) =
         match reuse {
+            _ if plan == SlicePlan::Decades => {
+                let cap = (count_b / default_slices(k)).max(4 * p);
+                (
+                    decade_boundaries(&sys, sigma0, (b, count_b), cap, &mut info)?,
+                    None,
+                )
+            }
             Some(v) => (v, None),
             None => {
                 let interior = interior_boundaries(sigma0, b, s_count, false);
@@ -311,7 +456,7 @@ pub fn smallest_eigenpairs(
                         interior
                             .par_iter()
                             .map(|&x| {
-                                sys.factor(x, 1e-6 * width)
+                                factor_near(&sys, x, 1e-6 * width)
                                     .map(|f| (f.shift, f.inertia, f.nudges))
                             })
                             .collect::<Result<Vec<_>, _>>()
@@ -323,6 +468,7 @@ pub fn smallest_eigenpairs(
             }
         };
     info.nudged_shifts += interior_counts.iter().filter(|f| f.2 > 0).count();
+    let s_count = interior_counts.len() + 1;
     timings.boundaries = t.elapsed().as_secs_f64();
 
     // Each slice: factorisation at its centre, Lanczos, then the refinement in the original
@@ -501,6 +647,13 @@ pub fn smallest_eigenpairs(
     drop(cluster_out);
     let spec = Spectrum { values, vectors };
     info.max_residual = max_residual(stiffness, mass, &spec, floor);
+    if !(info.max_residual <= RESIDUAL_LIMIT) {
+        return Err(EigenError::Inaccurate {
+            method: "the sparse slicing's",
+            max_residual: info.max_residual,
+            limit: RESIDUAL_LIMIT,
+        });
+    }
     if options.verify_orthogonality {
         info.orthogonality_error = Some(orthogonality_error(mass, spec.vectors.as_ref()));
     }
@@ -572,6 +725,72 @@ fn trace_candidate(
     }
     let b = 4.0 * target as f64 * trace / (n as f64 * n as f64);
     (b.is_finite() && b > 0.0).then_some(b)
+}
+
+/// Interior slice boundaries of [`SlicePlan::Decades`]: the points b·10⁻ʲ above 10·|σ₀|,
+/// counted by their inertia; a point is dropped where the interval below it holds no
+/// eigenvalue (so an empty stretch joins the slice above, whose shift then stays among its
+/// eigenvalues); every interval holding more than `cap` eigenvalues is cut into equal
+/// widths. Returns (shift, count, nudges), ascending.
+fn decade_boundaries(
+    sys: &ShiftedSystem<'_>,
+    sigma0: f64,
+    (b, count_b): (f64, usize),
+    cap: usize,
+    info: &mut EigenInfo,
+) -> Result<Vec<(f64, usize, usize)>, EigenError> {
+    let floor = 10.0 * sigma0.abs();
+    let xs: Vec<f64> = (1..60)
+        .map(|j| b / 10f64.powi(j))
+        .take_while(|&x| x > floor)
+        .collect();
+    let count = |xs: &[f64], step: f64| -> Result<Vec<(f64, usize, usize)>, EigenError> {
+        xs.par_iter()
+            .map(|&x| factor_near(sys, x, step * x).map(|f| (f.shift, f.inertia, f.nudges)))
+            .collect()
+    };
+    let mut pts = count(&xs, 1e-6)?;
+    info.factorizations += pts.len();
+    pts.reverse();
+    let mut kept: Vec<(f64, usize, usize)> = Vec::new();
+    for q in pts {
+        let below = kept.last().map_or(0, |x| x.1);
+        if q.1 > below && q.1 <= count_b && q.0 > sigma0 && q.0 < b {
+            kept.push(q);
+        }
+    }
+    // Cut crowded intervals.
+    let mut out = Vec::new();
+    let mut lo = (sigma0, 0usize);
+    for hi in kept
+        .iter()
+        .map(|x| (x.0, x.1))
+        .chain(std::iter::once((b, count_b)))
+    {
+        let c = hi.1 - lo.1;
+        if c > cap {
+            let pieces = c.div_ceil(cap);
+            let w = (hi.0 - lo.0) / pieces as f64;
+            let inner: Vec<f64> = (1..pieces).map(|i| lo.0 + w * i as f64).collect();
+            let mut cut = count(&inner, 1e-6 * w / inner.last().map_or(1.0, |x| x.abs()))?;
+            info.factorizations += cut.len();
+            cut.retain(|q| q.1 >= lo.1 && q.1 <= hi.1);
+            out.extend(cut);
+        }
+        if hi.0 < b {
+            out.push(
+                kept.iter()
+                    .copied()
+                    .find(|x| x.0 == hi.0)
+                    .unwrap_or((hi.0, hi.1, 0)),
+            );
+        }
+        lo = hi;
+    }
+    // Strictly increasing shifts, non-decreasing counts.
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out.dedup_by(|a, b| a.0 == b.0);
+    Ok(out)
 }
 
 /// Move σ₀ down (×10 each time) until no eigenvalue lies below it.
@@ -665,6 +884,9 @@ fn run_slices(
         .par_iter()
         .map(|&i| -> Result<(usize, SliceOut), SliceFailure> {
             let task = &tasks[i];
+            if task.expected == 0 && task.index > 0 {
+                return Ok((i, SliceOut::empty(stiffness.nrows(), task)));
+            }
             let tf = Instant::now();
             // The first slice's refinement needs K(σ₀); factorised here if not yet.
             let own_sigma0 = if task.index == 0 && f_sigma0.is_none() {
@@ -754,6 +976,23 @@ struct SliceOut {
     complete: bool,
     /// Directions dropped by the slice's Rayleigh–Ritz as linearly dependent.
     dropped: usize,
+}
+
+impl SliceOut {
+    /// A slice with no eigenvalue by inertia: nothing to compute.
+    fn empty(n: usize, task: &SliceTask) -> SliceOut {
+        SliceOut {
+            values: Vec::new(),
+            vectors: Mat::zeros(n, 0),
+            info: SliceInfo {
+                lower: task.lower,
+                upper: task.upper,
+                ..SliceInfo::default()
+            },
+            complete: true,
+            dropped: 0,
+        }
+    }
 }
 
 /// φ = D⁻¹ y in the original ordering, for the columns y of `y` (permuted, M^{1/2}-scaled

@@ -85,6 +85,8 @@ pub struct KlboSection {
     pub epsilon: f64,
     /// Scale C to area-weighted mean 1 (ours; the thesis leaves the scaling open).
     pub normalize: bool,
+    /// Floor of the normalised C (ours: keeps the pencil well conditioned).
+    pub min_weight: f64,
 }
 
 impl Default for KlboSection {
@@ -93,6 +95,7 @@ impl Default for KlboSection {
         KlboSection {
             epsilon: d.epsilon,
             normalize: d.normalize,
+            min_weight: d.min_weight,
         }
     }
 }
@@ -315,6 +318,7 @@ pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
                     epsilon: ks.epsilon,
                     normalize: ks.normalize,
                     orient: true,
+                    min_weight: ks.min_weight,
                     lbo: lbo_opts,
                 },
             )
@@ -369,6 +373,11 @@ impl Stage for Operator {
             && !(k.epsilon.is_finite() && k.epsilon > 0.0)
         {
             return Err(ParamError::new("klbo.epsilon", "a finite number > 0"));
+        }
+        if let Some(k) = &p.klbo
+            && !(k.min_weight.is_finite() && (0.0..1.0).contains(&k.min_weight))
+        {
+            return Err(ParamError::new("klbo.min_weight", "a number in [0, 1)"));
         }
         if p.cloud_neighbours() == Some(0) {
             let key = match p.kind {
