@@ -13,6 +13,7 @@ use shapeprint::geometry::primitives::icosphere;
 use shapeprint::operator::LaplaceOperator;
 use shapeprint::operator::klbo::{KlboOptions, klbo};
 use shapeprint::operator::lbo::{LboOptions, MassKind, lbo};
+use shapeprint::operator::tufted::tufted;
 use shapeprint::shape::{Mesh, Shape, read_shape};
 use shapeprint::spectrum::dense::smallest_eigenpairs_dense;
 use shapeprint::spectrum::{EigenOptions, smallest_eigenpairs};
@@ -346,5 +347,98 @@ fn klbo_without_the_weight_floor_is_refused_not_returned_inaccurate() {
             assert!(msg.contains("ill-conditioned"), "{msg}");
         }
         Ok((_, info)) => assert!(info.max_residual <= 1e-6, "{info:?}"),
+    }
+}
+
+/// `mesh` with a fin: an extra triangle on the edge of face 0 opposite its corner 0,
+/// sticking out along the face normal (that edge becomes non-manifold, three faces).
+fn with_fin(mesh: &Mesh) -> Mesh {
+    let f = mesh.faces[0];
+    let (p, q, r) = (
+        mesh.vertices[f[0]],
+        mesh.vertices[f[1]],
+        mesh.vertices[f[2]],
+    );
+    let u = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
+    let v = [r[0] - p[0], r[1] - p[1], r[2] - p[2]];
+    let nrm = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    let len = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
+    let edge = ((r[0] - q[0]).powi(2) + (r[1] - q[1]).powi(2) + (r[2] - q[2]).powi(2)).sqrt();
+    let tip = [
+        0.5 * (q[0] + r[0]) + edge * nrm[0] / len,
+        0.5 * (q[1] + r[1]) + edge * nrm[1] / len,
+        0.5 * (q[2] + r[2]) + edge * nrm[2] / len,
+    ];
+    let mut out = mesh.clone();
+    out.vertices.push(tip);
+    out.faces.push([f[1], f[2], out.vertices.len() - 1]);
+    out
+}
+
+#[test]
+fn tufted_laplacian_on_closed_and_non_manifold_meshes() {
+    // Closed manifold: the tufted Laplacian is the intrinsic Delaunay LBO with the
+    // barycentric mass (the cover is two copies of the surface).
+    let m = sliver_at_edge(&unit(&icosphere(3, 1.0).unwrap()), 0, 0, 1e-9);
+    let (t, trep) = tufted(&m, &LboOptions::default()).unwrap();
+    let (i, _) = lbo(&m, &intrinsic(MassKind::Barycentric)).unwrap();
+    let (wt, wi) = (t.stiffness.to_dense(), i.stiffness.to_dense());
+    let mut d = 0.0f64;
+    for c in 0..wt.ncols() {
+        for r in 0..wt.nrows() {
+            d = d.max((wt[(r, c)] - wi[(r, c)]).abs());
+        }
+    }
+    assert!(d < 1e-9, "max |ΔW| = {d}");
+    assert!(trep.intrinsic.unwrap().flips >= 2);
+    // A fin makes an edge non-manifold: W stays symmetric with zero row sums and
+    // non-negative weights, the mass sums to the area, and the spectrum matches the
+    // dense solver's.
+    let fin = with_fin(&m);
+    let (op, rep) = tufted(&fin, &LboOptions::default()).unwrap();
+    assert_eq!(rep.non_manifold_edges, 1);
+    let w = op.stiffness.to_dense();
+    let n = w.nrows();
+    for r in 0..n {
+        let s: f64 = (0..n).map(|c| w[(r, c)]).sum();
+        assert!(s.abs() <= 1e-9 * w[(r, r)], "row {r} sums to {s}");
+        for c in 0..n {
+            assert!(
+                r == c || w[(r, c)] <= 1e-12 * w[(r, r)],
+                "W({r},{c}) = {}",
+                w[(r, c)]
+            );
+            assert!((w[(r, c)] - w[(c, r)]).abs() <= 1e-14 * w[(r, r)]);
+        }
+    }
+    let area = shapeprint::geometry::mesh_check::surface_area(&fin).unwrap();
+    let total: f64 = op.mass.iter().sum();
+    assert!((total - area).abs() < 1e-3 * area, "{total} vs {area}");
+    let (_, _, diff, res) = sparse_vs_dense(&op, 200);
+    assert!(diff <= 1e-8 && res <= 1e-8, "{diff} {res}");
+}
+
+#[test]
+#[ignore = "development check against robust-laplacian (pip install robust-laplacian)"]
+fn tufted_laplacian_matches_robust_laplacian() {
+    let opts = LboOptions::default();
+    let sphere = sliver_at_edge(&unit(&icosphere(3, 1.0).unwrap()), 0, 0, 1e-9);
+    let mut cases = vec![
+        ("bowl", unit(&bowl_with_peaks(30, 3, 1))),
+        ("icosphere-fin", with_fin(&sphere)),
+    ];
+    if let Some(t0) = data_mesh("shrec10/T0.off") {
+        cases.push(("t0-fin", with_fin(&unit(&t0))));
+    }
+    for (tag, m) in &cases {
+        let (op, _) = tufted(m, &opts).unwrap();
+        assert!(
+            robust_laplacian_agrees(m, &op, opts.mollify_factor, tag),
+            "{tag}"
+        );
     }
 }

@@ -540,6 +540,7 @@ fn operator_kind(o: FigureOperator) -> OperatorKind {
     match o {
         FigureOperator::Lbo => OperatorKind::Lbo,
         FigureOperator::Klbo => OperatorKind::Klbo,
+        FigureOperator::Tufted => OperatorKind::Tufted,
         FigureOperator::Gl => OperatorKind::Gl,
         FigureOperator::Wgl => OperatorKind::Wgl,
         FigureOperator::Mflo => OperatorKind::Mflo,
@@ -553,6 +554,7 @@ fn operator_flag(o: FigureOperator) -> &'static str {
     match o {
         FigureOperator::Lbo => "lbo",
         FigureOperator::Klbo => "klbo",
+        FigureOperator::Tufted => "tufted",
         FigureOperator::Gl => "gl",
         FigureOperator::Wgl => "wgl",
         FigureOperator::Mflo => "mflo",
@@ -566,6 +568,7 @@ fn operator_label(o: FigureOperator) -> &'static str {
     match o {
         FigureOperator::Lbo => "LBO",
         FigureOperator::Klbo => "KLBO",
+        FigureOperator::Tufted => "tufted Laplacian",
         FigureOperator::Gl => "GL",
         FigureOperator::Wgl => "WGL",
         FigureOperator::Mflo => "MFLO",
@@ -627,6 +630,9 @@ fn figure_spectrum(a: &GmmResidualsArgs) -> Result<(OperatorValue, Spectrum, Gmm
             ),
             (FigureOperator::Lbo, _) => OperatorArg::Lbo,
             (FigureOperator::Klbo, _) => OperatorArg::Klbo,
+            (FigureOperator::Tufted, _) => {
+                bail!("--operator tufted is not available in gmm-residuals (use lbo or klbo)")
+            }
             (o, _) => bail!(
                 "internal: --operator {} is not a mesh operator",
                 operator_flag(o)

@@ -12,6 +12,7 @@ use shapeprint::operator::lbo::{LboOptions, lbo};
 use shapeprint::operator::mflo::{MfloParams, mflo};
 use shapeprint::operator::pbmht::{PbmhtParams, pbmht};
 use shapeprint::operator::pcdl::{PcdlParams, pcdl};
+use shapeprint::operator::tufted::tufted;
 use shapeprint::operator::wgl::{WglParams, wgl};
 use shapeprint::shape::{Shape, read_shape};
 use shapeprint::spectrum::{EigenInfo, EigenOptions, smallest_eigenpairs};
@@ -21,7 +22,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-/// Laplace operators: on triangle meshes (lbo, klbo) and on point clouds (gl, wgl,
+/// Laplace operators: on triangle meshes (lbo, klbo, tufted) and on point clouds (gl, wgl,
 /// mflo, pcdl, pbmht; on a mesh these use its vertices as the cloud).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OperatorArg {
@@ -29,6 +30,9 @@ pub enum OperatorArg {
     Lbo,
     /// Kinetic LBO: W φ = λ A K φ, K = diag(max(ε, H)) (thesis ch. 5).
     Klbo,
+    /// Tufted Laplacian (Sharp & Crane 2020): intrinsic Delaunay on the tufted cover, for
+    /// non-manifold meshes.
+    Tufted,
     /// Graph Laplacian D − A of the symmetrised kNN graph (thesis 7.1).
     Gl,
     /// Heat-kernel weighted graph Laplacian (thesis eq. 7.6).
@@ -219,6 +223,17 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
                     i.flips, i.mollify_epsilon
                 );
             }
+            (op, s)
+        }
+        (OperatorArg::Tufted, Some(mesh)) => {
+            let (op, r) = tufted(mesh, &lbo_options).with_context(|| {
+                format!("{}: building the tufted Laplacian", args.shape.display())
+            })?;
+            let i = r.intrinsic.clone().unwrap_or_default();
+            let s = format!(
+                "tufted Laplacian: {} vertices, {} faces, {} non-manifold edge(s), {} flip(s), mollified by {:.2e}",
+                r.vertices, r.faces, r.non_manifold_edges, i.flips, i.mollify_epsilon
+            );
             (op, s)
         }
         (OperatorArg::Klbo, Some(mesh)) => {

@@ -27,7 +27,9 @@
 //! vertex about the edge, and consecutive faces are glued side to side, so that the result
 //! is a closed, oriented, edge-manifold triangulation of the same vertices, whatever the
 //! input (non-manifold edges and vertices, boundaries, inconsistent winding). Its area is
-//! twice the input's; [`IntrinsicMesh::cotangent_terms`] halves it back.
+//! twice the input's; [`IntrinsicMesh::cotangent_terms`] halves it back. It is mollified
+//! by the ε of its input mesh (mean edge length over the input's edges, as
+//! robust-laplacian does).
 
 use crate::geometry::mesh_check::{cross, dot, norm, sub};
 
@@ -243,6 +245,14 @@ impl IntrinsicMesh {
             self.lengths.iter_mut().for_each(|x| *x += eps);
         }
         eps
+    }
+
+    /// Add `eps` to every edge length (the mollification of another triangulation of the
+    /// same surface: the tufted cover is mollified as its input mesh is).
+    pub fn lengthen(&mut self, eps: f64) {
+        if eps > 0.0 {
+            self.lengths.iter_mut().for_each(|x| *x += eps);
+        }
     }
 
     /// Cotangent weight (cot α + cot β)/2 of a flippable edge.

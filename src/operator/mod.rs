@@ -20,4 +20,5 @@ pub mod lbo;
 pub mod mflo;
 pub mod pbmht;
 pub mod pcdl;
+pub mod tufted;
 pub mod wgl;

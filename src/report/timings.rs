@@ -259,6 +259,7 @@ pub fn kind_label(kind: &str) -> String {
     match kind {
         "lbo" => "LBO",
         "klbo" => "KLBO",
+        "tufted" => "tufted",
         "gl" => "GL",
         "wgl" => "WGL",
         "mflo" => "MFLO",

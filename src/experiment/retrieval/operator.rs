@@ -4,11 +4,12 @@
 //! (thesis 2.1) or the KLBO (chapter 5).
 //!
 //! Keys of `[operator]` (besides `k` and `solver`, which the spectrum stage reads):
-//! `kind` = `"lbo"` (default) | `"klbo"` | `"gl"` | `"wgl"` | `"mflo"` | `"pcdl"` |
+//! `kind` = `"lbo"` (default) | `"klbo"` | `"tufted"` | `"gl"` | `"wgl"` | `"mflo"` | `"pcdl"` |
 //! `"pbmht"`, `unit_area` (default true), `mass` =
 //! `"mixed-voronoi"` (default) | `"barycentric"`, `max_cotangent` (1e5), `non_manifold`
-//! = `"keep"` (default) | `"refuse"`, for the KLBO `klbo = { epsilon = 1e-8,
-//! normalize = true }`, and for each point-cloud operator a table of its name
+//! = `"keep"` (default) | `"refuse"`, `lbo = { intrinsic_delaunay = false,
+//! mollify_factor = 1e-5 }` (LBO and KLBO; `tufted` uses `mollify_factor`), for the KLBO
+//! `klbo = { epsilon = 1e-8, normalize = true, min_weight = 1e-4 }`, and for each point-cloud operator a table of its name
 //! (`mflo = { neighbours = 15 }`, `pcdl = { neighbours = 15, t = ... }`, `pbmht =
 //! { ... }`). The point-cloud operators fill k₁ from the cloud's local quadric fit
 //! ([`crate::geometry::cloud_curvature`]).
@@ -25,6 +26,7 @@ use crate::operator::lbo::{LboOptions, MassKind, lbo};
 use crate::operator::mflo::{MfloParams, mflo};
 use crate::operator::pbmht::{PbmhtParams, pbmht};
 use crate::operator::pcdl::{PcdlParams, pcdl};
+use crate::operator::tufted::tufted;
 use crate::operator::wgl::{WglParams, wgl};
 use crate::shape::{Mesh, Shape};
 use serde::{Deserialize, Serialize};
@@ -35,6 +37,9 @@ pub enum OperatorKind {
     #[default]
     Lbo,
     Klbo,
+    /// Tufted Laplacian (Sharp & Crane 2020): intrinsic Delaunay on the tufted cover,
+    /// defined on non-manifold meshes.
+    Tufted,
     /// Point-cloud graph Laplacian (thesis eq. 7.1–7.3).
     Gl,
     /// Heat-kernel weighted graph Laplacian (eq. 7.6).
@@ -257,7 +262,7 @@ impl OperatorParams {
             OperatorKind::Mflo => Some(self.mflo.clone().unwrap_or_default().neighbours),
             OperatorKind::Pcdl => Some(self.pcdl.clone().unwrap_or_default().neighbours),
             OperatorKind::Pbmht => Some(self.pbmht.clone().unwrap_or_default().neighbours),
-            OperatorKind::Lbo | OperatorKind::Klbo => None,
+            OperatorKind::Lbo | OperatorKind::Klbo | OperatorKind::Tufted => None,
         }
     }
 }
@@ -305,6 +310,17 @@ pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
                 return Err(format!(
                     "internal: the LBO dropped {} vertices of a cleaned mesh",
                     mesh.vertices.len() - report.vertices
+                ));
+            }
+            let area = op.mass.clone();
+            (op, area)
+        }
+        OperatorKind::Tufted => {
+            let (op, _) = tufted(&mesh, &lbo_opts).map_err(|e| e.to_string())?;
+            if op.mass.len() != mesh.vertices.len() {
+                return Err(format!(
+                    "internal: the tufted Laplacian dropped {} vertices of a cleaned mesh",
+                    mesh.vertices.len() - op.mass.len()
                 ));
             }
             let area = op.mass.clone();

@@ -61,7 +61,12 @@ impl Stage for SpectrumStage {
     // σ₀ is factorised later (often inside the first slice, split then at 0.52): where the
     // first candidate is not accepted the bound and the slices differ, and so does every
     // eigenpair at round-off level (meshes at k = 300 are bit-identical).
-    const ALGORITHM_VERSION: u32 = 3;
+    // 4 (24 Dec): the pivot guard also measures a pivot against its own row (a shift is
+    // no longer nudged off a pivot that is only small against the largest row: badly
+    // scaled KLBO masses), and where the uniform slicing gives up the solver re-slices at
+    // decades of λ, then falls back to the dense solver; results with residual > 1e-6 are
+    // errors. Spectra whose shifts were never nudged are bit-identical.
+    const ALGORITHM_VERSION: u32 = 4;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "operator";
     const CLAIM: Claim = Claim::Keys(&["k", "solver"]);
