@@ -7,7 +7,7 @@
 //! message where it is absent. Slow tests are `#[ignore]`d:
 //! `cargo test --release --test degenerate_meshes -- --ignored`.
 
-use shapeprint::geometry::adversarial::{bowl_with_peaks, sliver_at_edge};
+use shapeprint::geometry::adversarial::{adversarial_set, bowl_with_peaks, sliver_at_edge};
 use shapeprint::geometry::mesh_check::normalize_to_unit_area;
 use shapeprint::geometry::primitives::icosphere;
 use shapeprint::operator::LaplaceOperator;
@@ -16,7 +16,7 @@ use shapeprint::operator::lbo::{LboOptions, MassKind, lbo};
 use shapeprint::operator::tufted::tufted;
 use shapeprint::shape::{Mesh, Shape, read_shape};
 use shapeprint::spectrum::dense::smallest_eigenpairs_dense;
-use shapeprint::spectrum::{EigenOptions, smallest_eigenpairs};
+use shapeprint::spectrum::{EigenOptions, max_residual, smallest_eigenpairs};
 
 fn data_mesh(rel: &str) -> Option<Mesh> {
     let root = std::env::var("SHAPEPRINT_DATA")
@@ -441,4 +441,97 @@ fn tufted_laplacian_matches_robust_laplacian() {
             "{tag}"
         );
     }
+}
+
+/// One spectrum of the adversarial runs: Ok((method, max residual, (agreement with the
+/// dense solver, the dense solver's own max residual) if checked)) or the error.
+type Outcome = Result<(String, f64, Option<(f64, f64)>), String>;
+
+/// LBO, KLBO and tufted spectra (k pairs) of each mesh (scaled to unit area, as the
+/// pipeline does); where n ≤ `dense_up_to` also compared with the dense solver. Prints one
+/// line per spectrum and returns the failures: an error, a residual above 1e-6 (the
+/// solver's own acceptance limit; well-posed pencils reach 1e-10), or a relative
+/// eigenvalue difference above 1e-5 from a dense solution whose residuals are ≤ 1e-8 (the
+/// dense solver is less accurate than the sparse one on badly scaled masses).
+fn adversarial_run(meshes: &[(String, Mesh)], k: usize, dense_up_to: usize) -> Vec<String> {
+    let mut failures = Vec::new();
+    for (name, mesh) in meshes {
+        let m = unit(mesh);
+        let ops: Vec<(&str, Result<LaplaceOperator, String>)> = vec![
+            (
+                "lbo",
+                lbo(&m, &LboOptions::default())
+                    .map(|x| x.0)
+                    .map_err(|e| e.to_string()),
+            ),
+            (
+                "klbo",
+                klbo(&m, &KlboOptions::default())
+                    .map(|x| x.operator)
+                    .map_err(|e| e.to_string()),
+            ),
+            (
+                "tufted",
+                tufted(&m, &LboOptions::default())
+                    .map(|x| x.0)
+                    .map_err(|e| e.to_string()),
+            ),
+        ];
+        for (op_name, op) in ops {
+            let t = std::time::Instant::now();
+            let outcome: Outcome = op.and_then(|op| {
+                let (s, info) =
+                    smallest_eigenpairs(&op.stiffness, &op.mass, k, &EigenOptions::default())
+                        .map_err(|e| e.to_string())?;
+                let agree = (op.mass.len() <= dense_up_to)
+                    .then(|| smallest_eigenpairs_dense(&op.stiffness, &op.mass, k))
+                    .transpose()
+                    .map_err(|e| format!("dense: {e}"))?
+                    .map(|d| {
+                        let floor = d.values[k - 1].abs() * 1e-6;
+                        let diff = s
+                            .values
+                            .iter()
+                            .zip(&d.values)
+                            .map(|(a, b)| (a - b).abs() / b.abs().max(floor))
+                            .fold(0.0, f64::max);
+                        (
+                            diff,
+                            max_residual(&op.stiffness, &op.mass, &d, info.residual_floor),
+                        )
+                    });
+                Ok((format!("{:?}", info.method), info.max_residual, agree))
+            });
+            let secs = t.elapsed().as_secs_f64();
+            let line = format!("{name} {op_name}: {outcome:?} in {secs:.2} s");
+            println!("{line}");
+            match outcome {
+                Ok((_, res, agree))
+                    if res <= 1e-6 && agree.is_none_or(|(a, dres)| a <= 1e-5 || dres > 1e-8) => {}
+                _ => failures.push(line),
+            }
+        }
+    }
+    failures
+}
+
+#[test]
+fn adversarial_meshes_small_set() {
+    // One mesh of each kind at 1,000–1,500 vertices, k = 300, every spectrum compared
+    // with the dense solver.
+    let meshes = adversarial_set(6, 1000, 1500, 7);
+    let failures = adversarial_run(&meshes, 300, 1600);
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+#[ignore = "50 meshes of 1K–30K vertices, minutes in release: cargo test --release --test degenerate_meshes -- --ignored adversarial_meshes_full_set --nocapture"]
+fn adversarial_meshes_full_set() {
+    let meshes = adversarial_set(50, 1000, 30000, 2026);
+    let failures = adversarial_run(&meshes, 300, 2500);
+    assert!(
+        failures.is_empty(),
+        "{} failed: {failures:#?}",
+        failures.len()
+    );
 }

@@ -69,3 +69,135 @@ pub fn bowl_with_peaks(m: usize, peaks: usize, seed: u64) -> Mesh {
     }
     Mesh { vertices, faces }
 }
+
+/// Move corner `corner` of face `face` to `rel · |edge|` from the next corner along their
+/// edge: a needle (one very short edge) for `rel` ≈ 1e-3…1e-6, a near-duplicate vertex
+/// for `rel` ≈ 1e-9 and below.
+pub fn needle_at_edge(mesh: &Mesh, face: usize, corner: usize, rel: f64) -> Mesh {
+    let f = mesh.faces[face];
+    let (a, b) = (f[corner], f[(corner + 1) % 3]);
+    let (pa, pb) = (mesh.vertices[a], mesh.vertices[b]);
+    let mut out = mesh.clone();
+    out.vertices[a] = [
+        pb[0] + rel * (pa[0] - pb[0]),
+        pb[1] + rel * (pa[1] - pb[1]),
+        pb[2] + rel * (pa[2] - pb[2]),
+    ];
+    out
+}
+
+/// The kinds of [`adversarial_mesh`], cycled by index.
+pub const ADVERSARIAL_KINDS: [&str; 6] = [
+    "slivers",
+    "needles",
+    "near-duplicates",
+    "tiny-components",
+    "concave-bowl",
+    "mixed",
+];
+
+/// A jittered torus with about `n` vertices (aspect 3:1 around:along the tube), vertices
+/// moved by up to 0.2 of a cell in random directions.
+fn jittered_torus(n: usize, rng: &mut crate::rng::Rng) -> Mesh {
+    let minor = ((n as f64 / 3.0).sqrt().round() as usize).max(8);
+    let major = (n / minor).max(8);
+    let mut m =
+        crate::geometry::primitives::torus(1.0, 0.4, major, minor).expect("valid torus parameters");
+    let cell = 2.0 * std::f64::consts::PI * 0.4 / minor as f64;
+    for p in &mut m.vertices {
+        for x in p.iter_mut() {
+            *x += 0.2 * cell * (rng.uniform() - 0.5);
+        }
+    }
+    m
+}
+
+/// Adversarial mesh number `index` of the set with `seed` (deterministic): about `n`
+/// vertices, of kind `ADVERSARIAL_KINDS[index % 6]`:
+/// - slivers: 1 + n/1000 faces made slivers ([`sliver_at_edge`], rel 1e-6…1e-12);
+/// - needles: as many needles ([`needle_at_edge`], rel 1e-3…1e-6);
+/// - near-duplicates: as many vertices moved to 1e-9…1e-13 of a neighbour;
+/// - tiny-components: 1 + n/2000 small icospheres (radius 1e-2…1e-4 of the torus) beside it;
+/// - concave-bowl: [`bowl_with_peaks`] with 2 peaks (mean curvature < 0 almost everywhere);
+/// - mixed: slivers, needles, near-duplicates and two tiny components together.
+pub fn adversarial_mesh(index: usize, n: usize, seed: u64) -> (String, Mesh) {
+    let kind = ADVERSARIAL_KINDS[index % ADVERSARIAL_KINDS.len()];
+    let mut rng = crate::rng::Rng::stream(seed, index as u64);
+    let count = 1 + n / 1000;
+    let log_uniform =
+        |rng: &mut crate::rng::Rng, lo: f64, hi: f64| 10f64.powf(lo + (hi - lo) * rng.uniform());
+    let perturb = |m: Mesh, rng: &mut crate::rng::Rng, what: &str| -> Mesh {
+        let mut m = m;
+        for _ in 0..count {
+            let (f, c) = (rng.below(m.faces.len()), rng.below(3));
+            m = match what {
+                "slivers" => sliver_at_edge(&m, f, c, log_uniform(rng, -12.0, -6.0)),
+                "needles" => needle_at_edge(&m, f, c, log_uniform(rng, -6.0, -3.0)),
+                _ => needle_at_edge(&m, f, c, log_uniform(rng, -13.0, -9.0)),
+            };
+        }
+        m
+    };
+    let mesh = match kind {
+        "slivers" | "needles" | "near-duplicates" => {
+            let base = jittered_torus(n, &mut rng);
+            perturb(base, &mut rng, kind)
+        }
+        "tiny-components" => {
+            let base = jittered_torus(n, &mut rng);
+            with_tiny_components(base, 1 + n / 2000, &mut rng)
+        }
+        "concave-bowl" => {
+            let m = ((n as f64).sqrt().round() as usize).max(4);
+            bowl_with_peaks(m, 2, rng.next_u64())
+        }
+        _ => {
+            let mut m = jittered_torus(n, &mut rng);
+            for what in ["slivers", "needles", "near-duplicates"] {
+                m = perturb(m, &mut rng, what);
+            }
+            with_tiny_components(m, 2, &mut rng)
+        }
+    };
+    (format!("{index:02}-{kind}-{}", mesh.vertices.len()), mesh)
+}
+
+/// `mesh` plus `count` small icospheres (42 vertices, radius 1e-2…1e-4 of the mesh's
+/// extent) at random places near it: extra connected components, each with its own λ = 0
+/// and eigenvalues ~1/r² above the mesh's.
+fn with_tiny_components(mut mesh: Mesh, count: usize, rng: &mut crate::rng::Rng) -> Mesh {
+    let ball = crate::geometry::primitives::icosphere(1, 1.0).expect("valid icosphere");
+    for _ in 0..count {
+        let r = 10f64.powf(-2.0 - 2.0 * rng.uniform());
+        let c = [
+            3.0 * (rng.uniform() - 0.5),
+            3.0 * (rng.uniform() - 0.5),
+            1.0 + rng.uniform(),
+        ];
+        let off = mesh.vertices.len();
+        mesh.vertices.extend(
+            ball.vertices
+                .iter()
+                .map(|p| [c[0] + r * p[0], c[1] + r * p[1], c[2] + r * p[2]]),
+        );
+        mesh.faces.extend(
+            ball.faces
+                .iter()
+                .map(|f| [f[0] + off, f[1] + off, f[2] + off]),
+        );
+    }
+    mesh
+}
+
+/// The adversarial set: `count` meshes of [`adversarial_mesh`] with sizes log-uniform in
+/// [`min_n`, `max_n`] (drawn from `seed`), kinds cycled.
+pub fn adversarial_set(count: usize, min_n: usize, max_n: usize, seed: u64) -> Vec<(String, Mesh)> {
+    let mut rng = crate::rng::Rng::stream(seed, u64::MAX);
+    (0..count)
+        .map(|i| {
+            let t = rng.uniform();
+            let n = (min_n as f64 * (max_n as f64 / min_n as f64).powf(t)).round() as usize;
+            adversarial_mesh(i, n, seed)
+        })
+        .collect()
+}
