@@ -449,10 +449,11 @@ type Outcome = Result<(String, f64, Option<(f64, f64)>), String>;
 
 /// LBO, KLBO and tufted spectra (k pairs) of each mesh (scaled to unit area, as the
 /// pipeline does); where n ≤ `dense_up_to` also compared with the dense solver. Prints one
-/// line per spectrum and returns the failures: an error, a residual above 1e-6 (the
-/// solver's own acceptance limit; well-posed pencils reach 1e-10), or a relative
-/// eigenvalue difference above 1e-5 from a dense solution whose residuals are ≤ 1e-8 (the
-/// dense solver is less accurate than the sparse one on badly scaled masses).
+/// line per spectrum and returns the failures: an error (the solver also refuses its own
+/// results where a pair's relative residual exceeds 1e-6 and its backward error 1e-10),
+/// or a relative eigenvalue difference above 1e-5 from a dense solution whose residuals
+/// are ≤ 1e-8 (the dense solver is less accurate than the sparse one on badly scaled
+/// masses).
 fn adversarial_run(meshes: &[(String, Mesh)], k: usize, dense_up_to: usize) -> Vec<String> {
     let mut failures = Vec::new();
     for (name, mesh) in meshes {
@@ -506,8 +507,7 @@ fn adversarial_run(meshes: &[(String, Mesh)], k: usize, dense_up_to: usize) -> V
             let line = format!("{name} {op_name}: {outcome:?} in {secs:.2} s");
             println!("{line}");
             match outcome {
-                Ok((_, res, agree))
-                    if res <= 1e-6 && agree.is_none_or(|(a, dres)| a <= 1e-5 || dres > 1e-8) => {}
+                Ok((_, _, agree)) if agree.is_none_or(|(a, dres)| a <= 1e-5 || dres > 1e-8) => {}
                 _ => failures.push(line),
             }
         }
@@ -534,4 +534,30 @@ fn adversarial_meshes_full_set() {
         "{} failed: {failures:#?}",
         failures.len()
     );
+}
+
+#[test]
+fn asymmetric_pencil_is_refused_saying_so() {
+    use faer::sparse::{SparseColMat, Triplet};
+    // W(0,1) = −1 but W(1,0) = −2: not symmetric.
+    let n = 700;
+    let mut t = Vec::new();
+    for i in 0..n {
+        t.push(Triplet::new(i, i, 2.0));
+        if i + 1 < n {
+            t.push(Triplet::new(i, i + 1, if i == 0 { -1.0 } else { -0.5 }));
+            t.push(Triplet::new(i + 1, i, if i == 0 { -2.0 } else { -0.5 }));
+        }
+    }
+    let w = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &t).unwrap();
+    let mass = vec![1.0; n];
+    let e = smallest_eigenpairs(&w, &mass, 10, &EigenOptions::default()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            shapeprint::spectrum::EigenError::NotSymmetric { row: 0, col: 1, .. }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("not symmetric"), "{e}");
 }

@@ -116,6 +116,7 @@ pub fn smallest_eigenpairs(
         info.clone(),
     ) {
         Ok((spec, mut i)) => {
+            check_semi_definite(&spec)?;
             i.method = EigenMethod::SparseDecadeSlicing;
             i.fallback = Some(fallback);
             i.timings.validate = validate_seconds;
@@ -134,9 +135,12 @@ pub fn smallest_eigenpairs(
         });
     }
     let (spec, mut i) = dense_path(stiffness, mass, k, info, timings, t_total)?;
+    check_semi_definite(&spec)?;
     i.method = EigenMethod::DenseFallback;
     i.fallback = Some(fallback);
-    if !(i.max_residual <= RESIDUAL_LIMIT) {
+    if !(i.max_residual <= RESIDUAL_LIMIT)
+        && too_inaccurate(stiffness, mass, &spec, i.residual_floor)
+    {
         return Err(EigenError::Inaccurate {
             method: "the dense fallback's",
             max_residual: i.max_residual,
@@ -144,6 +148,18 @@ pub fn smallest_eigenpairs(
         });
     }
     Ok((spec, i))
+}
+
+/// The fallback paths' check that the pencil is positive semi-definite (the uniform
+/// slicing, which returns a λ₀ slightly below 0 by moving σ₀, failed on it): no
+/// eigenvalue below −1e-8 of the largest one returned.
+fn check_semi_definite(spec: &Spectrum) -> Result<(), EigenError> {
+    let top = spec.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let count = spec.values.iter().filter(|&&v| v < -1e-8 * top).count();
+    if count > 0 {
+        return Err(EigenError::NotSemiDefinite { shift: 0.0, count });
+    }
+    Ok(())
 }
 
 /// A path whose output has a larger relative residual than this has failed (the
@@ -647,7 +663,7 @@ fn sparse_path(
     drop(cluster_out);
     let spec = Spectrum { values, vectors };
     info.max_residual = max_residual(stiffness, mass, &spec, floor);
-    if !(info.max_residual <= RESIDUAL_LIMIT) {
+    if !(info.max_residual <= RESIDUAL_LIMIT) && too_inaccurate(stiffness, mass, &spec, floor) {
         return Err(EigenError::Inaccurate {
             method: "the sparse slicing's",
             max_residual: info.max_residual,
@@ -1097,11 +1113,25 @@ pub fn residuals(
     spec: &Spectrum,
     floor: f64,
 ) -> Vec<f64> {
+    residual_parts(stiffness, mass, spec)
+        .into_iter()
+        .zip(&spec.values)
+        .map(|((rn, mn, _), lam)| rn / (lam.abs().max(floor) * mn))
+        .collect()
+}
+
+/// (‖Wφ − λMφ‖, ‖Mφ‖, ‖φ‖) of every pair of `spec`, W φ formed [`spmm::BLOCK`] pairs at a
+/// time (one pass over W per block, blocks in parallel).
+fn residual_parts(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    spec: &Spectrum,
+) -> Vec<(f64, f64, f64)> {
     const B: usize = spmm::BLOCK;
     let n = mass.len();
     let k = spec.values.len();
     let starts: Vec<usize> = (0..k).step_by(B).collect();
-    let per_block: Vec<Vec<f64>> = starts
+    let per_block: Vec<Vec<(f64, f64, f64)>> = starts
         .par_iter()
         .map(|&c0| {
             let w = B.min(k - c0);
@@ -1109,19 +1139,44 @@ pub fn residuals(
             (0..w)
                 .map(|c| {
                     let (lam, phi) = (spec.values[c0 + c], spec.vectors.col(c0 + c));
-                    let (mut rn, mut mn) = (0.0f64, 0.0f64);
+                    let (mut rn, mut mn, mut pn) = (0.0f64, 0.0f64, 0.0f64);
                     for i in 0..n {
                         let mphi = mass[i] * phi[i];
                         let r = wphi[i * B + c] - lam * mphi;
                         rn += r * r;
                         mn += mphi * mphi;
+                        pn += phi[i] * phi[i];
                     }
-                    rn.sqrt() / (lam.abs().max(floor) * mn.sqrt())
+                    (rn.sqrt(), mn.sqrt(), pn.sqrt())
                 })
                 .collect()
         })
         .collect();
     per_block.into_iter().flatten().collect()
+}
+
+/// Whether a path's output is too inaccurate to return: some pair has a relative residual
+/// above [`RESIDUAL_LIMIT`] *and* a normwise backward error
+/// ‖Wφ − λMφ‖ / (‖W‖_∞‖φ‖ + |λ|‖Mφ‖) above 1e-10. (The relative residual alone also
+/// flags pairs that are exact to rounding: the null vector of a tiny connected component
+/// has ‖Mφ‖ ~ its small masses, against which the rounding of W's row sums is large.)
+fn too_inaccurate(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    spec: &Spectrum,
+    floor: f64,
+) -> bool {
+    let w_norm = (0..stiffness.ncols())
+        .map(|j| stiffness.val_of_col(j).iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0f64, f64::max);
+    residual_parts(stiffness, mass, spec)
+        .into_iter()
+        .zip(&spec.values)
+        .any(|((rn, mn, pn), lam)| {
+            let relative = rn / (lam.abs().max(floor) * mn);
+            let backward = rn / (w_norm * pn + lam.abs() * mn);
+            !(relative <= RESIDUAL_LIMIT) && !(backward <= 1e-10)
+        })
 }
 
 /// ‖ΦᵀMΦ − I‖max.
