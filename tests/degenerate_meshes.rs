@@ -41,6 +41,12 @@ fn unit(m: &Mesh) -> Mesh {
 fn sparse_vs_dense(op: &LaplaceOperator, k: usize) -> (Vec<f64>, Vec<f64>, f64, f64) {
     let (s, info) = smallest_eigenpairs(&op.stiffness, &op.mass, k, &EigenOptions::default())
         .expect("sparse solver");
+    println!(
+        "n = {}, k = {k}: {:?}, fallback {:?}",
+        op.mass.len(),
+        info.method,
+        info.fallback
+    );
     let d = smallest_eigenpairs_dense(&op.stiffness, &op.mass, k).expect("dense solver");
     let scale = d.values[k - 1].abs();
     let diff = s
@@ -560,4 +566,47 @@ fn asymmetric_pencil_is_refused_saying_so() {
         "{e}"
     );
     assert!(e.to_string().contains("not symmetric"), "{e}");
+}
+
+#[test]
+fn cluster_of_more_than_half_k_near_equal_eigenvalues() {
+    // 200 regular tetrahedra, copy i scaled by 1 + 1e-7·i: λ = 0 two hundred times, then
+    // 600 eigenvalues within 4e-5 of each other (each tetrahedron's triple one, shifted by
+    // its scale). At k = 300 the solver must return the 200 zeros and 100 of the cluster,
+    // as the dense solver does.
+    let tet = [
+        [1.0, 1.0, 1.0],
+        [1.0, -1.0, -1.0],
+        [-1.0, 1.0, -1.0],
+        [-1.0, -1.0, 1.0],
+    ];
+    let mut m = Mesh::default();
+    for i in 0..200 {
+        let s = 1.0 + 1e-7 * i as f64;
+        let o = m.vertices.len();
+        let c = [3.0 * i as f64, 0.0, 0.0];
+        m.vertices.extend(
+            tet.iter()
+                .map(|p| [c[0] + s * p[0], c[1] + s * p[1], c[2] + s * p[2]]),
+        );
+        m.faces.extend(
+            [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]
+                .iter()
+                .map(|f| [f[0] + o, f[1] + o, f[2] + o]),
+        );
+    }
+    let (op, rep) = lbo(&m, &LboOptions::default()).unwrap();
+    assert_eq!(rep.components, 200);
+    let k = 300;
+    let (s, d, diff, res) = sparse_vs_dense(&op, k);
+    assert!(
+        d[199].abs() < 1e-9 * d[200] && d[200] > 0.0,
+        "{} {}",
+        d[199],
+        d[200]
+    );
+    assert!((d[299] - d[200]) / d[200] < 1e-4, "{} {}", d[200], d[299]);
+    assert!(s[199].abs() < 1e-9 * d[200], "sparse λ199 = {}", s[199]);
+    assert!(diff <= 1e-8, "sparse vs dense {diff}");
+    assert!(res <= 1e-8, "residual {res}");
 }

@@ -326,6 +326,12 @@ fn solver_summary(info: &EigenInfo) -> String {
     if let Some(o) = info.orthogonality_error {
         let _ = write!(s, ", ‖ΦᵀMΦ − I‖max {o:.2e}");
     }
+    if let Some(f) = &info.fallback {
+        let _ = write!(s, "\nfallback: the uniform slicing gave up ({})", f.reason);
+        for e in &f.also_failed {
+            let _ = write!(s, "; then: {e}");
+        }
+    }
     let _ = write!(
         s,
         "\nphases: symbolic {:.3} s, bounds {:.3} s, slice boundaries {:.3} s, slices {:.3} s, cross-slice {:.3} s, finish {:.3} s, total {:.3} s",
