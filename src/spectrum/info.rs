@@ -154,10 +154,6 @@ pub struct SliceInfo {
     /// Lanczos vectors and its residual check; where needed one inverse-iteration step
     /// with the slice's factor and another Rayleigh–Ritz).
     pub refine_seconds: f64,
-    /// Further inverse-iteration steps where the first left residuals above `tol` (0 on a
-    /// well-posed pencil; at most 2).
-    #[serde(default)]
-    pub extra_refinements: usize,
 }
 
 /// Wall-clock seconds of each phase.

@@ -951,48 +951,19 @@ fn run_slices(
                     // λ ≈ 0 in the first slice, whose centre is far from 0. That slice is
                     // refined with K(σ₀) instead (|σ₀| is the residual floor; K(σ₀) is
                     // positive definite, so its LDLᵀ is also free of element growth).
-                    let f = if task.index == 0 {
+                    let phi = if task.index == 0 {
                         drop(f);
-                        None
-                    } else {
-                        Some(f)
-                    };
-                    let fac = match &f {
-                        Some(f) => f,
-                        None => own_sigma0
+                        let fs = own_sigma0
                             .as_ref()
                             .or(f_sigma0)
-                            .ok_or_else(|| EigenError::Factorization("σ₀ not factorised".into()))?,
+                            .ok_or_else(|| EigenError::Factorization("σ₀ not factorised".into()))?;
+                        inverse_iteration(sys, fs, dperm, r.vectors)
+                    } else {
+                        let phi = inverse_iteration(sys, &f, dperm, r.vectors);
+                        drop(f);
+                        phi
                     };
-                    let phi = inverse_iteration(sys, fac, dperm, r.vectors);
-                    let mut out =
-                        rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq);
-                    // On ill-conditioned pencils (near-duplicate vertices, masses spanning
-                    // many orders of magnitude) one step may leave residuals above `tol`:
-                    // up to two more steps from the refined vectors. A well-posed pencil's
-                    // pairs meet `tol` after the first, and nothing changes for them.
-                    for _ in 0..2 {
-                        let spec = Spectrum {
-                            values: out.0,
-                            vectors: out.1,
-                        };
-                        let done = residuals(stiffness, mass, &spec, floor)
-                            .iter()
-                            .all(|&x| x <= options.tol);
-                        out.0 = spec.values;
-                        out.1 = spec.vectors;
-                        if done {
-                            break;
-                        }
-                        slice_info.extra_refinements += 1;
-                        let y = scale_permute(sys, dperm, out.1.as_ref());
-                        let phi = inverse_iteration(sys, fac, dperm, y);
-                        let dropped = out.2;
-                        out = rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq);
-                        out.2 += dropped;
-                    }
-                    drop(f);
-                    out
+                    rayleigh_ritz_pencil(stiffness, mass, phi.as_ref(), 1e-12, Par::Seq)
                 }
             };
             slice_info.refine_seconds = tr.elapsed().as_secs_f64();
@@ -1053,12 +1024,6 @@ fn unscale(sys: &ShiftedSystem<'_>, dperm: &[f64], y: MatRef<'_, f64>) -> Mat<f6
         }
     }
     phi
-}
-
-/// y = D φ in the permuted ordering (the inverse of [`unscale`]).
-fn scale_permute(sys: &ShiftedSystem<'_>, dperm: &[f64], phi: MatRef<'_, f64>) -> Mat<f64> {
-    let fwd = &sys.perm_fwd;
-    Mat::<f64>::from_fn(phi.nrows(), phi.ncols(), |i, c| dperm[i] * phi[(fwd[i], c)])
 }
 
 /// One step of inverse iteration in the original coordinates: φ = K(σ)⁻¹ M φ_old with
