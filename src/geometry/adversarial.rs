@@ -6,7 +6,8 @@ use crate::shape::Mesh;
 /// Move corner `corner` of face `face` to `rel · |edge|` from the midpoint of its opposite
 /// edge (towards where it was): the face becomes a sliver whose angle at that corner is
 /// within ~`4·rel` of π, and the vertex's other faces are stretched. With `rel` = 1e-9 this
-/// is the sliver that made clamped cotangents indefinite.
+/// is the sliver that made clamped cotangents indefinite. Panics if `face` or `corner`
+/// is out of range (a test generator).
 pub fn sliver_at_edge(mesh: &Mesh, face: usize, corner: usize, rel: f64) -> Mesh {
     let f = mesh.faces[face];
     let (a, b, c) = (f[corner], f[(corner + 1) % 3], f[(corner + 2) % 3]);
@@ -32,12 +33,13 @@ fn dist(p: [f64; 3], q: [f64; 3]) -> f64 {
     ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
 }
 
-/// An open height field over [−1, 1]² (`m` × `m` vertices, two triangles per cell): a bowl
+/// An open height field over [−1, 1]² (`m` × `m` vertices, m ≥ 2, two triangles per cell): a bowl
 /// z = (x² + y²)/2, wound so that its normals point up (into the bowl: mean curvature < 0
 /// everywhere), with `peaks` narrow Gaussian bumps (height 0.2, width 0.1) at seeded
 /// positions, the only places with H > 0. With the KLBO's C = max(ε, H), nearly all of its
 /// mass is ε: fewer than ~100 vertices carry a weight above ε.
 pub fn bowl_with_peaks(m: usize, peaks: usize, seed: u64) -> Mesh {
+    let m = m.max(2);
     let mut rng = crate::rng::Rng::seed_from(seed);
     let centres: Vec<(f64, f64)> = (0..peaks)
         .map(|_| (-0.7 + 1.4 * rng.uniform(), -0.7 + 1.4 * rng.uniform()))
@@ -72,7 +74,7 @@ pub fn bowl_with_peaks(m: usize, peaks: usize, seed: u64) -> Mesh {
 
 /// Move corner `corner` of face `face` to `rel · |edge|` from the next corner along their
 /// edge: a needle (one very short edge) for `rel` ≈ 1e-3…1e-6, a near-duplicate vertex
-/// for `rel` ≈ 1e-9 and below.
+/// for `rel` ≈ 1e-9 and below. Panics if `face` or `corner` is out of range.
 pub fn needle_at_edge(mesh: &Mesh, face: usize, corner: usize, rel: f64) -> Mesh {
     let f = mesh.faces[face];
     let (a, b) = (f[corner], f[(corner + 1) % 3]);
@@ -99,8 +101,9 @@ pub const ADVERSARIAL_KINDS: [&str; 6] = [
 /// A jittered torus with about `n` vertices (aspect 3:1 around:along the tube), vertices
 /// moved by up to 0.2 of a cell in random directions.
 fn jittered_torus(n: usize, rng: &mut crate::rng::Rng) -> Mesh {
-    let minor = ((n as f64 / 3.0).sqrt().round() as usize).max(8);
-    let major = (n / minor).max(8);
+    let cap = crate::geometry::primitives::MAX_RESOLUTION;
+    let minor = ((n as f64 / 3.0).sqrt().round() as usize).clamp(8, cap);
+    let major = (n / minor).clamp(8, cap);
     let mut m =
         crate::geometry::primitives::torus(1.0, 0.4, major, minor).expect("valid torus parameters");
     let cell = 2.0 * std::f64::consts::PI * 0.4 / minor as f64;

@@ -266,7 +266,7 @@ impl IntrinsicMesh {
     }
 
     /// Flip edge `e` (flippable). Returns false, changing nothing, if the new diagonal's
-    /// length is not a finite positive number.
+    /// length is not a finite positive number or a new triangle would be degenerate.
     fn flip(&mut self, e: usize) -> bool {
         let Some([(fa, ka), (fb, kb)]) = self.edge_sides[e] else {
             return false;
@@ -293,7 +293,13 @@ impl IntrinsicMesh {
         let xl = (lil * lil - llj * llj + lij * lij) / (2.0 * lij);
         let yl = -2.0 * triangle_area(lij, lil, llj) / lij;
         let new_len = ((xk - xl).powi(2) + (yk - yl).powi(2)).sqrt();
-        if !(new_len.is_finite() && new_len > 0.0) {
+        // Both new triangles must be non-degenerate (in exact arithmetic they are; a flip
+        // that rounding would make degenerate is skipped).
+        if !(new_len.is_finite()
+            && new_len > 0.0
+            && triangle_area(lki, lil, new_len) > 0.0
+            && triangle_area(ljk, llj, new_len) > 0.0)
+        {
             return false;
         }
         // New faces A' = (k, i, l), B' = (l, j, k); the new edge k–l is side 1 of A'
