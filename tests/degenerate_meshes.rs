@@ -610,3 +610,25 @@ fn cluster_of_more_than_half_k_near_equal_eigenvalues() {
     assert!(diff <= 1e-8, "sparse vs dense {diff}");
     assert!(res <= 1e-8, "residual {res}");
 }
+
+#[test]
+fn klbo_on_the_intrinsic_delaunay_triangulation() {
+    // The KLBO's W and A follow `lbo.intrinsic_delaunay`: on the sliver icosphere its W has
+    // no positive off-diagonal entry, and the spectrum matches the dense solver's.
+    let m = sliver_at_edge(&unit(&icosphere(3, 1.0).unwrap()), 0, 0, 1e-9);
+    let opts = KlboOptions {
+        lbo: intrinsic(MassKind::MixedVoronoi),
+        ..KlboOptions::default()
+    };
+    let kl = klbo(&m, &opts).unwrap();
+    assert!(
+        kl.report
+            .lbo
+            .intrinsic
+            .as_ref()
+            .is_some_and(|i| i.flips >= 1)
+    );
+    assert_eq!(kl.report.lbo.negative_weight_edges, 0);
+    let (_, _, diff, res) = sparse_vs_dense(&kl.operator, 300);
+    assert!(diff <= 1e-8 && res <= 1e-8, "{diff} {res}");
+}
