@@ -12,6 +12,7 @@ use shapeprint::operator::lbo::{LboOptions, lbo};
 use shapeprint::operator::mflo::{MfloParams, mflo};
 use shapeprint::operator::pbmht::{PbmhtParams, pbmht};
 use shapeprint::operator::pcdl::{PcdlParams, pcdl};
+use shapeprint::operator::tufted::tufted;
 use shapeprint::operator::wgl::{WglParams, wgl};
 use shapeprint::shape::{Shape, read_shape};
 use shapeprint::spectrum::{EigenInfo, EigenOptions, smallest_eigenpairs};
@@ -21,7 +22,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-/// Laplace operators: on triangle meshes (lbo, klbo) and on point clouds (gl, wgl,
+/// Laplace operators: on triangle meshes (lbo, klbo, tufted) and on point clouds (gl, wgl,
 /// mflo, pcdl, pbmht; on a mesh these use its vertices as the cloud).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OperatorArg {
@@ -29,6 +30,9 @@ pub enum OperatorArg {
     Lbo,
     /// Kinetic LBO: W φ = λ A K φ, K = diag(max(ε, H)) (thesis ch. 5).
     Klbo,
+    /// Tufted Laplacian (Sharp & Crane 2020): intrinsic Delaunay on the tufted cover, for
+    /// non-manifold meshes.
+    Tufted,
     /// Graph Laplacian D − A of the symmetrised kNN graph (thesis 7.1).
     Gl,
     /// Heat-kernel weighted graph Laplacian (thesis eq. 7.6).
@@ -79,6 +83,10 @@ pub struct SpectrumArgs {
     /// A point cloud always keeps its scale (it has no area).
     #[arg(long)]
     pub no_unit_area: bool,
+    /// Build the LBO / KLBO on the mesh's intrinsic Delaunay triangulation (edge flips
+    /// until every cotangent weight is ≥ 0; robust on slivers and needles).
+    #[arg(long)]
+    pub intrinsic_delaunay: bool,
     /// Seed of the eigensolver's random starting blocks.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -129,6 +137,10 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         None => &points_of_cloud,
     };
     let neighbours = args.neighbours;
+    let lbo_options = LboOptions {
+        intrinsic_delaunay: args.intrinsic_delaunay,
+        ..LboOptions::default()
+    };
     let cloud_summary = |name: &str, op: &LaplaceOperator| {
         format!(
             "{name}: {} points, k = {neighbours} neighbours, {} stored entries",
@@ -193,10 +205,10 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         }
         (_, None) => bail!("{}: a mesh operator needs a mesh", args.shape.display()),
         (OperatorArg::Lbo, Some(mesh)) => {
-            let (op, r) = lbo(mesh, &LboOptions::default())
+            let (op, r) = lbo(mesh, &lbo_options)
                 .with_context(|| format!("{}: building the LBO", args.shape.display()))?;
-            let s = format!(
-                "LBO: {} vertices, {} faces, {} component(s), {} boundary edge(s), {} dropped face(s), {} clamped cotangent(s)",
+            let mut s = format!(
+                "LBO: {} vertices, {} faces, {} component(s), {} boundary edge(s), {} dropped face(s), {} limited cotangent(s)",
                 r.vertices,
                 r.faces,
                 r.components,
@@ -204,11 +216,35 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
                 r.dropped_faces,
                 r.clamped_cotangents
             );
+            if let Some(i) = &r.intrinsic {
+                let _ = write!(
+                    s,
+                    ", intrinsic Delaunay: {} flip(s), mollified by {:.2e}",
+                    i.flips, i.mollify_epsilon
+                );
+            }
+            (op, s)
+        }
+        (OperatorArg::Tufted, Some(mesh)) => {
+            let (op, r) = tufted(mesh, &lbo_options).with_context(|| {
+                format!("{}: building the tufted Laplacian", args.shape.display())
+            })?;
+            let i = r.intrinsic.clone().unwrap_or_default();
+            let s = format!(
+                "tufted Laplacian: {} vertices, {} faces, {} non-manifold edge(s), {} flip(s), mollified by {:.2e}",
+                r.vertices, r.faces, r.non_manifold_edges, i.flips, i.mollify_epsilon
+            );
             (op, s)
         }
         (OperatorArg::Klbo, Some(mesh)) => {
-            let k = klbo(mesh, &KlboOptions::default())
-                .with_context(|| format!("{}: building the KLBO", args.shape.display()))?;
+            let k = klbo(
+                mesh,
+                &KlboOptions {
+                    lbo: lbo_options.clone(),
+                    ..KlboOptions::default()
+                },
+            )
+            .with_context(|| format!("{}: building the KLBO", args.shape.display()))?;
             let r = &k.report;
             let s = format!(
                 "KLBO: {} vertices, {} faces, {} component(s), C clamped to ε at {} vertices, C range [{:.3e}, {:.3e}]",
@@ -289,6 +325,12 @@ fn solver_summary(info: &EigenInfo) -> String {
     );
     if let Some(o) = info.orthogonality_error {
         let _ = write!(s, ", ‖ΦᵀMΦ − I‖max {o:.2e}");
+    }
+    if let Some(f) = &info.fallback {
+        let _ = write!(s, "\nfallback: the uniform slicing gave up ({})", f.reason);
+        for e in &f.also_failed {
+            let _ = write!(s, "; then: {e}");
+        }
     }
     let _ = write!(
         s,

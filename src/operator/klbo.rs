@@ -21,11 +21,16 @@
 //! magnitude where the surface is concave: C = ε there); its rows are the cleaned
 //! mesh's vertices (`report.lbo.kept_vertices`).
 
-use super::lbo::{LboOptions, LboReport, OperatorError, assemble, assert_finite, report_of};
+use super::lbo::{
+    LboOptions, LboReport, OperatorError, assemble, assert_finite, check_options, report_of,
+};
 use crate::geometry::curvature::curvatures;
 use crate::geometry::mesh_check::{self, CleanMesh};
 use crate::operator::LaplaceOperator;
 use crate::shape::Mesh;
+
+/// Default [`KlboOptions::min_weight`].
+pub const DEFAULT_MIN_WEIGHT: f64 = 1e-4;
 
 /// Options of the KLBO.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,6 +42,10 @@ pub struct KlboOptions {
     pub normalize: bool,
     /// Make the winding consistent and outward before computing H.
     pub orient: bool,
+    /// Floor of the normalised weight C (whose area-weighted mean is 1), applied after
+    /// the normalisation: keeps the mass within `1/min_weight` of the area (module docs).
+    /// Not from the thesis; 0 keeps the thesis's C = max(ε, H)/mean alone.
+    pub min_weight: f64,
     /// Options of the underlying LBO (W and A).
     pub lbo: LboOptions,
 }
@@ -47,6 +56,7 @@ impl Default for KlboOptions {
             epsilon: 1e-8,
             normalize: true,
             orient: true,
+            min_weight: DEFAULT_MIN_WEIGHT,
             lbo: LboOptions::default(),
         }
     }
@@ -64,6 +74,8 @@ pub struct KlboReport {
     pub clamped_vertices: usize,
     /// The divisor applied to max(ε, H) (1 if `normalize` is false).
     pub normalization: f64,
+    /// Vertices whose normalised weight was raised to `min_weight`.
+    pub floored_vertices: usize,
     /// Smallest and largest C.
     pub weight_range: (f64, f64),
 }
@@ -84,6 +96,13 @@ pub struct Klbo {
 
 /// Build the KLBO of `mesh` (module docs).
 pub fn klbo(mesh: &Mesh, options: &KlboOptions) -> Result<Klbo, OperatorError> {
+    if !(options.min_weight.is_finite() && (0.0..1.0).contains(&options.min_weight)) {
+        return Err(OperatorError::InvalidOption {
+            name: "min_weight",
+            value: options.min_weight,
+            expected: "finite, >= 0 and < 1",
+        });
+    }
     if !(options.epsilon.is_finite() && options.epsilon > 0.0) {
         return Err(OperatorError::InvalidOption {
             name: "epsilon",
@@ -91,13 +110,7 @@ pub fn klbo(mesh: &Mesh, options: &KlboOptions) -> Result<Klbo, OperatorError> {
             expected: "finite and > 0",
         });
     }
-    if !(options.lbo.max_cotangent.is_finite() && options.lbo.max_cotangent > 0.0) {
-        return Err(OperatorError::InvalidOption {
-            name: "max_cotangent",
-            value: options.lbo.max_cotangent,
-            expected: "finite and > 0",
-        });
-    }
+    check_options(&options.lbo)?;
     let clean: CleanMesh = mesh_check::clean(mesh, options.lbo.non_manifold)?;
     let asm = assemble(&clean.mesh, &options.lbo)?;
     assert_finite(&asm.operator)?;
@@ -135,8 +148,13 @@ pub fn klbo(mesh: &Mesh, options: &KlboOptions) -> Result<Klbo, OperatorError> {
             "curvature normalisation is {normalization}"
         )));
     }
+    let mut floored_vertices = 0usize;
     for x in &mut c {
         *x /= normalization;
+        if *x < options.min_weight {
+            *x = options.min_weight;
+            floored_vertices += 1;
+        }
     }
     let mass: Vec<f64> = area.iter().zip(&c).map(|(a, c)| a * c).collect();
     let weight_range = c
@@ -160,6 +178,7 @@ pub fn klbo(mesh: &Mesh, options: &KlboOptions) -> Result<Klbo, OperatorError> {
             inconsistent_edges,
             clamped_vertices,
             normalization,
+            floored_vertices,
             weight_range,
         },
     })

@@ -14,9 +14,11 @@ pub struct LaplaceOperator {
 
 pub mod cloud;
 pub mod gl;
+pub mod intrinsic;
 pub mod klbo;
 pub mod lbo;
 pub mod mflo;
 pub mod pbmht;
 pub mod pcdl;
+pub mod tufted;
 pub mod wgl;

@@ -4,11 +4,12 @@
 //! (thesis 2.1) or the KLBO (chapter 5).
 //!
 //! Keys of `[operator]` (besides `k` and `solver`, which the spectrum stage reads):
-//! `kind` = `"lbo"` (default) | `"klbo"` | `"gl"` | `"wgl"` | `"mflo"` | `"pcdl"` |
+//! `kind` = `"lbo"` (default) | `"klbo"` | `"tufted"` | `"gl"` | `"wgl"` | `"mflo"` | `"pcdl"` |
 //! `"pbmht"`, `unit_area` (default true), `mass` =
 //! `"mixed-voronoi"` (default) | `"barycentric"`, `max_cotangent` (1e5), `non_manifold`
-//! = `"keep"` (default) | `"refuse"`, for the KLBO `klbo = { epsilon = 1e-8,
-//! normalize = true }`, and for each point-cloud operator a table of its name
+//! = `"keep"` (default) | `"refuse"`, `lbo = { intrinsic_delaunay = false,
+//! mollify_factor = 1e-5 }` (LBO and KLBO; `tufted` uses `mollify_factor`), for the KLBO
+//! `klbo = { epsilon = 1e-8, normalize = true, min_weight = 1e-4 }`, and for each point-cloud operator a table of its name
 //! (`mflo = { neighbours = 15 }`, `pcdl = { neighbours = 15, t = ... }`, `pbmht =
 //! { ... }`). The point-cloud operators fill k₁ from the cloud's local quadric fit
 //! ([`crate::geometry::cloud_curvature`]).
@@ -25,6 +26,7 @@ use crate::operator::lbo::{LboOptions, MassKind, lbo};
 use crate::operator::mflo::{MfloParams, mflo};
 use crate::operator::pbmht::{PbmhtParams, pbmht};
 use crate::operator::pcdl::{PcdlParams, pcdl};
+use crate::operator::tufted::tufted;
 use crate::operator::wgl::{WglParams, wgl};
 use crate::shape::{Mesh, Shape};
 use serde::{Deserialize, Serialize};
@@ -35,6 +37,9 @@ pub enum OperatorKind {
     #[default]
     Lbo,
     Klbo,
+    /// Tufted Laplacian (Sharp & Crane 2020): intrinsic Delaunay on the tufted cover,
+    /// defined on non-manifold meshes.
+    Tufted,
     /// Point-cloud graph Laplacian (thesis eq. 7.1–7.3).
     Gl,
     /// Heat-kernel weighted graph Laplacian (eq. 7.6).
@@ -85,6 +90,8 @@ pub struct KlboSection {
     pub epsilon: f64,
     /// Scale C to area-weighted mean 1 (ours; the thesis leaves the scaling open).
     pub normalize: bool,
+    /// Floor of the normalised C (ours: keeps the pencil well conditioned).
+    pub min_weight: f64,
 }
 
 impl Default for KlboSection {
@@ -93,6 +100,28 @@ impl Default for KlboSection {
         KlboSection {
             epsilon: d.epsilon,
             normalize: d.normalize,
+            min_weight: d.min_weight,
+        }
+    }
+}
+
+/// Options of the cotangent operator's triangulation (`[operator] lbo = { ... }`; they
+/// apply to the LBO and to the KLBO's W and A).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LboSection {
+    /// Build the operator on the intrinsic Delaunay triangulation (not from the thesis).
+    pub intrinsic_delaunay: bool,
+    /// Mollification margin of the intrinsic triangulation, a fraction of the mean edge.
+    pub mollify_factor: f64,
+}
+
+impl Default for LboSection {
+    fn default() -> Self {
+        let d = LboOptions::default();
+        LboSection {
+            intrinsic_delaunay: d.intrinsic_delaunay,
+            mollify_factor: d.mollify_factor,
         }
     }
 }
@@ -105,6 +134,7 @@ struct OperatorSection {
     mass: MassName,
     max_cotangent: f64,
     non_manifold: NonManifoldName,
+    lbo: Option<LboSection>,
     klbo: Option<KlboSection>,
     gl: Option<GlParams>,
     wgl: Option<WglParams>,
@@ -121,6 +151,7 @@ impl Default for OperatorSection {
             mass: MassName::MixedVoronoi,
             max_cotangent: LboOptions::default().max_cotangent,
             non_manifold: NonManifoldName::Keep,
+            lbo: None,
             klbo: None,
             gl: None,
             wgl: None,
@@ -140,6 +171,10 @@ pub struct OperatorParams {
     pub mass: MassName,
     pub max_cotangent: f64,
     pub non_manifold: NonManifoldName,
+    /// Present only where it differs from the defaults (so the cache keys of operators
+    /// that do not use it are those of before it existed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lbo: Option<LboSection>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub klbo: Option<KlboSection>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -168,6 +203,7 @@ impl From<OperatorSection> for OperatorParams {
             mass: s.mass,
             max_cotangent: s.max_cotangent,
             non_manifold: s.non_manifold,
+            lbo: s.lbo.filter(|l| *l != LboSection::default()),
             klbo: (s.kind == OperatorKind::Klbo).then(|| s.klbo.unwrap_or_default()),
             gl: (s.kind == OperatorKind::Gl).then(|| s.gl.unwrap_or_default()),
             wgl: (s.kind == OperatorKind::Wgl).then(|| s.wgl.unwrap_or_default()),
@@ -196,6 +232,11 @@ impl OperatorParams {
                 NonManifoldName::Keep => NonManifoldPolicy::Keep,
                 NonManifoldName::Refuse => NonManifoldPolicy::Refuse,
             },
+            intrinsic_delaunay: self.lbo.as_ref().is_some_and(|l| l.intrinsic_delaunay),
+            mollify_factor: self
+                .lbo
+                .as_ref()
+                .map_or(LboOptions::default().mollify_factor, |l| l.mollify_factor),
         }
     }
 }
@@ -221,7 +262,7 @@ impl OperatorParams {
             OperatorKind::Mflo => Some(self.mflo.clone().unwrap_or_default().neighbours),
             OperatorKind::Pcdl => Some(self.pcdl.clone().unwrap_or_default().neighbours),
             OperatorKind::Pbmht => Some(self.pbmht.clone().unwrap_or_default().neighbours),
-            OperatorKind::Lbo | OperatorKind::Klbo => None,
+            OperatorKind::Lbo | OperatorKind::Klbo | OperatorKind::Tufted => None,
         }
     }
 }
@@ -274,6 +315,17 @@ pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
             let area = op.mass.clone();
             (op, area)
         }
+        OperatorKind::Tufted => {
+            let (op, _) = tufted(&mesh, &lbo_opts).map_err(|e| e.to_string())?;
+            if op.mass.len() != mesh.vertices.len() {
+                return Err(format!(
+                    "internal: the tufted Laplacian dropped {} vertices of a cleaned mesh",
+                    mesh.vertices.len() - op.mass.len()
+                ));
+            }
+            let area = op.mass.clone();
+            (op, area)
+        }
         OperatorKind::Klbo => {
             let ks = p.klbo.clone().unwrap_or_default();
             let k = klbo(
@@ -282,6 +334,7 @@ pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
                     epsilon: ks.epsilon,
                     normalize: ks.normalize,
                     orient: true,
+                    min_weight: ks.min_weight,
                     lbo: lbo_opts,
                 },
             )
@@ -310,7 +363,9 @@ pub struct Operator;
 
 impl Stage for Operator {
     const NAME: &'static str = "operator";
-    const ALGORITHM_VERSION: u32 = 1;
+    /// 2: a triangle with a cotangent beyond `max_cotangent` has its three cotangents
+    /// scaled together (PSD) instead of each clamped (indefinite W on slivers).
+    const ALGORITHM_VERSION: u32 = 2;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "operator";
     const CLAIM: Claim = Claim::Rest;
@@ -322,10 +377,23 @@ impl Stage for Operator {
         if !(p.max_cotangent.is_finite() && p.max_cotangent > 0.0) {
             return Err(ParamError::new("max_cotangent", "a finite number > 0"));
         }
+        if let Some(l) = &p.lbo
+            && !(l.mollify_factor.is_finite() && l.mollify_factor >= 0.0)
+        {
+            return Err(ParamError::new(
+                "lbo.mollify_factor",
+                "a finite number >= 0",
+            ));
+        }
         if let Some(k) = &p.klbo
             && !(k.epsilon.is_finite() && k.epsilon > 0.0)
         {
             return Err(ParamError::new("klbo.epsilon", "a finite number > 0"));
+        }
+        if let Some(k) = &p.klbo
+            && !(k.min_weight.is_finite() && (0.0..1.0).contains(&k.min_weight))
+        {
+            return Err(ParamError::new("klbo.min_weight", "a number in [0, 1)"));
         }
         if p.cloud_neighbours() == Some(0) {
             let key = match p.kind {
