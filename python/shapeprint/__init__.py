@@ -209,7 +209,9 @@ def eigsh(W, M, k: int, *, tol: Optional[float] = None, seed: int = 0, **opts):
     ``(evals, evecs, info)``: eigenvalues ascending, M-orthonormal eigenvectors as the
     columns of an (n, k) array, and the solver's report as a dict. ``tol`` is the relative
     residual every pair reaches (default 1e-10); other options are those of the solver
-    (``slices``, ``block_size``, ...; docs/eigensolver.md).
+    (``slices``, ``block_size``, ...; docs/eigensolver.md). A pencil with an eigenvalue
+    clearly below zero (W not positive semi-definite) raises ``ValueError`` unless
+    ``allow_indefinite=True``.
     """
     W = _csc(W)
     n = W.shape[0]

@@ -222,8 +222,8 @@ def test_bad_inputs_raise_value_error(mesh, call, message):
 
 
 def test_path_graph_closed_form():
-    # Path graph Laplacian on n nodes: eigenvalues 2 - 2cos(pi j / n); shifted by -0.5 the
-    # pencil is indefinite and the smallest eigenvalues are still the closed form's.
+    # Path graph Laplacian on n nodes: eigenvalues 2 - 2cos(pi j / n). Shifted by -0.5 the
+    # pencil is indefinite: refused, unless asked for (then the closed form's, shifted).
     n = 3000
     main = np.r_[1.0, 2.0 * np.ones(n - 2), 1.0]
     L = sps.diags([main, -np.ones(n - 1), -np.ones(n - 1)], [0, 1, -1]).tocsc()
@@ -232,7 +232,20 @@ def test_path_graph_closed_form():
     got = sp.eigsh(L, np.ones(n), 12)[0]
     np.testing.assert_allclose(got[1:], exact[1:], rtol=1e-8)
     assert abs(got[0]) < 1e-12
-    np.testing.assert_allclose(sp.eigsh(L - 0.5 * sps.eye(n), np.ones(n), 12)[0], exact - 0.5, rtol=1e-8)
+    with pytest.raises(ValueError, match="not symmetric positive semi-definite"):
+        sp.eigsh(L - 0.5 * sps.eye(n), np.ones(n), 12)
+    shifted = sp.eigsh(L - 0.5 * sps.eye(n), np.ones(n), 12, allow_indefinite=True)[0]
+    np.testing.assert_allclose(shifted, exact - 0.5, rtol=1e-8)
+
+
+def test_a_diagonal_pencil_is_solved_in_closed_form():
+    n = 8000
+    w = np.arange(n, dtype=float)[::-1] / 100
+    m = 1.0 + (np.arange(n) % 3)
+    evals, evecs, info = sp.eigsh(sps.diags(w), m, 10)
+    order = np.argsort(w / m, kind="stable")[:10]
+    np.testing.assert_array_equal(evals, (w / m)[order])
+    assert info["method"] == "Diagonal"
 
 
 def test_the_gil_is_released_during_a_spectrum():

@@ -39,6 +39,10 @@ pub struct EigenOptions {
     /// Compute ‖ΦᵀMΦ − I‖max over all k vectors at the end (an n·k² product: costs about
     /// as much as one slice's orthogonalisation, so off by default).
     pub verify_orthogonality: bool,
+    /// Return the smallest pairs of an indefinite pencil too. By default a result whose
+    /// smallest eigenvalue is below −1e-8 of the pencil's scale (max wᵢᵢ/mᵢ) is refused:
+    /// W is then not positive semi-definite, which every Laplacian is.
+    pub allow_indefinite: bool,
 }
 
 impl Default for EigenOptions {
@@ -55,6 +59,7 @@ impl Default for EigenOptions {
             rr_adaptive: true,
             max_basis_factor: 8.0,
             verify_orthogonality: false,
+            allow_indefinite: false,
         }
     }
 }
@@ -97,6 +102,8 @@ pub enum EigenMethod {
     SparseDecadeSlicing,
     /// The dense solver after both slicings gave up (n ≤ `dense_fallback_below`).
     DenseFallback,
+    /// W is diagonal: the pairs are w_ii/m_i and e_i/√m_i, in closed form.
+    Diagonal,
 }
 
 /// Why the solver left its first path (see [`EigenMethod`]).

@@ -32,10 +32,86 @@ const OVERLAP_TOL: f64 = 1e-10;
 /// duplicate of the others (norm 1e-3 after projection on them).
 const DUPLICATE_TOL: f64 = 1e-6;
 
+/// The k smallest pairs of a pencil whose W is diagonal (no off-diagonal entry stored, or
+/// only zeros): λ_i = w_ii/m_i with the M-orthonormal e_i/√m_i, ties in index order. None
+/// if W has an off-diagonal non-zero. (The symbolic analysis has no supernode to build for
+/// a diagonal matrix, and none is needed.)
+fn diagonal_pairs(w: &SparseColMat<usize, f64>, mass: &[f64], k: usize) -> Option<Spectrum> {
+    let n = mass.len();
+    let sym = w.symbolic();
+    let mut diag = vec![0.0f64; n];
+    for j in 0..n {
+        for (&i, &v) in sym.row_idx_of_col_raw(j).iter().zip(w.val_of_col(j)) {
+            if i == j {
+                diag[j] += v;
+            } else if v != 0.0 {
+                return None;
+            }
+        }
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        (diag[a] / mass[a])
+            .total_cmp(&(diag[b] / mass[b]))
+            .then(a.cmp(&b))
+    });
+    order.truncate(k);
+    let values = order.iter().map(|&i| diag[i] / mass[i]).collect();
+    let mut vectors = Mat::zeros(n, k);
+    for (c, &i) in order.iter().enumerate() {
+        vectors[(i, c)] = 1.0 / mass[i].sqrt();
+    }
+    Some(Spectrum { values, vectors })
+}
+
 /// The `k` smallest eigenpairs of W φ = λ M φ (W symmetric positive semi-definite, both
 /// triangles stored; M = diag(`mass`) positive). Eigenvalues ascending, eigenvectors
 /// M-orthonormal. Deterministic for a given `options.seed`, whatever the thread count.
 pub fn smallest_eigenpairs(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    k: usize,
+    options: &EigenOptions,
+) -> Result<(Spectrum, EigenInfo), EigenError> {
+    let (s, info) = solve(stiffness, mass, k, options)?;
+    if !options.allow_indefinite {
+        check_semidefinite(stiffness, mass, &s.values)?;
+    }
+    Ok((s, info))
+}
+
+/// Relative depth (of max wᵢᵢ/mᵢ) below zero at which an eigenvalue shows that W is not
+/// positive semi-definite rather than round-off.
+const INDEFINITE_TOL: f64 = 1e-8;
+
+/// Refuse eigenvalues below −`INDEFINITE_TOL`·max wᵢᵢ/mᵢ.
+fn check_semidefinite(
+    w: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    values: &[f64],
+) -> Result<(), EigenError> {
+    let sym = w.symbolic();
+    let mut scale = 0.0f64;
+    for (j, m) in mass.iter().enumerate() {
+        for (&i, &v) in sym.row_idx_of_col_raw(j).iter().zip(w.val_of_col(j)) {
+            if i == j {
+                scale = scale.max(v.abs() / m);
+            }
+        }
+    }
+    let limit = -INDEFINITE_TOL * scale;
+    let count = values.iter().filter(|&&l| l < limit).count();
+    if count > 0 {
+        return Err(EigenError::NotSemiDefinite {
+            shift: limit,
+            count,
+        });
+    }
+    Ok(())
+}
+
+/// [`smallest_eigenpairs`] without the semi-definiteness check.
+fn solve(
     stiffness: &SparseColMat<usize, f64>,
     mass: &[f64],
     k: usize,
@@ -81,6 +157,12 @@ pub fn smallest_eigenpairs(
             },
             info,
         ));
+    }
+    if let Some(pairs) = diagonal_pairs(stiffness, mass, k) {
+        info.method = EigenMethod::Diagonal;
+        info.timings = timings;
+        info.timings.total = t_total.elapsed().as_secs_f64();
+        return Ok((pairs, info));
     }
     if n < options.dense_below || 2 * k >= n {
         return dense_path(stiffness, mass, k, info, timings, t_total);
@@ -1236,6 +1318,37 @@ mod tests {
     use crate::spectrum::test_support::planted_bad_mass;
 
     #[test]
+    fn a_diagonal_pencil_has_its_closed_form_pairs() {
+        // W = diag(w) with a stored explicit zero off the diagonal, M = diag(m): λ = w/m
+        // ascending, φ = e_i/√m_i. n = 8000 is above every dense threshold.
+        use faer::sparse::Triplet;
+        let n = 8000;
+        let w: Vec<f64> = (0..n).map(|i| ((i * 7919) % n) as f64 * 0.01).collect();
+        let m: Vec<f64> = (0..n).map(|i| 0.5 + (i % 3) as f64).collect();
+        let mut t: Vec<Triplet<usize, usize, f64>> =
+            (0..n).map(|i| Triplet::new(i, i, w[i])).collect();
+        t.push(Triplet::new(0, 1, 0.0));
+        t.push(Triplet::new(1, 0, 0.0));
+        let wm = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let (s, info) = smallest_eigenpairs(&wm, &m, 12, &EigenOptions::default()).unwrap();
+        assert_eq!(info.method, EigenMethod::Diagonal);
+        let mut exact: Vec<(f64, usize)> = (0..n).map(|i| (w[i] / m[i], i)).collect();
+        exact.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for (c, &(l, i)) in exact.iter().take(12).enumerate() {
+            assert_eq!(s.values[c], l);
+            assert!((s.vectors[(i, c)] - 1.0 / m[i].sqrt()).abs() < 1e-15);
+        }
+        assert!(max_residual(&wm, &m, &s, 1e-2) < 1e-14);
+        // One non-zero off the diagonal: not this path.
+        let mut t2: Vec<Triplet<usize, usize, f64>> =
+            (0..n).map(|i| Triplet::new(i, i, w[i] + 1.0)).collect();
+        t2.push(Triplet::new(0, 1, -0.5));
+        t2.push(Triplet::new(1, 0, -0.5));
+        let w2 = SparseColMat::try_new_from_triplets(n, n, &t2).unwrap();
+        assert!(diagonal_pairs(&w2, &m, 12).is_none());
+    }
+
+    #[test]
     fn residuals_match_the_definition_across_blocks() {
         // W = path Laplacian on 3 nodes, M = diag(1, 2, 3); pairs that are not eigenpairs,
         // 11 of them so the second block of `residuals` is partial. Expected: Wφ − λMφ
@@ -1402,7 +1515,16 @@ mod tests {
         let w = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
         let mass = vec![1.0; n];
         let k = 40; // enough for two slices of 8-column blocks
-        let opts = EigenOptions::default();
+        // By default the negative eigenvalue (−6e-4 of the scale 40) is refused.
+        let e = smallest_eigenpairs(&w, &mass, k, &EigenOptions::default()).unwrap_err();
+        assert!(
+            matches!(e, EigenError::NotSemiDefinite { count: 1, .. }),
+            "{e}"
+        );
+        let opts = EigenOptions {
+            allow_indefinite: true,
+            ..EigenOptions::default()
+        };
         let (s, info) = smallest_eigenpairs(&w, &mass, k, &opts).unwrap();
         assert_eq!(info.method, EigenMethod::SparseSlicing);
         assert!(
