@@ -57,6 +57,8 @@ def main():
     ap.add_argument("--k", type=int, default=300)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", action="store_true", help="one JSON line per size")
+    ap.add_argument("--scipy-blas", choices=["both", "default", "1 thread"], default="both",
+                    help="SciPy's BLAS modes to time (the faster is compared)")
     a = ap.parse_args()
     print(f"# shapeprint {sp.__version__}, SciPy {scipy.__version__}, NumPy {np.__version__}, "
           f"BLAS {[i['internal_api'] + ' ' + str(i['num_threads']) + ' threads' for i in threadpoolctl.threadpool_info()]}")
@@ -65,7 +67,8 @@ def main():
     for size in [int(s) for s in a.sizes.split(",")]:
         V, F = bumpy_torus(size)
         W, M = sp.laplacian(V, F, unit_area=False)
-        ours, modes = [], {"default": [], "1 thread": []}
+        names = ["default", "1 thread"] if a.scipy_blas == "both" else [a.scipy_blas]
+        ours, modes = [], {m: [] for m in names}
         diff = 0.0
         for _ in range(a.repeat):
             t1, (e1, _, _) = timed(lambda: sp.eigsh(W, M, a.k))
