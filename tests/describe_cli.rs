@@ -86,3 +86,61 @@ fn describe_rejects_bad_options_and_writes_nothing() {
         assert!(!out.exists());
     }
 }
+
+/// A point cloud (the vertices of an icosphere of radius 2 as a vertex-only OFF) through
+/// the point-cloud path: the MFLO's HKS at unit mass is the same at every point and
+/// tends to φ₀² = 1 at the largest time, the curvature behind the shift is 1/r = 0.5
+/// at every point, and --log-normalize is ln(x + 1e-12) of the plain values.
+#[test]
+fn point_cloud_descriptor_curvature_and_log_normalisation() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = icosphere(3, 2.0).unwrap();
+    let mut text = format!("OFF\n{} 0 0\n", mesh.vertices.len());
+    for p in &mesh.vertices {
+        text.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
+    }
+    let cloud = dir.path().join("cloud.off");
+    std::fs::write(&cloud, text).unwrap();
+    let run = |extra: &[&str], out: &std::path::Path| {
+        let o = bin()
+            .args(["describe", "--operator", "mflo", "--descriptor", "hks"])
+            .args(["--k", "16", "--no-shift"])
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .arg(&cloud)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        read_csv(out)
+    };
+    let k1_path = dir.path().join("k1.npy");
+    let plain = run(
+        &["--curvature-out", k1_path.to_str().unwrap()],
+        &dir.path().join("plain.csv"),
+    );
+    assert_eq!(plain.len(), mesh.vertices.len());
+    for col in [0, 50, 99] {
+        let xs: Vec<f64> = plain.iter().map(|r| r[col]).collect();
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let spread = xs.iter().map(|x| (x - mean).abs()).fold(0.0, f64::max) / mean;
+        assert!(spread < 0.05, "column {col}: relative spread {spread}");
+    }
+    let last: f64 = plain.iter().map(|r| r[99]).sum::<f64>() / plain.len() as f64;
+    assert!((last - 1.0003).abs() < 1e-3, "{last}");
+    // .npy: 128-byte header (v1.0, padded), then n float64 values.
+    let bytes = std::fs::read(&k1_path).unwrap();
+    let k1: Vec<f64> = bytes[128..]
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(k1.len(), mesh.vertices.len());
+    assert!(k1.iter().all(|k| (k - 0.5).abs() < 0.02), "k1 ≠ 1/r");
+    let logged = run(&["--log-normalize"], &dir.path().join("log.csv"));
+    for (a, b) in plain.iter().zip(&logged) {
+        for (x, y) in a.iter().zip(b) {
+            // The CSV has 10 significant digits.
+            assert!((y - (x + 1e-12).ln()).abs() < 1e-8, "{y} vs ln {x}");
+        }
+    }
+}

@@ -6,9 +6,9 @@
 use faer::Mat;
 use shapeprint::descriptor::{
     Descriptor, DescriptorContext, DescriptorError, DescriptorKind, DescriptorParams, GpsParams,
-    HksParams, HksScaling, IwksParams, LogNormParams, LogNormScope, ShapeDnaNormalization,
-    ShapeDnaParams, ShiftMean, ShiftParams, SiHksParams, TimeGrid, WksEnergyRange, WksParams,
-    curvature_shift, log_normalize, rescale_to_unit_area,
+    HksParams, HksScaling, IwksParams, LogNormMethod, LogNormParams, LogNormScope,
+    ShapeDnaNormalization, ShapeDnaParams, ShiftMean, ShiftParams, SiHksParams, TimeGrid,
+    WksEnergyRange, WksParams, curvature_shift, log_normalize, rescale_to_unit_area,
 };
 use shapeprint::rng::Rng;
 use shapeprint::spectrum::Spectrum;
@@ -695,7 +695,7 @@ fn unit_mass_is_the_spectrum_of_the_shape_scaled_to_unit_area() {
 }
 
 #[test]
-fn log_normalisation_preserves_min_and_max_and_linearises_logs() {
+fn range_log_normalisation_preserves_min_and_max_and_linearises_logs() {
     // Column 0: log-uniform in [0.01, 10] → uniform in [0.01, 10].
     // Column 1: contains 0 and negatives (offset branch). Column 2: constant.
     let u = [0.0, 0.1, 0.35, 0.5, 0.9, 1.0];
@@ -708,7 +708,11 @@ fn log_normalisation_preserves_min_and_max_and_linearises_logs() {
         _ => 4.2,
     });
     let orig = d.clone();
-    log_normalize(&mut d, &LogNormParams::thesis_mflo()).unwrap();
+    let range = LogNormParams {
+        method: LogNormMethod::Range,
+        ..LogNormParams::thesis_mflo()
+    };
+    log_normalize(&mut d, &range).unwrap();
     for (i, u) in u.iter().enumerate() {
         assert_close(d[(i, 0)], a + (b - a) * u, 1e-13, "log-uniform → uniform");
     }
@@ -739,12 +743,68 @@ fn log_normalisation_preserves_min_and_max_and_linearises_logs() {
         &mut w,
         &LogNormParams {
             scope: LogNormScope::Whole,
-            ..LogNormParams::thesis_mflo()
+            ..range
         },
     )
     .unwrap();
     assert_eq!(w[(0, 1)], -2.0);
     assert_eq!(w[(5, 0)], 10.0);
+}
+
+#[test]
+fn log_normalisation_default_is_the_same_log_for_every_shape() {
+    // Hand-computed: ln(x + 1e-12) entry by entry.
+    let vals = [[1.0, 0.5], [std::f64::consts::E, 1e-3], [10.0, 2.0]];
+    let mut d = Mat::from_fn(3, 2, |i, j| vals[i][j]);
+    log_normalize(&mut d, &LogNormParams::thesis_mflo()).unwrap();
+    assert!((d[(0, 0)] - 1e-12).abs() < 1e-15, "ln(1 + 1e-12)");
+    assert_close(d[(1, 0)], 1.0, 1e-10, "ln e");
+    assert_close(d[(2, 0)], LN_10, 1e-10, "ln 10");
+    assert_close(d[(0, 1)], -std::f64::consts::LN_2, 1e-10, "ln 0.5");
+    assert_close(d[(1, 1)], -3.0 * LN_10, 1e-9, "ln 1e-3");
+    // Shape-independent: a second shape whose values are 10× the first's gets the first's
+    // logs plus ln 10 (the per-shape `range` map would give both the same output).
+    let mut big = Mat::from_fn(3, 2, |i, j| 10.0 * vals[i][j]);
+    let p0 = LogNormParams {
+        epsilon: 0.0,
+        ..LogNormParams::thesis_mflo()
+    };
+    log_normalize(&mut big, &p0).unwrap();
+    let mut small = Mat::from_fn(3, 2, |i, j| vals[i][j]);
+    log_normalize(&mut small, &p0).unwrap();
+    for i in 0..3 {
+        for j in 0..2 {
+            assert_close(big[(i, j)] - small[(i, j)], LN_10, 1e-12, "shift");
+        }
+    }
+    let mut r_big = Mat::from_fn(3, 2, |i, j| 10.0 * vals[i][j]);
+    let mut r_small = Mat::from_fn(3, 2, |i, j| vals[i][j]);
+    let range = LogNormParams {
+        method: LogNormMethod::Range,
+        ..LogNormParams::thesis_mflo()
+    };
+    log_normalize(&mut r_big, &range).unwrap();
+    log_normalize(&mut r_small, &range).unwrap();
+    for i in 0..3 {
+        for j in 0..2 {
+            // y = a + (b − a)·ln(x/a)/ln(b/a) maps 10·x onto 10·[a, b]: only the scale
+            // survives, and the log of 10 is lost.
+            assert_close(r_big[(i, j)], 10.0 * r_small[(i, j)], 1e-12, "range");
+        }
+    }
+    // A value with x + ε ≤ 0 is refused, naming the entry; nothing is changed.
+    let mut bad = Mat::from_fn(2, 2, |i, j| if (i, j) == (1, 0) { -0.5 } else { 1.0 });
+    let before = bad.clone();
+    assert_eq!(
+        log_normalize(&mut bad, &LogNormParams::thesis_mflo()).unwrap_err(),
+        DescriptorError::NonPositiveLogArgument {
+            row: 1,
+            col: 0,
+            value: -0.5,
+            epsilon: 1e-12
+        }
+    );
+    assert_eq!(bad, before);
 }
 
 #[test]
@@ -880,6 +940,12 @@ fn invalid_parameters_name_their_field() {
         field(p.validate().unwrap_err()),
         ("log_normalization", "offset")
     );
+    p.log_normalization.offset = 1e-6;
+    p.log_normalization.epsilon = -1e-12;
+    assert_eq!(
+        field(p.validate().unwrap_err()),
+        ("log_normalization", "epsilon")
+    );
     // The compute path validates too.
     let (s, mass) = three();
     assert!(
@@ -910,7 +976,9 @@ fn defaults_are_the_thesis_values() {
     let sh = ShiftParams::default();
     assert_eq!((sh.enabled, sh.m, sh.mean), (true, 0.3, ShiftMean::Plain));
     assert_eq!(ShiftParams::thesis_m(2011), Some(0.5));
-    assert!(!LogNormParams::default().enabled);
+    let ln = LogNormParams::default();
+    assert!(!ln.enabled);
+    assert_eq!((ln.method, ln.epsilon), (LogNormMethod::Log, 1e-12));
 }
 
 #[test]

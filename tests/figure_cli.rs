@@ -505,16 +505,10 @@ fn gmm_residuals_klbo_uses_the_klbo() {
     );
 }
 
-/// The thesis's log normalisation (section 7.3) written out here by hand: per column
-/// with minimum a > 0 and maximum b, y = a + (b − a)·ln(x/a)/ln(b/a); for a ≤ 0 the
-/// library's δ = 1e-6·(b − a) in place of a (docs/descriptors.md).
+/// The thesis's log normalisation (section 7.3) as the descriptor stage's default reads
+/// it, written out here by hand: y = ln(x + 1e-12) for every value (docs/descriptors.md).
 fn log_normalize_by_hand(x: &[f64]) -> Vec<f64> {
-    let a = x.iter().cloned().fold(f64::INFINITY, f64::min);
-    let b = x.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let delta = if a > 0.0 { a } else { 1e-6 * (b - a) };
-    x.iter()
-        .map(|&v| a + (b - a) * ((v - a) / delta).ln_1p() / ((b - a) / delta).ln_1p())
-        .collect()
+    x.iter().map(|&v| (v + 1e-12).ln()).collect()
 }
 
 /// MFLO on a Poisson-disk cloud (`shapeprint sample`): the files name the operator and

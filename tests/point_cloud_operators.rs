@@ -101,13 +101,21 @@ fn stage_parses_validates_and_keeps_old_canonical_forms() {
     assert!(json["pcdl"]["t"].is_null());
     let p = params("kind = \"pbmht\"\n");
     assert_eq!(p.pbmht, Some(PbmhtParams::default()));
-    // The canonical form of an existing kind has no new keys (its cache key is
-    // unchanged).
+    // The canonical form of a mesh kind has no new keys (its cache key is unchanged);
+    // a point-cloud kind's carries the curvature's orientation (its k₁ changed with the
+    // tangency term, so its old cache entries must not be reused).
+    let json = serde_json::to_value(params("kind = \"lbo\"\n")).unwrap();
+    let keys: Vec<&String> = json.as_object().unwrap().keys().collect();
+    assert_eq!(
+        keys,
+        ["kind", "mass", "max_cotangent", "non_manifold", "unit_area"]
+    );
     let json = serde_json::to_value(params("kind = \"mflo\"\n")).unwrap();
     let keys: Vec<&String> = json.as_object().unwrap().keys().collect();
     assert_eq!(
         keys,
         [
+            "curvature",
             "kind",
             "mass",
             "max_cotangent",
@@ -115,6 +123,24 @@ fn stage_parses_validates_and_keeps_old_canonical_forms() {
             "non_manifold",
             "unit_area"
         ]
+    );
+    assert_eq!(json["curvature"]["orientation"], "tangency");
+    assert_eq!(json["curvature"]["outward"], "flux");
+    // The earlier outward rule is not written out: its keys are those of the runs made
+    // before the option existed.
+    let json = serde_json::to_value(params(
+        "kind = \"mflo\"\ncurvature = { outward = \"farthest-point\" }\n",
+    ))
+    .unwrap();
+    assert!(json["curvature"]["outward"].is_null());
+    assert_eq!(json["curvature"]["orientation"], "tangency");
+    let p = params("kind = \"gl\"\ncurvature = { orientation = \"hoppe\" }\n");
+    assert_eq!(
+        p.curvature.unwrap().orientation,
+        shapeprint::geometry::cloud_curvature::Orientation::Hoppe
+    );
+    assert!(
+        toml::from_str::<OperatorParams>("kind = \"gl\"\ncurvature = { bogus = 1 }\n").is_err()
     );
     // Validation names the key.
     let e = Operator::check(&params("kind = \"pcdl\"\npcdl = { t = -1.0 }\n")).unwrap_err();

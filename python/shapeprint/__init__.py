@@ -59,7 +59,7 @@ __all__ = [
     "run",
 ]
 
-MESH_KINDS = ("lbo", "klbo")
+MESH_KINDS = ("lbo", "klbo", "tufted")
 CLOUD_KINDS = ("gl", "wgl", "mflo", "pcdl", "pbmht")
 
 
@@ -108,11 +108,14 @@ def _operator_json(kind: Optional[str], has_faces: bool, opts: dict) -> str:
     if kind in MESH_KINDS and not has_faces:
         raise ValueError(f"kind={kind!r} needs a triangle mesh: give F, or a point-cloud kind ({', '.join(CLOUD_KINDS)})")
     table: dict = {"kind": kind}
-    for key in ("unit_area", "mass", "max_cotangent", "non_manifold"):
+    for key in ("unit_area", "mass", "max_cotangent", "non_manifold", "curvature"):
         if key in opts:
             table[key] = opts.pop(key)
+    lbo = {k: opts.pop(k) for k in list(opts) if k in ("intrinsic_delaunay", "mollify_factor")}
+    if lbo:
+        table["lbo"] = lbo
     if kind == "klbo":
-        table["klbo"] = {k: opts.pop(k) for k in list(opts) if k in ("epsilon", "normalize")}
+        table["klbo"] = {k: opts.pop(k) for k in list(opts) if k in ("epsilon", "normalize", "min_weight")}
     elif kind in CLOUD_KINDS:
         table[kind] = dict(opts)
         opts.clear()
@@ -182,11 +185,13 @@ def laplacian(V, F=None, kind: Optional[str] = None, **opts):
     """Stiffness W and diagonal mass M of a Laplace operator, as SciPy CSC matrices.
 
     ``kind``: ``"lbo"`` (cotangent LBO, mixed Voronoi mass; default with ``F``),
-    ``"klbo"`` (kinetic LBO), or a point-cloud operator ``"gl"``, ``"wgl"``, ``"mflo"``
+    ``"klbo"`` (kinetic LBO), ``"tufted"`` (tufted Laplacian, for non-manifold meshes),
+    or a point-cloud operator ``"gl"``, ``"wgl"``, ``"mflo"``
     (default without ``F``), ``"pcdl"``, ``"pbmht"``. Options are the ``[operator]``
     keys: ``unit_area`` (default True: a mesh is scaled to unit surface area first),
-    ``mass``, ``max_cotangent``, ``non_manifold``; ``epsilon``/``normalize`` for the
-    KLBO; ``neighbours`` and the other keys of each point-cloud operator's table.
+    ``mass``, ``max_cotangent``, ``non_manifold``, ``intrinsic_delaunay`` and
+    ``mollify_factor`` (the ``lbo`` table); ``epsilon``/``normalize``/``min_weight`` for
+    the KLBO; ``curvature`` (the cloud curvature's options); ``neighbours`` and the other keys of each point-cloud operator's table.
     The eigenproblem is W φ = λ M φ.
     """
     V = _points(V)

@@ -83,6 +83,16 @@ def test_eigsh_matches_scipy(pencil):
     assert info["k"] == k and info["max_residual"] <= 1e-10
 
 
+def test_intrinsic_delaunay_and_tufted_equal_the_lbo_on_a_delaunay_mesh(mesh):
+    # The bumpy torus is (nearly) Delaunay: few flips, so the intrinsic variants' spectra
+    # stay close to the cotangent LBO's with the same (barycentric) mass.
+    e0 = sp.spectrum(*mesh, k=20, mass="barycentric")[0]
+    e1 = sp.spectrum(*mesh, k=20, mass="barycentric", intrinsic_delaunay=True)[0]
+    e2 = sp.spectrum(*mesh, k=20, kind="tufted")[0]
+    np.testing.assert_allclose(e1[1:], e0[1:], rtol=1e-2)
+    np.testing.assert_allclose(e2[1:], e1[1:], rtol=1e-6)
+
+
 def test_spectrum_in_one_call_equals_laplacian_then_eigsh(mesh, pencil):
     W, M = pencil
     e1, v1, _ = sp.eigsh(W, M, 30)

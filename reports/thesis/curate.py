@@ -227,8 +227,11 @@ EXPERIMENTS["table-7.7-7.10-pc-shrec10"] = dict(
         "(seeded per shape, no rotation); the thesis sampled the original ~10K-vertex meshes to ~3K points "
         "(section 7.4.3), so our clouds come from coarser surfaces. Parameters: 100 eigenpairs (section 7.5); "
         "HKS / SI-HKS 100 times (SI-HKS: 15 frequencies), WKS 100 energies variance 6, IWKS variance 5; log "
-        "normalisation of every descriptor but the SI-HKS (section 7.3); curvature shift m = 0.3 from the clouds' "
-        "quadric-fit curvature; FV and SV on a GMM of K = 38 trained on the first 29 models; EMR with our defaults. "
+        "normalisation of every descriptor but the SI-HKS (section 7.3), read as ln(x + 1e-12), the same map for "
+        "every shape (docs/descriptors.md; the earlier per-shape min/max reading cost 0.04–0.22 mAP in "
+        "these MFLO cells, docs/point-clouds.md); curvature shift m = 0.3 from the clouds' quadric-fit curvature, its normals "
+        "oriented with the tangency term and turned outward by the flux rule (docs/point-clouds.md); FV and SV on a GMM of K = 38 trained on the first "
+        "29 models; EMR with our defaults. "
         "40 cells = 5 operators × 4 descriptors × 2 encodings (experiments/thesis/table-7.7-7.10-pc-shrec10.toml)."))
 
 EXPERIMENTS["table-7.8-7.10-pc-mcgill"] = dict(standin="PC-SHREC'11 (SHREC'11's 600 meshes sampled to ~3K points, 30 classes)",
@@ -256,7 +259,9 @@ EXPERIMENTS["table-7.4-7.6-faust"] = dict(
         "clean registered surfaces instead of scans (no holes, no scanner noise). Each mesh is Poisson-disk sampled to "
         "4000 or 10000 points and randomly rotated, both seeded per shape (the 10K clouds are denser than the ~5K-vertex "
         "meshes). Parameters: MFLO with 15 or 40 neighbours, 100 eigenpairs; descriptors as section 4.2.1 with log "
-        "normalisation of all but the SI-HKS and the curvature shift (IWKS variance 5, m = 0.3: PRoNTo's are not given); "
+        "normalisation of all but the SI-HKS (ln(x + 1e-12), the same map for every shape) and the curvature shift "
+        "(normals oriented with the tangency term and turned outward by the flux rule; IWKS variance 5, m = 0.3: "
+        "PRoNTo's are not given); "
         "FV and SV on a GMM of K = 38 trained on 29 models spread over the order (index floor(i · 100 / 29)); Manifold "
         "Ranking with our defaults. The thesis averages over 4 runs (section 7.4.3); we average over experiment.seed "
         "(it seeds the GMM). 96 cells = 3 (clouds, neighbours) × 4 descriptors × 2 encodings × 4 seeds."))

@@ -5,14 +5,23 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use shapeprint::descriptor::{Descriptor, DescriptorKind, DescriptorParams, ShiftParams};
 use shapeprint::eval::matrix::npy_f64;
-use shapeprint::experiment::retrieval::operator::{OperatorKind, OperatorParams, build};
+use shapeprint::experiment::retrieval::operator::{
+    OperatorKind, OperatorParams, OperatorValue, build, build_on_points,
+};
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::io_util::write_atomic;
+use shapeprint::operator::gl::GlParams;
+use shapeprint::operator::mflo::MfloParams;
+use shapeprint::operator::pbmht::PbmhtParams;
+use shapeprint::operator::pcdl::PcdlParams;
+use shapeprint::operator::wgl::WglParams;
 use shapeprint::shape::{Shape, read_shape};
-use shapeprint::spectrum::{EigenOptions, smallest_eigenpairs};
+use shapeprint::spectrum::{EigenOptions, Spectrum, smallest_eigenpairs};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+use super::spectrum::OperatorArg as AnyOperatorArg;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OperatorArg {
@@ -20,6 +29,8 @@ pub enum OperatorArg {
     Lbo,
     /// Kinetic LBO (thesis ch. 5).
     Klbo,
+    /// Tufted Laplacian (Sharp & Crane 2020), for non-manifold meshes.
+    Tufted,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -32,26 +43,36 @@ pub enum DescriptorArg {
     Iwks,
 }
 
-/// Compute one shape's descriptor matrix (T×D: one row per vertex of the cleaned mesh,
-/// one column per time / energy / frequency; ShapeDNA: one row).
+/// Compute one shape's descriptor matrix (T×D: one row per vertex of the cleaned mesh or
+/// per point of the cloud, one column per time / energy / frequency; ShapeDNA: one row).
 ///
-/// The mesh is cleaned, oriented outward and, unless --no-unit-area, scaled to unit
-/// surface area; then the smallest --k eigenpairs of its operator give the descriptor.
+/// A mesh (lbo, klbo) is cleaned, oriented outward and, unless --no-unit-area, scaled to
+/// unit surface area; a point-cloud operator (gl, wgl, mflo, pcdl, pbmht; on a mesh: its
+/// vertices) is built on the points as in the file, with k₁ from the cloud's local
+/// quadric fit, exactly as the retrieval pipeline's operator stage builds it. Then the
+/// smallest --k eigenpairs give the descriptor, through the pipeline's descriptor stage
+/// (unit total mass, signature, curvature shift, log normalisation).
 /// With --no-shift and no --set the values are the plain formulas (HKS(x,t) = Σᵢ
 /// e^(−λᵢt) φᵢ(x)² with M-orthonormal φᵢ; WKS as Aubry et al.'s code defines it).
 /// Output: CSV (`{:.9e}`, no header) or, for a `.npy` name, float64 NumPy.
 #[derive(Debug, Args)]
 pub struct DescribeArgs {
-    /// Mesh file (OFF, OBJ or PLY).
+    /// Mesh or point-cloud file (OFF, OBJ or PLY; a vertex-only OFF is a cloud).
     #[arg(value_name = "SHAPE")]
     pub shape: PathBuf,
-    #[arg(long, value_enum, default_value_t = OperatorArg::Lbo)]
-    pub operator: OperatorArg,
+    /// Laplace operator [default: lbo for a mesh, mflo for a point cloud].
+    #[arg(long, value_enum)]
+    pub operator: Option<AnyOperatorArg>,
     #[arg(long, value_enum)]
     pub descriptor: DescriptorArg,
-    /// Number of eigenpairs (the thesis uses 300 on meshes).
-    #[arg(long, default_value_t = 300)]
-    pub k: usize,
+    /// Number of eigenpairs [default: 300 on meshes, 100 with a point-cloud operator, as
+    /// in the thesis].
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// k of the symmetrised kNN graph of the point-cloud operators and of their
+    /// curvature fit (thesis 7.2).
+    #[arg(long, default_value_t = 15)]
+    pub neighbours: usize,
     /// Keep the file's scale (default: scale to unit surface area first).
     #[arg(long)]
     pub no_unit_area: bool,
@@ -61,9 +82,13 @@ pub struct DescribeArgs {
     /// m of the curvature shift.
     #[arg(long, default_value_t = 0.3)]
     pub shift_m: f64,
-    /// Log-normalise the descriptor (thesis 7.3).
+    /// Log-normalise the descriptor (thesis 7.3; the descriptor stage's default method).
     #[arg(long)]
     pub log_normalize: bool,
+    /// Also write the per-vertex maximum principal curvature k₁ behind the shift
+    /// (n × 1 float64 `.npy`).
+    #[arg(long, value_name = "FILE.npy")]
+    pub curvature_out: Option<PathBuf>,
     /// A descriptor option as KEY=VALUE (TOML value), e.g. `--set variance=2.5`,
     /// `--set samples=50`; see docs/descriptors.md for each descriptor's keys.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -119,11 +144,12 @@ pub fn mesh_operator(
         kind: match operator {
             OperatorArg::Lbo => OperatorKind::Lbo,
             OperatorArg::Klbo => OperatorKind::Klbo,
+            OperatorArg::Tufted => OperatorKind::Tufted,
         },
         unit_area,
         klbo: match operator {
-            OperatorArg::Lbo => None,
             OperatorArg::Klbo => Some(Default::default()),
+            OperatorArg::Lbo | OperatorArg::Tufted => None,
         },
         ..OperatorParams::default()
     };
@@ -137,6 +163,140 @@ pub fn mesh_operator(
         );
     }
     Ok((mesh, op))
+}
+
+/// The pipeline's operator parameters for a point-cloud `kind` with `neighbours`
+/// (the operator's other parameters at their defaults).
+pub fn cloud_operator_params(kind: OperatorKind, neighbours: usize) -> OperatorParams {
+    let mut p = OperatorParams {
+        kind,
+        ..OperatorParams::default()
+    };
+    match kind {
+        OperatorKind::Gl => p.gl = Some(GlParams { neighbours }),
+        OperatorKind::Wgl => {
+            p.wgl = Some(WglParams {
+                neighbours,
+                ..WglParams::default()
+            })
+        }
+        OperatorKind::Mflo => {
+            p.mflo = Some(MfloParams {
+                neighbours,
+                ..MfloParams::default()
+            })
+        }
+        OperatorKind::Pcdl => {
+            p.pcdl = Some(PcdlParams {
+                neighbours,
+                ..PcdlParams::default()
+            })
+        }
+        OperatorKind::Pbmht => {
+            p.pbmht = Some(PbmhtParams {
+                neighbours,
+                ..PbmhtParams::default()
+            })
+        }
+        OperatorKind::Lbo | OperatorKind::Klbo | OperatorKind::Tufted => {}
+    }
+    p
+}
+
+/// A point-cloud operator built on `points` as the pipeline's operator stage builds it
+/// (k₁ from the local quadric fit), and its `k` smallest eigenpairs (default solver
+/// options); errors name `shape` and `label`.
+pub fn cloud_spectrum(
+    shape: &std::path::Path,
+    points: &[[f64; 3]],
+    params: &OperatorParams,
+    label: &str,
+    k: usize,
+) -> Result<(OperatorValue, Spectrum)> {
+    let op = build_on_points(points, params)
+        .map_err(|e| anyhow::anyhow!("{}: building the {label}: {e}", shape.display()))?;
+    let n = op.operator.mass.len();
+    if k < 2 || k > n {
+        bail!(
+            "--k {k} is out of range: the {label} of {} has {n} rows (expected 2..={n})",
+            shape.display()
+        );
+    }
+    let (spectrum, _) = smallest_eigenpairs(
+        &op.operator.stiffness,
+        &op.operator.mass,
+        k,
+        &EigenOptions::default(),
+    )
+    .with_context(|| format!("{}: eigensolver", shape.display()))?;
+    Ok((op, spectrum))
+}
+
+/// The operator and spectrum `describe` uses: a mesh operator by [`mesh_spectrum`], a
+/// point-cloud operator by [`cloud_spectrum`] on the cloud (or the mesh's vertices).
+fn describe_spectrum(a: &DescribeArgs) -> Result<(OperatorValue, Spectrum)> {
+    let shape = read_shape(&a.shape)?;
+    let is_cloud = matches!(shape, Shape::Cloud(_));
+    let operator = a.operator.unwrap_or(if is_cloud {
+        AnyOperatorArg::Mflo
+    } else {
+        AnyOperatorArg::Lbo
+    });
+    let kind = match operator {
+        AnyOperatorArg::Lbo | AnyOperatorArg::Klbo | AnyOperatorArg::Tufted => {
+            drop(shape);
+            let mesh_op = match operator {
+                AnyOperatorArg::Lbo => OperatorArg::Lbo,
+                AnyOperatorArg::Klbo => OperatorArg::Klbo,
+                _ => OperatorArg::Tufted,
+            };
+            let k = a.k.unwrap_or(300);
+            let (_, op, spectrum) = mesh_spectrum(&a.shape, mesh_op, !a.no_unit_area, k)?;
+            return Ok((op, spectrum));
+        }
+        AnyOperatorArg::Gl => OperatorKind::Gl,
+        AnyOperatorArg::Wgl => OperatorKind::Wgl,
+        AnyOperatorArg::Mflo => OperatorKind::Mflo,
+        AnyOperatorArg::Pcdl => OperatorKind::Pcdl,
+        AnyOperatorArg::Pbmht => OperatorKind::Pbmht,
+    };
+    let points = match &shape {
+        Shape::Mesh(m) => &m.vertices[..],
+        Shape::Cloud(c) => &c.points[..],
+    };
+    let params = cloud_operator_params(kind, a.neighbours);
+    cloud_spectrum(
+        &a.shape,
+        points,
+        &params,
+        &format!("{kind:?}"),
+        a.k.unwrap_or(100),
+    )
+}
+
+/// A float64 `.npy` of `d` (row-major) or its CSV (`{:.9e}`, no header).
+fn matrix_bytes(d: &faer::Mat<f64>, npy: bool) -> Vec<u8> {
+    let (rows, cols) = (d.nrows(), d.ncols());
+    if npy {
+        let mut row_major = Vec::with_capacity(rows * cols);
+        for i in 0..rows {
+            for j in 0..cols {
+                row_major.push(d[(i, j)]);
+            }
+        }
+        return npy_f64(rows, cols, &row_major);
+    }
+    let mut s = String::with_capacity(rows * cols * 17);
+    for i in 0..rows {
+        for j in 0..cols {
+            if j > 0 {
+                s.push(',');
+            }
+            let _ = write!(s, "{:.9e}", d[(i, j)]);
+        }
+        s.push('\n');
+    }
+    s.into_bytes()
 }
 
 fn options(set: &[String]) -> Result<serde_json::Value> {
@@ -180,7 +340,7 @@ pub fn run(a: DescribeArgs) -> Result<ExitCode> {
     params.log_normalization.enabled = a.log_normalize;
     params.validate()?;
 
-    let (_, op, spectrum) = mesh_spectrum(&a.shape, a.operator, !a.no_unit_area, a.k)?;
+    let (op, spectrum) = describe_spectrum(&a)?;
     let d = params
         .compute(&spectrum, Some(&op.k1), &op.operator.mass)
         .with_context(|| format!("{}: {}", a.shape.display(), params.signature.name()))?;
@@ -189,27 +349,10 @@ pub fn run(a: DescribeArgs) -> Result<ExitCode> {
         .out
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
-    let bytes = if is_npy {
-        let mut row_major = Vec::with_capacity(rows * cols);
-        for i in 0..rows {
-            for j in 0..cols {
-                row_major.push(d[(i, j)]);
-            }
-        }
-        npy_f64(rows, cols, &row_major)
-    } else {
-        let mut s = String::with_capacity(rows * cols * 17);
-        for i in 0..rows {
-            for j in 0..cols {
-                if j > 0 {
-                    s.push(',');
-                }
-                let _ = write!(s, "{:.9e}", d[(i, j)]);
-            }
-            s.push('\n');
-        }
-        s.into_bytes()
-    };
+    let bytes = matrix_bytes(&d, is_npy);
+    if let Some(path) = &a.curvature_out {
+        write_atomic(path, &npy_f64(op.k1.len(), 1, &op.k1))?;
+    }
     write_atomic(&a.out, &bytes)?;
     eprintln!(
         "{}: {} {rows}×{cols} from {} eigenpairs (λ₂ = {:.6e}, λ_k = {:.6e}) → {}",

@@ -8,9 +8,7 @@ use clap::{Args, Subcommand, ValueEnum};
 use rayon::prelude::*;
 use shapeprint::dataset::model_id;
 use shapeprint::descriptor::{DescriptorKind, DescriptorParams, LogNormParams, ShiftParams};
-use shapeprint::experiment::retrieval::operator::{
-    OperatorKind, OperatorParams, OperatorValue, build_on_points,
-};
+use shapeprint::experiment::retrieval::operator::{OperatorKind, OperatorParams, OperatorValue};
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::figure::{
     EigenScalingParams, EigenScalingResult, GmmResidualParams, GmmResidualResult, Histogram,
@@ -21,13 +19,13 @@ use shapeprint::report::csv::{field, num};
 use shapeprint::report::svg::{Axes, Series, line_grid};
 use shapeprint::shape::classes::read_cla;
 use shapeprint::shape::{Shape, read_shape};
-use shapeprint::spectrum::{EigenOptions, Spectrum, smallest_eigenpairs};
+use shapeprint::spectrum::Spectrum;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use super::describe::{OperatorArg, mesh_spectrum};
+use super::describe::{OperatorArg, cloud_spectrum, mesh_spectrum};
 use super::spectrum::OperatorArg as FigureOperator;
 
 #[derive(Debug, Subcommand)]
@@ -675,22 +673,7 @@ fn figure_spectrum(a: &GmmResidualsArgs) -> Result<(OperatorValue, Spectrum, Gmm
         kind,
         ..OperatorParams::default()
     };
-    let op = build_on_points(points, &params)
-        .map_err(|e| anyhow::anyhow!("{}: building the {label}: {e}", a.shape.display()))?;
-    let n = op.operator.mass.len();
-    if k < 2 || k > n {
-        bail!(
-            "--k {k} is out of range: the {label} of {} has {n} rows (expected 2..={n})",
-            a.shape.display()
-        );
-    }
-    let (spectrum, _) = smallest_eigenpairs(
-        &op.operator.stiffness,
-        &op.operator.mass,
-        k,
-        &EigenOptions::default(),
-    )
-    .with_context(|| format!("{}: eigensolver", a.shape.display()))?;
+    let (op, spectrum) = cloud_spectrum(&a.shape, points, &params, label, k)?;
     let run = GmmRun {
         operator: a.operator,
         k,

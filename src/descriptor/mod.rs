@@ -38,7 +38,9 @@ pub mod wks;
 pub use gps::GpsParams;
 pub use hks::{HksParams, HksScaling, TimeGrid};
 pub use iwks::IwksParams;
-pub use normalize::{LogNormParams, LogNormScope, log_normalize, rescale_to_unit_area};
+pub use normalize::{
+    LogNormMethod, LogNormParams, LogNormScope, log_normalize, rescale_to_unit_area,
+};
 pub use shapedna::{ShapeDnaNormalization, ShapeDnaParams};
 pub use shift::{ShiftMean, ShiftParams, curvature_shift};
 pub use sihks::SiHksParams;
@@ -111,6 +113,17 @@ pub enum DescriptorError {
     NonFiniteCurvature { index: usize, value: f64 },
     #[error("the curvature shift is enabled but no curvature was given")]
     MissingCurvature,
+    #[error(
+        "log normalisation: descriptor value at (row {row}, column {col}) is {value}; \
+         ln(x + ε) with ε = {epsilon} needs x + ε > 0 (use method = \"range\" for data with \
+         negative values)"
+    )]
+    NonPositiveLogArgument {
+        row: usize,
+        col: usize,
+        value: f64,
+        epsilon: f64,
+    },
     #[error("descriptor value at (row {row}, column {col}) is {value}, expected finite")]
     NonFiniteValue { row: usize, col: usize, value: f64 },
 }

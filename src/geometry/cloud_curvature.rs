@@ -12,11 +12,17 @@
 //!
 //! **Orientation.** The PCA normal's sign is arbitrary. Normals are oriented
 //! consistently by propagation along a minimum spanning tree of the symmetrised kNN
-//! graph with edge cost 1 − |n_i·n_j| (Hoppe et al. 1992, "Surface reconstruction from
-//! unorganized points"), flipping a child whose normal points against its parent's.
+//! graph (Hoppe et al. 1992, "Surface reconstruction from unorganized points"), flipping
+//! a child whose normal points against its parent's. The edge cost is Hoppe's
+//! 1 − |n_i·n_j| plus |n_i·ê_ij| + |n_j·ê_ij| (ê_ij the unit edge direction), which
+//! keeps the tree from crossing thin parts, where opposite sides have antiparallel
+//! normals and Hoppe's cost alone is ≈ 0 ([`orientation_cost`]).
 //! Each connected component is seeded at its point farthest from the cloud's centroid,
-//! whose normal is turned to point away from the centroid (outward for a closed
-//! surface). Curvatures then follow the mesh convention of
+//! whose normal is turned to point away from the centroid; after the propagation the
+//! whole component is flipped if Σᵢ nᵢ·(pᵢ − c) < 0 (c its centroid; for a closed surface
+//! the sum is ≈ 3·volume per unit of area per point, > 0 with outward normals:
+//! [`Outward::Flux`]), since the seed's own normal can be nearly perpendicular to the
+//! direction from the centroid (a fingertip). Curvatures then follow the mesh convention of
 //! [`super::curvature`]: positive on convex parts with outward normals (a sphere of
 //! radius r gives k₁ = k₂ = +1/r).
 //!
@@ -27,6 +33,7 @@
 use super::knn::{DEFAULT_K, KnnError, k_nearest, symmetrise};
 use super::tangent::{dot, pca_frame};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -119,11 +126,57 @@ fn jet_curvatures(local: &[[f64; 3]]) -> Option<(f64, f64)> {
     (k1.is_finite() && k2.is_finite()).then_some((k1, k2))
 }
 
+/// How the PCA normals are oriented before the curvatures get their sign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Orientation {
+    /// MST propagation with Hoppe's cost plus the tangency term ([`orientation_cost`];
+    /// default).
+    #[default]
+    Tangency,
+    /// MST propagation with Hoppe et al.'s cost 1 − |nᵢ·nⱼ| alone (flips the far side of
+    /// thin parts; kept to reproduce earlier results).
+    Hoppe,
+}
+
+/// Which side of each connected component is "outward" after the propagation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outward {
+    /// The side with Σᵢ nᵢ·(pᵢ − c) > 0 over the component's points (c their centroid):
+    /// for a closed surface sampled evenly this is ≈ 3·volume/area-per-point > 0 with
+    /// outward normals (divergence theorem), whatever the shape (default).
+    #[default]
+    Flux,
+    /// The side of the seed, the component's point farthest from the cloud's centroid,
+    /// whose normal is turned away from it (the earlier rule; fails where that point's
+    /// normal is nearly perpendicular to the direction from the centroid, e.g. at a
+    /// fingertip: it turned every normal of FAUST's tr_reg_000 inward,
+    /// docs/point-clouds.md).
+    FarthestPoint,
+}
+
 /// Curvatures of the cloud with `neighbours` nearest neighbours per fit (default
-/// [`DEFAULT_K`] = 15).
+/// [`DEFAULT_K`] = 15), normals oriented by [`Orientation::Tangency`] and
+/// [`Outward::Flux`].
 pub fn cloud_curvatures(
     points: &[[f64; 3]],
     neighbours: usize,
+) -> Result<CloudCurvatures, KnnError> {
+    cloud_curvatures_oriented(
+        points,
+        neighbours,
+        Orientation::default(),
+        Outward::default(),
+    )
+}
+
+/// [`cloud_curvatures`] with the normals oriented by `orientation` and `outward`.
+pub fn cloud_curvatures_oriented(
+    points: &[[f64; 3]],
+    neighbours: usize,
+    orientation: Orientation,
+    outward: Outward,
 ) -> Result<CloudCurvatures, KnnError> {
     let directed = k_nearest(points, neighbours)?;
     let n = points.len();
@@ -143,7 +196,13 @@ pub fn cloud_curvatures(
         .collect();
     let mut normals: Vec<[f64; 3]> = fits.iter().map(|f| f.0).collect();
     let graph = symmetrise(&directed, neighbours);
-    orient(points, &graph.neighbours, &mut normals);
+    orient(
+        points,
+        &graph.neighbours,
+        &mut normals,
+        orientation,
+        outward,
+    );
     let mut k1 = vec![0.0; n];
     let mut k2 = vec![0.0; n];
     let mut degenerate = Vec::new();
@@ -175,8 +234,31 @@ pub fn cloud_curvatures(
 /// Default neighbourhood size of [`cloud_curvatures`].
 pub const DEFAULT_CURVATURE_K: usize = DEFAULT_K;
 
+/// Cost of propagating an orientation along the edge (i, j): Hoppe et al.'s
+/// 1 − |nᵢ·nⱼ| plus the tangency term |nᵢ·ê| + |nⱼ·ê| (ê the unit edge direction), which
+/// is ≈ 0 between neighbours on one sheet of the surface and ≈ 2 across a thin part (an
+/// edge from one side of a leg or a finger to the other runs along both normals, which
+/// are antiparallel, so Hoppe's term alone is ≈ 0 there and the propagation flips the
+/// orientation of the far side). Never negative.
+pub(crate) fn orientation_cost(pi: &[f64; 3], pj: &[f64; 3], ni: &[f64; 3], nj: &[f64; 3]) -> f64 {
+    let e = [pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]];
+    let len = dot(&e, &e).sqrt();
+    let tangency = if len > 0.0 {
+        (dot(ni, &e).abs() + dot(nj, &e).abs()) / len
+    } else {
+        0.0
+    };
+    (1.0 - dot(ni, nj).abs()).max(0.0) + tangency
+}
+
 /// Orient `normals` by MST propagation (module docs).
-fn orient(points: &[[f64; 3]], graph: &[Vec<(usize, f64)>], normals: &mut [[f64; 3]]) {
+fn orient(
+    points: &[[f64; 3]],
+    graph: &[Vec<(usize, f64)>],
+    normals: &mut [[f64; 3]],
+    orientation: Orientation,
+    outward: Outward,
+) {
     let n = points.len();
     let mut centroid = [0.0; 3];
     for p in points {
@@ -204,22 +286,56 @@ fn orient(points: &[[f64; 3]], graph: &[Vec<(usize, f64)>], normals: &mut [[f64;
         let push = |heap: &mut BinaryHeap<_>, i: usize, normals: &[[f64; 3]], visited: &[bool]| {
             for &(j, _) in &graph[i] {
                 if !visited[j] {
-                    let c = (1.0 - dot(&normals[i], &normals[j]).abs()).max(0.0);
+                    let c = match orientation {
+                        Orientation::Tangency => {
+                            orientation_cost(&points[i], &points[j], &normals[i], &normals[j])
+                        }
+                        Orientation::Hoppe => (1.0 - dot(&normals[i], &normals[j]).abs()).max(0.0),
+                    };
                     heap.push(Reverse((c.to_bits(), j, i)));
                 }
             }
         };
         visited[seed] = true;
+        let mut members = vec![seed];
         push(&mut heap, seed, normals, &visited);
         while let Some(Reverse((_, j, parent))) = heap.pop() {
             if visited[j] {
                 continue;
             }
             visited[j] = true;
+            members.push(j);
             if dot(&normals[j], &normals[parent]) < 0.0 {
                 normals[j] = [-normals[j][0], -normals[j][1], -normals[j][2]];
             }
             push(&mut heap, j, normals, &visited);
+        }
+        if outward == Outward::Flux {
+            flip_to_positive_flux(points, &members, normals);
+        }
+    }
+}
+
+/// Flip every normal of `members` if Σᵢ nᵢ·(pᵢ − c) < 0, c the members' centroid
+/// ([`Outward::Flux`]).
+fn flip_to_positive_flux(points: &[[f64; 3]], members: &[usize], normals: &mut [[f64; 3]]) {
+    let mut c = [0.0; 3];
+    for &i in members {
+        for a in 0..3 {
+            c[a] += points[i][a] / members.len() as f64;
+        }
+    }
+    let flux: f64 = members
+        .iter()
+        .map(|&i| {
+            (0..3)
+                .map(|a| normals[i][a] * (points[i][a] - c[a]))
+                .sum::<f64>()
+        })
+        .sum();
+    if flux < 0.0 {
+        for &i in members {
+            normals[i] = [-normals[i][0], -normals[i][1], -normals[i][2]];
         }
     }
 }
@@ -270,6 +386,72 @@ mod tests {
             assert!((c.k1[i] * r - 1.0).abs() < 0.03, "k1[{i}] = {}", c.k1[i]);
             assert!((c.k2[i] * r).abs() < 0.03, "k2[{i}] = {}", c.k2[i]);
         }
+    }
+
+    /// A thin torus (tube radius r ≈ 1.3× the point spacing): the kNN graph has edges
+    /// across the tube, between antiparallel normals, where Hoppe's cost alone is ≈ 0 and
+    /// propagation flips about half the normals (measured: 50 % with k = 15 on the first
+    /// torus, 49 % with k = 30 on the second). With the tangency term every normal points
+    /// out of the tube on the first and all but 5 of 1,072 on the second (where 30
+    /// neighbours span most of the tube and the PCA normals themselves are rough), and
+    /// k₁ > 0 (k₁ = 1/r) at ≥ 99 % of the points.
+    #[test]
+    fn thin_tube_orientation() {
+        for (r, around, along, k, allowed) in [(0.05, 6, 130, 15, 0), (0.06, 8, 134, 30, 10)] {
+            let mut rng = crate::rng::Rng::seed_from(3);
+            let mut pts = Vec::new();
+            let mut outward = Vec::new();
+            for iu in 0..along {
+                for iv in 0..around {
+                    let u =
+                        std::f64::consts::TAU * (iu as f64 + 0.3 * rng.uniform()) / along as f64;
+                    let stagger = 0.5 * (iu % 2) as f64;
+                    let v = std::f64::consts::TAU * (iv as f64 + 0.3 * rng.uniform() + stagger)
+                        / around as f64;
+                    let o = [v.cos() * u.cos(), v.cos() * u.sin(), v.sin()];
+                    pts.push([u.cos() + r * o[0], u.sin() + r * o[1], r * o[2]]);
+                    outward.push(o);
+                }
+            }
+            let hoppe =
+                cloud_curvatures_oriented(&pts, k, Orientation::Hoppe, Outward::FarthestPoint)
+                    .unwrap();
+            let flipped = (0..pts.len())
+                .filter(|&i| dot(&hoppe.normals[i], &outward[i]) < 0.0)
+                .count();
+            assert!(
+                flipped > pts.len() / 3,
+                "r = {r}, k = {k}: Hoppe's cost flipped only {flipped}"
+            );
+            let c = cloud_curvatures(&pts, k).unwrap();
+            let wrong = (0..pts.len())
+                .filter(|&i| dot(&c.normals[i], &outward[i]) < 0.0)
+                .count();
+            assert!(wrong <= allowed, "r = {r}, k = {k}: {wrong} inward normals");
+            let convex = c.k1.iter().filter(|&&k1| k1 > 0.0).count();
+            assert!(
+                convex as f64 >= 0.99 * pts.len() as f64,
+                "r = {r}, k = {k}: k1 > 0 at {convex} of {}",
+                pts.len()
+            );
+        }
+    }
+
+    /// The flux rule turns a consistently oriented closed surface outward whichever side
+    /// it was on, and leaves an outward one alone (a sphere of radius 2 off the origin).
+    #[test]
+    fn flux_rule_turns_components_outward() {
+        let pts: Vec<[f64; 3]> = sphere_points(500, 1)
+            .iter()
+            .map(|p| [2.0 * p[0] + 3.0, 2.0 * p[1], 2.0 * p[2] - 1.0])
+            .collect();
+        let outward: Vec<[f64; 3]> = sphere_points(500, 1);
+        let members: Vec<usize> = (0..pts.len()).collect();
+        let mut normals: Vec<[f64; 3]> = outward.iter().map(|n| [-n[0], -n[1], -n[2]]).collect();
+        flip_to_positive_flux(&pts, &members, &mut normals);
+        assert_eq!(normals, outward);
+        flip_to_positive_flux(&pts, &members, &mut normals);
+        assert_eq!(normals, outward);
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! `[descriptor]`: `kind` (required) = `"shapedna"` | `"gps"` | `"hks"` | `"sihks"` |
 //! `"wks"` | `"iwks"`; the options of each kind in a table of its name (`iwks = {
 //! variance = 5.0 }`, `docs/descriptors.md`); `shift = { enabled, m, mean }` (default on,
-//! m = 0.3); `log_normalization = { enabled, ... }` (default off); `unit_mass` (default
+//! m = 0.3); `log_normalization = { enabled, method, ... }` (default off; `method =
+//! "log"`: ln(x + ε), or `"range"`, `descriptor::normalize`); `unit_mass` (default
 //! true: the spectrum rescaled to unit total mass first, `DescriptorParams::unit_mass`).
 
 use super::codec::{Reader, Writer};
@@ -112,7 +113,8 @@ pub struct DescriptorStage;
 
 impl Stage for DescriptorStage {
     const NAME: &'static str = "descriptor";
-    const ALGORITHM_VERSION: u32 = 1;
+    // 2: log normalisation's default became ln(x + ε) (`method = "log"`).
+    const ALGORITHM_VERSION: u32 = 2;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "descriptor";
     const CLAIM: Claim = Claim::Rest;

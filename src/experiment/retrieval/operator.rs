@@ -12,11 +12,13 @@
 //! `klbo = { epsilon = 1e-8, normalize = true, min_weight = 1e-4 }`, and for each point-cloud operator a table of its name
 //! (`mflo = { neighbours = 15 }`, `pcdl = { neighbours = 15, t = ... }`, `pbmht =
 //! { ... }`). The point-cloud operators fill k₁ from the cloud's local quadric fit
-//! ([`crate::geometry::cloud_curvature`]).
+//! ([`crate::geometry::cloud_curvature`]), with `curvature = { orientation =
+//! "tangency" }` (default; `"hoppe"`: Hoppe et al.'s propagation cost alone, which flips
+//! the normals of thin parts; read only by the point-cloud kinds).
 
 use super::codec::{Reader, Writer, read_sparse, write_sparse};
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
-use crate::geometry::cloud_curvature::cloud_curvatures;
+use crate::geometry::cloud_curvature::{Orientation, Outward, cloud_curvatures_oriented};
 use crate::geometry::curvature::curvatures;
 use crate::geometry::mesh_check::{self, NonManifoldPolicy};
 use crate::operator::LaplaceOperator;
@@ -141,6 +143,24 @@ struct OperatorSection {
     mflo: Option<MfloParams>,
     pcdl: Option<PcdlParams>,
     pbmht: Option<PbmhtParams>,
+    curvature: Option<CloudCurvatureParams>,
+}
+
+/// How the point-cloud operators' k₁ (for the descriptors' curvature shift) is computed.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CloudCurvatureParams {
+    /// Normal orientation before the curvatures get their sign (default `tangency`).
+    pub orientation: Orientation,
+    /// Which side of each component is outward (default `flux`, the divergence-theorem
+    /// rule; `farthest-point`: the earlier rule). `farthest-point` is not written out, so
+    /// its cache keys are those of the runs made before this option existed.
+    #[serde(skip_serializing_if = "is_farthest_point")]
+    pub outward: Outward,
+}
+
+fn is_farthest_point(o: &Outward) -> bool {
+    *o == Outward::FarthestPoint
 }
 
 impl Default for OperatorSection {
@@ -158,6 +178,7 @@ impl Default for OperatorSection {
             mflo: None,
             pcdl: None,
             pbmht: None,
+            curvature: None,
         }
     }
 }
@@ -187,6 +208,9 @@ pub struct OperatorParams {
     pub pcdl: Option<PcdlParams>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pbmht: Option<PbmhtParams>,
+    /// The cloud curvature's options: `Some` (written out) for the point-cloud kinds only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub curvature: Option<CloudCurvatureParams>,
 }
 
 impl Default for OperatorParams {
@@ -210,6 +234,7 @@ impl From<OperatorSection> for OperatorParams {
             mflo: (s.kind == OperatorKind::Mflo).then(|| s.mflo.unwrap_or_default()),
             pcdl: (s.kind == OperatorKind::Pcdl).then(|| s.pcdl.unwrap_or_default()),
             pbmht: (s.kind == OperatorKind::Pbmht).then(|| s.pbmht.unwrap_or_default()),
+            curvature: s.kind.on_points().then(|| s.curvature.unwrap_or_default()),
         }
     }
 }
@@ -249,7 +274,7 @@ pub struct OperatorValue {
     pub area: Vec<f64>,
     /// Maximum principal curvature k₁ per vertex (outward normals): for meshes by
     /// Rusinkiewicz's estimator, for the point-cloud operators by the local quadric
-    /// fit of [`cloud_curvatures`] over the operator's k neighbours.
+    /// fit of [`cloud_curvatures_oriented`] over the operator's k neighbours.
     pub k1: Vec<f64>,
 }
 
@@ -284,9 +309,11 @@ pub fn build_on_points(points: &[[f64; 3]], p: &OperatorParams) -> Result<Operat
     let neighbours = p
         .cloud_neighbours()
         .ok_or_else(|| format!("internal: {:?} has no neighbourhood size", p.kind))?;
-    let k1 = cloud_curvatures(points, neighbours)
-        .map_err(|e| format!("curvature: {e}"))?
-        .k1;
+    let curvature = p.curvature.clone().unwrap_or_default();
+    let k1 =
+        cloud_curvatures_oriented(points, neighbours, curvature.orientation, curvature.outward)
+            .map_err(|e| format!("curvature: {e}"))?
+            .k1;
     Ok(OperatorValue { operator, area, k1 })
 }
 
