@@ -586,20 +586,20 @@ pub fn from_csv(
     let items: Vec<&CsvRow> = names.iter().map(|n| by_file[n.as_str()]).collect();
     let labels: Vec<String> = items.iter().map(|r| r.class.clone()).collect();
     let (class_names, item_class) = index_labels(&labels);
-    let poses = match items.iter().position(|r| r.pose.is_none()) {
-        Some(_) if items.iter().all(|r| r.pose.is_none()) => None,
-        Some(i) => {
+    let labels: Option<Vec<&str>> = items.iter().map(|r| r.pose.as_deref()).collect();
+    let poses = match labels {
+        Some(l) => Some(Poses::from_labels(&l)),
+        None if items.iter().all(|r| r.pose.is_none()) => None,
+        None => {
+            let line = items
+                .iter()
+                .find(|r| r.pose.is_none())
+                .map_or(0, |r| r.line);
             return Err(TruthError::CsvPartialPoses {
                 path: csv_path.to_path_buf(),
-                line: items[i].line,
+                line,
             });
         }
-        None => Some(Poses::from_labels(
-            &items
-                .iter()
-                .map(|r| r.pose.clone().unwrap_or_default())
-                .collect::<Vec<_>>(),
-        )),
     };
     let (item_id, ids) = item_ids(names);
     Ok(GroundTruth {
@@ -896,6 +896,12 @@ mod tests {
         let e = from_csv(&rows, p, &names(&["a.off"]), false).unwrap_err();
         assert!(e.to_string().contains("z.off (line 3)"), "{e}");
         assert!(from_csv(&rows, p, &names(&["a.off"]), true).is_ok());
+        let rows = parse_class_csv("file,class,pose\na.off,x,up\nb.off,y,\n", p, "class").unwrap();
+        let e = from_csv(&rows, p, &names(&["a.off", "b.off"]), false).unwrap_err();
+        assert!(
+            matches!(e, TruthError::CsvPartialPoses { line: 3, .. }),
+            "{e}"
+        );
     }
 
     #[test]
