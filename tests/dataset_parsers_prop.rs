@@ -5,28 +5,13 @@
 //!
 //! A longer run: `PROPTEST_CASES=20000 cargo test --test dataset_parsers_prop`.
 
+#[path = "common/mutate.rs"]
+mod mutate;
+
+use mutate::mutate;
 use proptest::prelude::*;
 use shapeprint::dataset::truth::{from_csv, from_pattern, parse_class_csv};
 use std::path::Path;
-
-fn mutate(mut bytes: Vec<u8>, edits: &[(usize, u8, u8)]) -> Vec<u8> {
-    for &(pos, b, kind) in edits {
-        if bytes.is_empty() {
-            bytes.push(b);
-            continue;
-        }
-        let p = pos % (bytes.len() + 1);
-        match kind % 4 {
-            0 if p < bytes.len() => bytes[p] = b,
-            1 => bytes.insert(p, b),
-            2 if p < bytes.len() => {
-                bytes.remove(p);
-            }
-            _ => bytes.truncate(p),
-        }
-    }
-    bytes
-}
 
 /// A dataset: file names `<class><n>.off` (n counting per class) and their classes.
 fn dataset() -> impl Strategy<Value = Vec<(String, String)>> {

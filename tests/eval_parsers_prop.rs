@@ -5,6 +5,10 @@
 //! CI runs the default number of cases; a longer run:
 //! `PROPTEST_CASES=20000 cargo test --test eval_parsers_prop`.
 
+#[path = "common/mutate.rs"]
+mod mutate;
+
+use mutate::mutate;
 use proptest::prelude::*;
 use shapeprint::eval::matrix::{
     Dissimilarity, Format, parse_matrix, to_binary_f32, to_npy_f32, to_npy_f64, to_text,
@@ -18,26 +22,6 @@ const CLA: &str = "PSB 1\n3 7\n\ncat 0 3\n4\n0\n2\n\ndog 0 2\n1\n3\n\n-1 0 2\n5\
 fn valid_matrix() -> Dissimilarity {
     let n = 5;
     Dissimilarity::new(n, (0..n * n).map(|k| ((k * 7) % 11) as f64 * 0.5).collect()).unwrap()
-}
-
-/// Apply byte edits (position, new byte, kind) to a valid file.
-fn mutate(mut bytes: Vec<u8>, edits: &[(usize, u8, u8)]) -> Vec<u8> {
-    for &(pos, b, kind) in edits {
-        if bytes.is_empty() {
-            bytes.push(b);
-            continue;
-        }
-        let p = pos % (bytes.len() + 1);
-        match kind % 4 {
-            0 if p < bytes.len() => bytes[p] = b,
-            1 => bytes.insert(p, b),
-            2 if p < bytes.len() => {
-                bytes.remove(p);
-            }
-            _ => bytes.truncate(p),
-        }
-    }
-    bytes
 }
 
 fn check_cla(bytes: &[u8]) {
