@@ -151,13 +151,16 @@ fn retrieval_runs_caches_and_agrees_with_the_scorer() {
         std::fs::read(fx.path("b/scores.csv")).unwrap()
     );
 
-    // Only the encoding changes (and with it the dictionary kind): no operator, spectrum
-    // or descriptor is recomputed.
+    // Only the encoding changes (and with it the dictionary kind): no operator or
+    // spectrum is recomputed; the descriptors, which are not stored, are computed again
+    // from the cached spectra by the new dictionary and encodings.
     let e3 = fx.exp(&BASE.replace("ENC", "vq"));
     let o3 = fx.run(&e3, "c");
-    for stage in ["load", "operator", "spectrum", "descriptor"] {
+    for stage in ["load", "operator", "spectrum"] {
         assert_eq!(computed(&o3, stage), 0, "{stage}");
     }
+    assert_eq!(computed(&o3, "descriptor"), 12);
+    assert!(!fx.path("cache/descriptor").exists());
     assert_eq!(computed(&o3, "dictionary"), 1);
     assert_eq!(computed(&o3, "encoding"), 12);
 }
@@ -324,4 +327,144 @@ fn sampled_rotated_clouds_through_mflo_with_and_without_the_shift() {
     assert!((0.0..=1.0).contains(&nn), "{csv}");
     // The clouds and their spectra were reused.
     assert_eq!(computed(&o, "spectrum"), 0);
+}
+
+/// The spectra of a run, decoded from its cache, in item order.
+fn cached_spectra(
+    e: &experiment::Experiment,
+    cache: &Path,
+) -> Vec<(Vec<f64>, faer::Mat<f64>, u64)> {
+    use shapeprint::experiment::cache::{Cache, Lookup};
+    let plan = experiment::plan::build(e, cache).unwrap();
+    let c = Cache::existing(cache);
+    let s = e.pipeline.stage_index("spectrum").unwrap();
+    let st = &e.pipeline.stages[s];
+    plan.by_stage[s]
+        .iter()
+        .map(|&id| {
+            let key = &plan.nodes[id].key;
+            let Lookup::Hit(bytes) = c.get(st.name(), st.version(), key) else {
+                panic!("spectrum {id} not cached");
+            };
+            let size = std::fs::metadata(c.entry_path(st.name(), key))
+                .unwrap()
+                .len();
+            let v = st.decode(&bytes).unwrap();
+            let sp = v.downcast_ref::<shapeprint::spectrum::Spectrum>().unwrap();
+            (sp.values.clone(), sp.vectors.clone(), size)
+        })
+        .collect()
+}
+
+#[test]
+fn descriptors_are_not_stored_unless_persisted_and_the_scores_do_not_depend_on_it() {
+    use shapeprint::experiment::plan::Status;
+    let fx = Fx::new();
+    let body = BASE.replace("ENC", "fisher");
+    let e = fx.exp(&body);
+    let o = fx.run(&e, "a");
+    assert_eq!(computed(&o, "descriptor"), 12);
+    assert!(!o.stage("descriptor").unwrap().stored);
+    assert!(!fx.path("cache/descriptor").exists());
+    let (plan, status) = experiment::exec::explain(&e, &fx.path("cache"), true).unwrap();
+    let s = e.pipeline.stage_index("descriptor").unwrap();
+    for &id in &plan.by_stage[s] {
+        assert_eq!(status[id], Status::Derived { ready: true });
+    }
+    // The manifest says the stage is not stored.
+    let manifest = std::fs::read_to_string(fx.path("a/manifest.json")).unwrap();
+    let m: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    let stages = m["stages"].as_array().unwrap();
+    let d = stages.iter().find(|x| x["stage"] == "descriptor").unwrap();
+    assert_eq!(d["stored"], false, "{d}");
+
+    // Kept on request, in another cache: the same scores, and a warm rerun computes
+    // nothing (the descriptors are read back, not recomputed).
+    let p = fx.exp(&format!("[cache]\npersist = [\"descriptor\"]\n{body}"));
+    let opts = RunOptions {
+        jobs: Some(2),
+        cache_dir: fx.path("cache-kept"),
+        out_dir: Some(fx.path("b")),
+        ..Default::default()
+    };
+    let o = experiment::run(&p, &opts).unwrap();
+    assert_eq!(computed(&o, "descriptor"), 12);
+    let entries = walk_files(&fx.path("cache-kept/descriptor"));
+    assert_eq!(entries, 12, "one stored descriptor per shape");
+    assert_eq!(
+        std::fs::read(fx.path("a/scores.csv")).unwrap(),
+        std::fs::read(fx.path("b/scores.csv")).unwrap()
+    );
+    let o = experiment::run(&p, &opts).unwrap();
+    assert_eq!(o.computed_total(), 0);
+
+    // A stage that is always stored, or none at all, cannot be listed.
+    for (name, why) in [("spectrum", "always stored"), ("hks", "not a stage")] {
+        let f = fx.path("bad.toml");
+        std::fs::write(
+            &f,
+            format!(
+                "[experiment]\nname = \"x\"\n[dataset]\npath = \"shapes\"\nclasses = \"classes.cla\"\n[cache]\npersist = [\"{name}\"]\n{body}"
+            ),
+        )
+        .unwrap();
+        let errs = experiment::load(&f, &LoadOptions::default()).unwrap_err();
+        let msg: Vec<String> = errs.iter().map(|e| e.to_string()).collect();
+        let msg = msg.join("\n");
+        assert!(
+            msg.contains("cache.persist[0]") && msg.contains(why),
+            "{msg}"
+        );
+    }
+}
+
+fn walk_files(dir: &Path) -> usize {
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        n += if p.is_dir() { walk_files(&p) } else { 1 };
+    }
+    n
+}
+
+#[test]
+fn single_precision_stores_eigenvectors_rounded_and_f64_keeps_them_whole() {
+    let fx = Fx::new();
+    let body = BASE.replace("ENC", "fisher");
+    let single = fx.exp(&body);
+    fx.run(&single, "a");
+    let double = fx.exp(&format!("[cache]\nprecision = \"f64\"\n{body}"));
+    fx.run(&double, "b");
+    // The storage precision is part of the spectra's keys: two entries per shape.
+    let s = single.pipeline.stage_index("spectrum").unwrap();
+    let ps = experiment::plan::build(&single, &fx.path("cache")).unwrap();
+    let pd = experiment::plan::build(&double, &fx.path("cache")).unwrap();
+    let (ks, kd) = (ps.by_stage[s][0], pd.by_stage[s][0]);
+    assert_ne!(ps.nodes[ks].key, pd.nodes[kd].key);
+
+    let f32s = cached_spectra(&single, &fx.path("cache"));
+    let f64s = cached_spectra(&double, &fx.path("cache"));
+    assert_eq!(f32s.len(), 12);
+    let mut some_rounded = false;
+    for ((v1, x1, b1), (v2, x2, b2)) in f32s.iter().zip(&f64s) {
+        // Eigenvalues in f64 either way; eigenvectors the f64 ones rounded to f32.
+        assert_eq!(v1, v2);
+        for j in 0..x2.ncols() {
+            for i in 0..x2.nrows() {
+                assert_eq!(x1[(i, j)], (x2[(i, j)] as f32) as f64);
+                some_rounded |= x1[(i, j)] != x2[(i, j)];
+            }
+        }
+        // 4 bytes per value instead of 8 (and an 8-byte tag saying so); the header and
+        // the eigenvalues are the same.
+        let values = (x2.nrows() * x2.ncols()) as u64;
+        assert_eq!(b2 - b1 + 8, 4 * values, "{b1} {b2}");
+    }
+    assert!(some_rounded, "the f64 eigenvectors are not all f32 numbers");
+    // The scores of this test set agree to the printed four decimals.
+    let a = std::fs::read_to_string(fx.path("a/scores.csv")).unwrap();
+    let b = std::fs::read_to_string(fx.path("b/scores.csv")).unwrap();
+    for name in shapeprint::eval::metrics::SCORE_NAMES {
+        assert_eq!(column(&a, name), column(&b, name), "{name}");
+    }
 }

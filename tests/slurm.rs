@@ -162,7 +162,7 @@ fn shard_of_file(file: &str) -> usize {
     n % 4
 }
 
-const ARRAY_STAGES: [&str; 4] = ["load", "operator", "spectrum", "descriptor"];
+const ARRAY_STAGES: [&str; 3] = ["load", "operator", "spectrum"];
 
 #[test]
 fn submit_equals_a_local_run_and_the_array_computed_every_shape() {
@@ -197,8 +197,9 @@ fn submit_equals_a_local_run_and_the_array_computed_every_shape() {
             assert_eq!(who, &format!("slurm {}", ids[1]), "{stage} of {file}");
         }
     }
-    // 12 shapes × (load, operator, spectrum) + 12 × 2 descriptors.
-    assert_eq!(n, 12 * 3 + 24);
+    // 12 shapes × (load, operator, spectrum). The descriptors are not stored: the final
+    // job computed them from the array's spectra.
+    assert_eq!(n, 12 * 3);
 
     // Resubmitting a finished experiment submits nothing.
     let before = fx.submissions().len();

@@ -127,6 +127,12 @@ pub struct BuiltinArgs {
     /// Grid cells per unit length (vertex count grows with its square).
     #[arg(long)]
     pub resolution: Option<usize>,
+    /// Instances (proportion variants) per class (default 4: 48 shapes in all).
+    #[arg(long, value_name = "N")]
+    pub instances: Option<usize>,
+    /// Poses per instance, the rest pose included (default 2).
+    #[arg(long, value_name = "N")]
+    pub poses: Option<usize>,
     /// Output directory (created if missing; existing files of the same names are
     /// replaced).
     #[arg(long)]
@@ -152,6 +158,12 @@ fn builtin_cmd(args: BuiltinArgs) -> Result<ExitCode> {
     }
     if let Some(r) = args.resolution {
         params.resolution = r;
+    }
+    if let Some(n) = args.instances {
+        params.instances_per_class = n;
+    }
+    if let Some(n) = args.poses {
+        params.poses_per_instance = n;
     }
     params.validate()?;
     if args.out.exists() && !args.out.is_dir() {

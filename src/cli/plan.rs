@@ -61,19 +61,32 @@ pub fn run(a: PlanArgs) -> anyhow::Result<ExitCode> {
     }
     for (s, st) in exp.pipeline.stages.iter().enumerate() {
         let ids = &plan.by_stage[s];
+        if !exp.stores(s) {
+            outln!(
+                "stage {:<12} v{}: {} entr{}, not stored: computed by the stages that read {} ([cache] persist keeps {})",
+                st.name(),
+                st.version(),
+                ids.len(),
+                if ids.len() == 1 { "y" } else { "ies" },
+                if ids.len() == 1 { "it" } else { "them" },
+                if ids.len() == 1 { "it" } else { "them" },
+            );
+        }
         let cached = ids
             .iter()
             .filter(|&&id| status[id] == Status::Cached)
             .count();
-        outln!(
-            "stage {:<12} v{}: {} entr{}, {} cached, {} to compute",
-            st.name(),
-            st.version(),
-            ids.len(),
-            if ids.len() == 1 { "y" } else { "ies" },
-            cached,
-            ids.len() - cached
-        );
+        if exp.stores(s) {
+            outln!(
+                "stage {:<12} v{}: {} entr{}, {} cached, {} to compute",
+                st.name(),
+                st.version(),
+                ids.len(),
+                if ids.len() == 1 { "y" } else { "ies" },
+                cached,
+                ids.len() - cached
+            );
+        }
         if a.explain {
             for &id in ids {
                 let n = &plan.nodes[id];
@@ -83,6 +96,12 @@ pub fn run(a: PlanArgs) -> anyhow::Result<ExitCode> {
                 };
                 match &status[id] {
                     Status::Cached => outln!("    cached   {} {what}", n.key),
+                    Status::Derived { ready: true } => {
+                        outln!("    derived  {} {what}: from cached inputs", n.key)
+                    }
+                    Status::Derived { ready: false } => {
+                        outln!("    derived  {} {what}: after its inputs", n.key)
+                    }
                     Status::Miss(r) => outln!("    compute  {} {what}: {r}", n.key),
                 }
             }

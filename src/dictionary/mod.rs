@@ -13,7 +13,7 @@ pub mod training;
 
 pub use gmm::{GmmInfo, GmmModel, GmmParams, Posterior};
 pub use kmeans::{KMeansInfo, KMeansModel, KMeansParams};
-pub use training::{TrainingModels, TrainingParams, select_training};
+pub use training::{TrainingModels, TrainingParams, TrainingSet, select_training};
 
 use faer::MatRef;
 use serde::{Deserialize, Serialize};

@@ -91,7 +91,6 @@ pub fn select_training(
     params: &TrainingParams,
     seed: u64,
 ) -> Result<(Mat<f64>, Option<Vec<f64>>), DictionaryError> {
-    let idx = params.indices(descriptors.len())?;
     if let Some(w) = weights
         && w.len() != descriptors.len()
     {
@@ -100,10 +99,66 @@ pub fn select_training(
             rows: descriptors.len(),
         });
     }
-    let d = descriptors[idx[0]].ncols();
-    let mut rows: Vec<(usize, Vec<usize>, f64)> = Vec::with_capacity(idx.len());
-    for &m in &idx {
-        let x = descriptors[m];
+    let mut set = TrainingSet::new(params, descriptors.len(), seed, weights.is_some())?;
+    for m in set.models().to_vec() {
+        set.add(m, descriptors[m], weights.map(|w| w[m]))?;
+    }
+    Ok(set.finish())
+}
+
+/// The training set built one model at a time ([`select_training`] without holding
+/// every model's descriptors): [`TrainingSet::models`] says which models to add, in
+/// order; each [`TrainingSet::add`] keeps only that model's selected rows.
+pub struct TrainingSet {
+    models: Vec<usize>,
+    next: usize,
+    max_points: Option<usize>,
+    seed: u64,
+    weighted: bool,
+    cols: Option<usize>,
+    /// Per added model: its selected rows (a k × D block) and their weights.
+    blocks: Vec<(Mat<f64>, Vec<f64>)>,
+}
+
+impl TrainingSet {
+    /// The selection among `count` models; `weighted`: every model comes with weights.
+    pub fn new(
+        params: &TrainingParams,
+        count: usize,
+        seed: u64,
+        weighted: bool,
+    ) -> Result<Self, DictionaryError> {
+        Ok(TrainingSet {
+            models: params.indices(count)?,
+            next: 0,
+            max_points: params.max_points_per_model,
+            seed,
+            weighted,
+            cols: None,
+            blocks: Vec::new(),
+        })
+    }
+
+    /// The models to add, in the order they are stacked.
+    pub fn models(&self) -> &[usize] {
+        &self.models
+    }
+
+    /// Add model `m` (the next of [`TrainingSet::models`]): its T × D descriptors and, for
+    /// a weighted set, its T weights.
+    pub fn add(
+        &mut self,
+        m: usize,
+        x: MatRef<'_, f64>,
+        weights: Option<&[f64]>,
+    ) -> Result<(), DictionaryError> {
+        if self.models.get(self.next) != Some(&m) {
+            return Err(DictionaryError::ModelIndex {
+                index: m,
+                count: self.models.len(),
+            });
+        }
+        let d = *self.cols.get_or_insert(x.ncols());
         if x.ncols() != d {
             return Err(DictionaryError::DimensionMismatch {
                 model: m,
@@ -111,18 +166,34 @@ pub fn select_training(
                 expected: d,
             });
         }
-        if let Some(w) = weights
-            && w[m].len() != x.nrows()
-        {
-            return Err(DictionaryError::WeightLength {
-                len: w[m].len(),
-                rows: x.nrows(),
-            });
-        }
-        let t = x.nrows();
-        let keep: Vec<usize> = match params.max_points_per_model {
+        let w = match (self.weighted, weights) {
+            (true, Some(w)) if w.len() == x.nrows() => Some(w),
+            (false, None) => None,
+            (_, w) => {
+                return Err(DictionaryError::WeightLength {
+                    len: w.map_or(0, <[f64]>::len),
+                    rows: x.nrows(),
+                });
+            }
+        };
+        let keep = self.kept_rows(m, x.nrows());
+        let scale = w.map_or(1.0, |w| {
+            let all: f64 = w.iter().sum();
+            let kept: f64 = keep.iter().map(|&i| w[i]).sum();
+            if kept > 0.0 { all / kept } else { 1.0 }
+        });
+        let block = Mat::from_fn(keep.len(), d, |r, j| x[(keep[r], j)]);
+        let bw = w.map_or_else(Vec::new, |w| keep.iter().map(|&i| w[i] * scale).collect());
+        self.blocks.push((block, bw));
+        self.next += 1;
+        Ok(())
+    }
+
+    /// Model `m`'s rows to keep (all, or `max_points_per_model` of them, seeded per model).
+    fn kept_rows(&self, m: usize, t: usize) -> Vec<usize> {
+        match self.max_points {
             Some(cap) if cap < t => {
-                let mut rng = Rng::stream(seed, m as u64);
+                let mut rng = Rng::stream(self.seed, m as u64);
                 let mut perm: Vec<usize> = (0..t).collect();
                 for i in 0..cap {
                     let j = i + rng.below(t - i);
@@ -133,32 +204,24 @@ pub fn select_training(
                 k
             }
             _ => (0..t).collect(),
-        };
-        let scale = match weights {
-            Some(w) => {
-                let all: f64 = w[m].iter().sum();
-                let kept: f64 = keep.iter().map(|&i| w[m][i]).sum();
-                if kept > 0.0 { all / kept } else { 1.0 }
-            }
-            None => 1.0,
-        };
-        rows.push((m, keep, scale));
-    }
-    let n: usize = rows.iter().map(|r| r.1.len()).sum();
-    let mut out = Mat::<f64>::zeros(n, d);
-    let mut wout = weights.map(|_| Vec::with_capacity(n));
-    let mut r0 = 0;
-    for (m, keep, scale) in &rows {
-        let x = descriptors[*m];
-        for j in 0..d {
-            for (r, &i) in keep.iter().enumerate() {
-                out[(r0 + r, j)] = x[(i, j)];
-            }
         }
-        if let (Some(wo), Some(w)) = (wout.as_mut(), weights) {
-            wo.extend(keep.iter().map(|&i| w[*m][i] * scale));
-        }
-        r0 += keep.len();
     }
-    Ok((out, wout))
+
+    /// The stacked rows (in model order) and, for a weighted set, their weights.
+    pub fn finish(self) -> (Mat<f64>, Option<Vec<f64>>) {
+        let n: usize = self.blocks.iter().map(|b| b.0.nrows()).sum();
+        let d = self.cols.unwrap_or(0);
+        let mut out = Mat::<f64>::zeros(n, d);
+        let mut r0 = 0;
+        for (b, _) in &self.blocks {
+            out.as_mut()
+                .submatrix_mut(r0, 0, b.nrows(), d)
+                .copy_from(b.as_ref());
+            r0 += b.nrows();
+        }
+        let w = self
+            .weighted
+            .then(|| self.blocks.into_iter().flat_map(|b| b.1).collect());
+        (out, w)
+    }
 }

@@ -9,7 +9,7 @@
 use super::cache::{Cache, CacheError, Lookup, Origin, Record};
 use super::plan::{self, MissReason, NodeInput, Plan, PlanError};
 use super::schema::Experiment;
-use super::stage::{Ctx, ExcludedItem, Input, ReportCtx, Scope, Value};
+use super::stage::{Ctx, ExcludedItem, Input, Items, ReportCtx, Scope, Value};
 use crate::io_util::PathError;
 use std::collections::HashMap;
 use std::io::IsTerminal;
@@ -94,6 +94,14 @@ pub struct StageStats {
     pub skipped: usize,
     pub total: usize,
     pub seconds: f64,
+    /// Whether the stage's values were written to the cache (false: computed by the
+    /// stages that read them, `[cache] persist`).
+    #[serde(default = "stored_default")]
+    pub stored: bool,
+}
+
+fn stored_default() -> bool {
+    true
 }
 
 /// One failed node.
@@ -214,9 +222,10 @@ impl Runner<'_> {
         let n = &self.plan.nodes[id];
         let st = &self.exp.pipeline.stages[n.stage];
         let c = &self.counters[n.stage];
+        let stored = self.exp.stores(n.stage);
         // A computing node skips the lookup until it is published (then it is read
-        // back: per-item values are not kept in memory).
-        if !self.computing[id] || self.published[id].load(Ordering::Acquire) {
+        // back: per-item values are not kept in memory). A derived node has no entry.
+        if stored && (!self.computing[id] || self.published[id].load(Ordering::Acquire)) {
             match self.cache.get(st.name(), st.version(), &n.key) {
                 Lookup::Hit(bytes) => match st.decode(&bytes) {
                     Ok(v) => {
@@ -233,53 +242,31 @@ impl Runner<'_> {
         if self.abort.load(Ordering::Relaxed) {
             return Err(Fail::Aborted);
         }
-        // Inputs.
+        // Inputs: single ones now, per-item lists when the stage fetches them.
+        let input_failed = AtomicBool::new(false);
+        let fetch = |i: usize| self.fetch_item(i, &input_failed);
         let mut inputs = Vec::with_capacity(n.inputs.len());
         for inp in &n.inputs {
-            let r = match inp {
-                NodeInput::One(i) => self.obtain(*i).map(Input::One),
-                NodeInput::All(v) => {
-                    let mut all = Vec::with_capacity(v.len());
-                    let mut err = None;
-                    for i in v {
-                        match self.obtain(*i) {
-                            Ok(x) => all.push(x),
-                            Err(e) => {
-                                err = Some(e);
-                                break;
-                            }
-                        }
-                    }
-                    match err {
-                        None => Ok(Input::All(all)),
-                        Some(e) => Err(e),
-                    }
-                }
-            };
-            match r {
-                Ok(x) => inputs.push(x),
-                Err(Fail::Aborted) => return Err(Fail::Aborted),
-                Err(_) => {
-                    c.skipped.fetch_add(1, Ordering::Relaxed);
-                    if let Ok(mut m) = self.done_bad.lock() {
-                        m.insert(id, false);
-                    }
-                    return Err(Fail::Skipped);
-                }
-            }
-        }
-        // This node holds its inputs now: the memo lets go of those it was the last
-        // consumer of (so a dataset's per-item values are not all resident at once).
-        for inp in &n.inputs {
             match inp {
-                NodeInput::One(i) => self.release(*i),
-                NodeInput::All(v) => v.iter().for_each(|i| self.release(*i)),
+                NodeInput::One(i) => match self.obtain(*i) {
+                    Ok(v) => {
+                        self.release(*i);
+                        inputs.push(Input::One(v));
+                    }
+                    Err(Fail::Aborted) => return Err(Fail::Aborted),
+                    Err(_) => return Err(self.skip(id)),
+                },
+                NodeInput::All(v) => inputs.push(Input::All(Items {
+                    nodes: v.clone(),
+                    fetch: &fetch,
+                })),
             }
         }
         let ds = &self.plan.datasets[n.dataset];
         let item = n.item.map(|i| &ds.items[i]);
         // After the inputs: an item fails once, at its first missing node.
         if let Some(ex) = &self.excuses
+            && stored
             && n.item_only
             && st.scope() == Scope::Item
         {
@@ -293,26 +280,41 @@ impl Runner<'_> {
             dataset: ds,
             item,
             seed: n.seed,
+            precision: self.exp.cache.precision,
             inputs: &inputs,
         };
         let params = &self.exp.cells[n.cell].params[n.stage];
         let t0 = Instant::now();
-        let result = st.compute(&params.0, &ctx).and_then(|v| {
+        let computed = st.compute(&params.0, &ctx);
+        if input_failed.load(Ordering::Relaxed) {
+            return Err(if self.abort.load(Ordering::Relaxed) {
+                Fail::Aborted
+            } else {
+                self.skip(id)
+            });
+        }
+        if !stored {
+            return match computed {
+                Ok(v) => {
+                    // Counted once, however many consumers recompute it; its provenance
+                    // (who, how long) is kept like a stored entry's, for the manifest.
+                    if !self.published[id].swap(true, Ordering::AcqRel) {
+                        c.computed.fetch_add(1, Ordering::Relaxed);
+                        let origin = self.origin_now(t0.elapsed().as_secs_f64());
+                        let _ = self.cache.write_origin(st.name(), &n.key, &origin);
+                    }
+                    Ok(v)
+                }
+                Err(reason) => Err(self.fail(id, item.map(|i| i.path.clone()), reason)),
+            };
+        }
+        let result = computed.and_then(|v| {
             let seconds = t0.elapsed().as_secs_f64();
             let bytes = st.encode(&v)?;
             self.cache
                 .put(st.name(), st.version(), &n.key, &bytes)
                 .map_err(|e| format!("cannot write the cache entry: {e}"))?;
-            let origin = Origin {
-                by: self.origin.clone(),
-                host: self.host.clone(),
-                pid: std::process::id(),
-                seconds,
-                unix_time: std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map(|d| d.as_secs())
-                    .unwrap_or(0),
-            };
+            let origin = self.origin_now(seconds);
             // Provenance only: failing to write it loses no result.
             let _ = self.cache.write_origin(st.name(), &n.key, &origin);
             let rec = Record {
@@ -335,6 +337,46 @@ impl Runner<'_> {
             }
             Err(reason) => Err(self.fail(id, item.map(|i| i.path.clone()), reason)),
         }
+    }
+
+    /// This run's provenance of a value computed in `seconds`.
+    fn origin_now(&self, seconds: f64) -> Origin {
+        Origin {
+            by: self.origin.clone(),
+            host: self.host.clone(),
+            pid: std::process::id(),
+            seconds,
+            unix_time: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0),
+        }
+    }
+
+    /// One value of a per-item list input, for a stage's `compute`; a failed or skipped
+    /// item marks the consumer's inputs as failed (it is then skipped, not failed).
+    fn fetch_item(&self, id: usize, input_failed: &AtomicBool) -> Result<Value, String> {
+        match self.obtain(id) {
+            Ok(v) => {
+                self.release(id);
+                Ok(v)
+            }
+            Err(_) => {
+                input_failed.store(true, Ordering::Relaxed);
+                Err(format!("input {} failed", self.plan.nodes[id].key.hex()))
+            }
+        }
+    }
+
+    /// The node is skipped because an input failed.
+    fn skip(&self, id: usize) -> Fail {
+        self.counters[self.plan.nodes[id].stage]
+            .skipped
+            .fetch_add(1, Ordering::Relaxed);
+        if let Ok(mut m) = self.done_bad.lock() {
+            m.insert(id, false);
+        }
+        Fail::Skipped
     }
 
     /// Keep a value for its later consumers. Per-item values are not kept (their
@@ -598,16 +640,18 @@ fn execute(
     let mut load = vec![false; nn];
     for (id, n) in plan.nodes.iter().enumerate() {
         if opts.shard.is_some() {
-            want[id] = in_shard(id);
+            // A shard computes what it stores; derived values are its consumers' affair.
+            want[id] = in_shard(id) && exp.stores(n.stage);
         } else if finals.contains(&n.stage) {
             want[id] = true;
             load[id] = true;
         }
     }
+    // A derived node is never present: it is computed (by its consumers) when needed.
     let present: Vec<bool> = plan
         .nodes
         .iter()
-        .map(|n| cache.contains(stages[n.stage].name(), &n.key))
+        .map(|n| exp.stores(n.stage) && cache.contains(stages[n.stage].name(), &n.key))
         .collect();
     let mut computing = vec![false; nn];
     for id in (0..nn).rev() {
@@ -690,11 +734,13 @@ fn execute(
         if opts.shard.is_some() && ids.is_empty() {
             continue;
         }
+        let stored = exp.stores(s);
         let work: Vec<usize> = ids
             .iter()
             .copied()
-            // Cached inputs are read by their consumers when needed, not ahead.
-            .filter(|&id| runner.computing[id] || load[id] && runner.keep[id])
+            // Cached inputs are read by their consumers when needed, not ahead; derived
+            // values are computed by their consumers.
+            .filter(|&id| (runner.computing[id] && stored) || load[id] && runner.keep[id])
             .collect();
         let idle = ids.len() - work.len();
         let t0 = Instant::now();
@@ -738,8 +784,14 @@ fn execute(
             skipped,
             total: ids.len(),
             seconds: secs,
+            stored,
         };
-        if opts.progress {
+        if opts.progress && !stored {
+            eprintln!(
+                "{:>12}: {} total, not stored: computed by the stages that read it",
+                line.stage, line.total
+            );
+        } else if opts.progress {
             let msg = format!(
                 "{:>12}: {} total, {} cached, {} computed, {} failed, {} skipped, {:.2} s",
                 line.stage, line.total, line.cached, line.computed, line.failed, line.skipped, secs
@@ -783,6 +835,40 @@ fn execute(
         memo: runner.memo.into_inner().unwrap_or_default(),
         held_back,
     }
+}
+
+/// A node's value outside a run (the report's viewer): read from the cache, or, for a
+/// stage that is not stored, computed from its inputs read the same way. None when an
+/// entry is missing or a computation fails (the viewer then leaves the field out).
+pub(crate) fn value_of(exp: &Experiment, plan: &Plan, cache: &Cache, id: usize) -> Option<Value> {
+    let n = &plan.nodes[id];
+    let st = &exp.pipeline.stages[n.stage];
+    if let Lookup::Hit(bytes) = cache.get(st.name(), st.version(), &n.key) {
+        return st.decode(&bytes).ok();
+    }
+    if exp.stores(n.stage) {
+        return None;
+    }
+    let fetch = |i: usize| value_of(exp, plan, cache, i).ok_or_else(|| "missing".to_string());
+    let mut inputs = Vec::with_capacity(n.inputs.len());
+    for inp in &n.inputs {
+        inputs.push(match inp {
+            NodeInput::One(i) => Input::One(value_of(exp, plan, cache, *i)?),
+            NodeInput::All(v) => Input::All(Items {
+                nodes: v.clone(),
+                fetch: &fetch,
+            }),
+        });
+    }
+    let ds = &plan.datasets[n.dataset];
+    let ctx = Ctx {
+        dataset: ds,
+        item: n.item.map(|i| &ds.items[i]),
+        seed: n.seed,
+        precision: exp.cache.precision,
+        inputs: &inputs,
+    };
+    st.compute(&exp.cells[n.cell].params[n.stage].0, &ctx).ok()
 }
 
 /// Plan only: every node with its status, for `plan` / `plan --explain`.

@@ -4,7 +4,9 @@
 
 use super::cache::{Cache, Corruption, Key, KeyBuilder, Lookup};
 use super::schema::{DatasetSpec, Experiment};
-use super::stage::{DATASET, DatasetInfo, ExcludedItem, ItemSource, SOURCE, Scope};
+use super::stage::{
+    DATASET, DatasetInfo, ExcludedItem, ItemSource, PRECISION, Precision, SOURCE, Scope,
+};
 use crate::dataset::{ClassSource, GroundTruth, PoseSource, TruthSpec};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -326,6 +328,13 @@ pub fn build_excluding(
                 }
                 let mut inputs = Vec::new();
                 let mut input_keys = Vec::new();
+                // Only single precision enters the key: f64 values keep the keys they
+                // had before storage precision was a setting.
+                if st.uses_precision() && exp.cache.precision != Precision::F64 {
+                    let p = exp.cache.precision.name();
+                    kb.bytes(PRECISION.as_bytes()).bytes(p.as_bytes());
+                    input_keys.push((PRECISION.to_string(), p.to_string()));
+                }
                 for (n, idx) in st.inputs().iter().zip(&input_idx[s]) {
                     match (*n, idx) {
                         (SOURCE, _) => {
@@ -434,6 +443,9 @@ impl std::fmt::Display for MissReason {
         match self {
             MissReason::NotCached => write!(f, "not cached"),
             MissReason::ParamsChanged { key } => write!(f, "parameter {key} changed"),
+            MissReason::InputChanged { input } if input == PRECISION => {
+                write!(f, "storage precision ([cache] precision) changed")
+            }
             MissReason::InputChanged { input } => write!(f, "input {input} changed"),
             MissReason::AlgorithmVersion { from, to } => {
                 write!(f, "algorithm version changed from {from} to {to}")
@@ -447,7 +459,32 @@ impl std::fmt::Display for MissReason {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Status {
     Cached,
+    /// Not stored (`Storage::Derived`): computed by the stages that read it; `ready`
+    /// when every input it needs is cached.
+    Derived {
+        ready: bool,
+    },
     Miss(MissReason),
+}
+
+/// Per node: whether its value is there without computing any stored node: a stored
+/// node when the cache holds its entry, a derived one when all its inputs are there.
+pub fn available(exp: &Experiment, plan: &Plan, cache: &Cache) -> Vec<bool> {
+    let mut out: Vec<bool> = Vec::with_capacity(plan.nodes.len());
+    for n in &plan.nodes {
+        let st = &exp.pipeline.stages[n.stage];
+        let here = if exp.stores(n.stage) {
+            cache.contains(st.name(), &n.key)
+        } else {
+            // Inputs come first in the plan.
+            n.inputs.iter().all(|inp| match inp {
+                NodeInput::One(i) => out.get(*i).copied().unwrap_or(false),
+                NodeInput::All(v) => v.iter().all(|i| out.get(*i).copied().unwrap_or(false)),
+            })
+        };
+        out.push(here);
+    }
+    out
 }
 
 /// The first differing key path between two JSON parameter objects.
@@ -479,6 +516,18 @@ fn first_difference(prefix: &str, a: &serde_json::Value, b: &serde_json::Value) 
 pub fn status(exp: &Experiment, plan: &Plan, cache: &Cache, id: usize, verify: bool) -> Status {
     let n = &plan.nodes[id];
     let st = &exp.pipeline.stages[n.stage];
+    if !exp.stores(n.stage) {
+        let ready = |i: &usize| match status(exp, plan, cache, *i, verify) {
+            Status::Cached => true,
+            Status::Derived { ready } => ready,
+            Status::Miss(_) => false,
+        };
+        let ready = n.inputs.iter().all(|inp| match inp {
+            NodeInput::One(i) => ready(i),
+            NodeInput::All(v) => v.iter().all(ready),
+        });
+        return Status::Derived { ready };
+    }
     if verify {
         match cache.get(st.name(), st.version(), &n.key) {
             Lookup::Hit(_) => return Status::Cached,

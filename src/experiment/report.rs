@@ -3,7 +3,7 @@
 //! the timing table built from it (`timings.md`, `timings.csv`).
 //! Everything except the manifest's timings is a function of the cached values only.
 
-use super::cache::{Cache, Lookup};
+use super::cache::Cache;
 use super::exec::{MANIFEST_SCHEMA_VERSION, RunOptions, RunOutcome, final_values, report_ctx};
 use super::plan::Plan;
 use super::schema::Experiment;
@@ -690,12 +690,7 @@ const DESCRIPTOR_COLUMNS: usize = 6;
 const MAX_DESCRIPTORS: usize = 3;
 
 fn cached_value(cache: &Cache, exp: &Experiment, plan: &Plan, id: usize) -> Option<Value> {
-    let n = &plan.nodes[id];
-    let st = &exp.pipeline.stages[n.stage];
-    match cache.get(st.name(), st.version(), &n.key) {
-        Lookup::Hit(bytes) => st.decode(&bytes).ok(),
-        _ => None,
-    }
+    super::exec::value_of(exp, plan, cache, id)
 }
 
 /// One item's thumbnail and display mesh, from the cached values of the viewer cell.

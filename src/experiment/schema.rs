@@ -18,7 +18,7 @@
 //! - Cells whose parameters are identical after deserialisation are kept once.
 
 use super::pipelines;
-use super::stage::{Claim, DynParams, ParseParamsError, Pipeline};
+use super::stage::{Claim, DynParams, ParseParamsError, Pipeline, Precision, Storage};
 use crate::dataset::{ClassSource, PoseSource};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -153,6 +153,18 @@ pub struct ReportSpec {
     pub compare: Vec<Compare>,
 }
 
+/// The `[cache]` section: which values are kept on disk, in which precision.
+#[derive(Debug, Clone, Default, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CacheSpec {
+    /// Stages computed where they are consumed (`Storage::Derived`, e.g. `descriptor`)
+    /// whose values are stored anyway.
+    pub persist: Vec<String>,
+    /// Precision of the stored per-vertex arrays (eigenvectors, descriptors): `"f32"`
+    /// (default) or `"f64"`. It enters those stages' keys.
+    pub precision: Precision,
+}
+
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct ExperimentSection {
@@ -229,6 +241,7 @@ pub struct Experiment {
     pub pipeline: Pipeline,
     pub datasets: Vec<DatasetSpec>,
     pub report: ReportSpec,
+    pub cache: CacheSpec,
     pub cells: Vec<Cell>,
     /// Key paths that are axes, in grid order (`dataset`, ..., `experiment.seed`).
     pub axes: Vec<String>,
@@ -635,7 +648,14 @@ fn parse_all(
     }
 
     let sections = pipeline.sections();
-    let mut known: Vec<&str> = vec!["experiment", "dataset", "report", "exclude", "variant"];
+    let mut known: Vec<&str> = vec![
+        "experiment",
+        "dataset",
+        "report",
+        "cache",
+        "exclude",
+        "variant",
+    ];
     known.extend(sections.iter().filter(|s| **s != "dataset"));
     for (k, v) in doc.iter() {
         if !known.contains(&k.get_ref().as_ref()) {
@@ -652,6 +672,8 @@ fn parse_all(
     }
 
     let report: ReportSpec = deserialize_section(cx, "report", doc.get("report"))?;
+    let cache: CacheSpec = deserialize_section(cx, "cache", doc.get("cache"))?;
+    check_persist(cx, &pipeline, &cache, doc.get("cache"));
 
     // Datasets.
     let dataset_claims: Vec<&'static str> = pipeline
@@ -1415,10 +1437,49 @@ fn parse_all(
         pipeline,
         datasets,
         report,
+        cache,
         cells,
         axes: axes_seen,
         missing,
     })
+}
+
+/// Every `[cache] persist` entry names a stage computed where it is consumed.
+fn check_persist(cx: &mut Ctx<'_>, pipeline: &Pipeline, cache: &CacheSpec, raw: Option<&Raw>) {
+    let derived: Vec<&str> = pipeline
+        .stages
+        .iter()
+        .filter(|s| s.storage() == Storage::Derived)
+        .map(|s| s.name())
+        .collect();
+    for (i, name) in cache.persist.iter().enumerate() {
+        let problem = match pipeline.stage_index(name) {
+            None => "is not a stage of this pipeline",
+            Some(s) if pipeline.stages[s].storage() == Storage::Stored => "is always stored",
+            Some(_) => continue,
+        };
+        let span = raw
+            .and_then(as_table)
+            .and_then(|t| t.get("persist"))
+            .map(|v| v.span())
+            .unwrap_or(0..0);
+        cx.key_error(
+            span,
+            &format!("cache.persist[{i}]"),
+            format!(
+                "`{name}` {problem}; the stages computed where they are consumed, which `persist` can keep, are: {}",
+                derived.join(", ")
+            ),
+        );
+    }
+}
+
+impl Experiment {
+    /// Whether stage `s`'s values are written to the cache in this experiment.
+    pub fn stores(&self, s: usize) -> bool {
+        let st = &self.pipeline.stages[s];
+        st.storage() == Storage::Stored || self.cache.persist.iter().any(|p| p == st.name())
+    }
 }
 
 #[allow(dead_code)]

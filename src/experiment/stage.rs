@@ -39,6 +39,9 @@ pub enum Claim {
 pub const SOURCE: &str = "@source";
 /// Pseudo-input: the dataset's class / pose files and the list of item keys.
 pub const DATASET: &str = "@dataset";
+/// Pseudo-input of stages with [`Stage::USES_PRECISION`]: the storage precision (in the
+/// key and the index record when it is not f64).
+pub const PRECISION: &str = "@precision";
 
 /// One item (shape file) of a dataset.
 #[derive(Debug, Clone)]
@@ -91,17 +94,62 @@ pub struct Ctx<'a> {
     pub item: Option<&'a ItemSource>,
     /// The grid cell's seed (an axis when `experiment.seed` is a list).
     pub seed: u64,
+    /// The experiment's storage precision (`[cache] precision`), for stages with
+    /// [`Stage::USES_PRECISION`].
+    pub precision: Precision,
     /// The inputs, in the order of `Stage::INPUTS` (pseudo-inputs excluded).
-    pub inputs: &'a [Input],
+    pub inputs: &'a [Input<'a>],
 }
+
+/// Reads the value of a node (by plan id) for a stage that consumes a per-item list:
+/// from the cache, or computed when its stage is not stored.
+pub type Fetch<'a> = &'a (dyn Fn(usize) -> Result<Value, String> + Sync);
 
 /// One input as delivered to `compute`.
 #[derive(Clone)]
-pub enum Input {
+pub enum Input<'a> {
     /// The value of an item-scoped input for this item, or of a dataset-scoped input.
     One(Value),
-    /// All items' values of an item-scoped input, in dataset order (for dataset stages).
-    All(Vec<Value>),
+    /// All items' values of an item-scoped input, in dataset order (for dataset stages),
+    /// fetched one at a time when the stage asks: a stage that reads a few of them, or
+    /// one after another, never holds the whole dataset's values.
+    All(Items<'a>),
+}
+
+/// The per-item values of an [`Input::All`]: the nodes and how to fetch one.
+#[derive(Clone)]
+pub struct Items<'a> {
+    pub nodes: Vec<usize>,
+    pub fetch: Fetch<'a>,
+}
+
+/// A fetched value of type `T` (holds the shared value; dereferences to `T`).
+pub struct Got<T> {
+    value: Value,
+    _type: std::marker::PhantomData<fn() -> T>,
+}
+
+impl<T: 'static> Got<T> {
+    fn new(value: Value, i: usize) -> Result<Self, String> {
+        if value.downcast_ref::<T>().is_none() {
+            return Err(format!("input {i} has an unexpected type"));
+        }
+        Ok(Got {
+            value,
+            _type: std::marker::PhantomData,
+        })
+    }
+}
+
+impl<T: 'static> std::ops::Deref for Got<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        match self.value.downcast_ref::<T>() {
+            Some(v) => v,
+            // `Got::new` checked the type and the value cannot change.
+            None => unreachable!("a fetched value changed type"),
+        }
+    }
 }
 
 impl Ctx<'_> {
@@ -115,19 +163,66 @@ impl Ctx<'_> {
         }
     }
 
-    /// Input `i` as all items' values of type `T`, in dataset order.
-    pub fn all<T: 'static>(&self, i: usize) -> Result<Vec<&T>, String> {
+    fn items(&self, i: usize) -> Result<&Items<'_>, String> {
         match self.inputs.get(i) {
-            Some(Input::All(vs)) => vs
-                .iter()
-                .map(|v| {
-                    v.downcast_ref::<T>()
-                        .ok_or_else(|| format!("input {i} has an unexpected type"))
-                })
-                .collect(),
+            Some(Input::All(items)) => Ok(items),
             _ => Err(format!("input {i} is not a per-item list")),
         }
     }
+
+    /// The number of items of the per-item input `i`.
+    pub fn count(&self, i: usize) -> Result<usize, String> {
+        Ok(self.items(i)?.nodes.len())
+    }
+
+    /// The value of item `j` (in dataset order) of the per-item input `i`.
+    pub fn item_value<T: 'static>(&self, i: usize, j: usize) -> Result<Got<T>, String> {
+        let items = self.items(i)?;
+        let node = *items
+            .nodes
+            .get(j)
+            .ok_or_else(|| format!("input {i} has no item {j}"))?;
+        Got::new((items.fetch)(node)?, i)
+    }
+
+    /// Input `i` as all items' values of type `T`, in dataset order (all fetched now:
+    /// for small values such as encodings; read large ones with [`Ctx::item_value`]).
+    pub fn all<T: 'static>(&self, i: usize) -> Result<Vec<Got<T>>, String> {
+        (0..self.count(i)?).map(|j| self.item_value(i, j)).collect()
+    }
+}
+
+/// The storage precision of the per-vertex arrays of stages with
+/// [`Stage::USES_PRECISION`] (`[cache] precision`): their values are rounded to it when
+/// computed, so a value read back from the cache equals the one computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Single precision (the default): half the bytes of f64.
+    #[default]
+    F32,
+    F64,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+}
+
+/// Whether a stage's values are written to the cache.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Storage {
+    /// Written when computed, read back by each consumer.
+    Stored,
+    /// Computed where it is consumed, from its (stored) inputs, and not written, unless
+    /// the experiment asks to keep it (`[cache] persist = ["<stage>"]`): for stages that
+    /// cost a small fraction of reading their inputs back. Its key still exists (plans,
+    /// provenance, the manifest).
+    Derived,
 }
 
 /// An impossible parameter value: the key (relative to the stage's section) and what
@@ -189,6 +284,11 @@ pub trait Stage: Send + Sync + 'static {
     /// enters the stage's canonical parameters (and key) like its own keys. The dictionary
     /// reads the encoding's kind this way to fit the kind of dictionary it needs.
     const PEEKS: &'static [&'static str] = &[];
+    /// Whether the value is written to the cache (see [`Storage`]).
+    const STORAGE: Storage = Storage::Stored;
+    /// Whether the experiment's storage precision ([`Ctx::precision`]) enters the key
+    /// and the computation (stages whose values are large per-vertex arrays).
+    const USES_PRECISION: bool = false;
 
     /// Parameters, deserialised from the section (`#[serde(deny_unknown_fields,
     /// default)]` recommended).
@@ -248,6 +348,8 @@ pub trait DynStage: Send + Sync {
     fn inputs(&self) -> &'static [&'static str];
     fn uses_seed(&self) -> bool;
     fn peeks(&self) -> &'static [&'static str];
+    fn storage(&self) -> Storage;
+    fn uses_precision(&self) -> bool;
     /// Deserialise and check the parameters; returns them with their canonical JSON.
     fn parse(
         &self,
@@ -302,6 +404,12 @@ impl<S: Stage> DynStage for Erased<S> {
     }
     fn peeks(&self) -> &'static [&'static str] {
         S::PEEKS
+    }
+    fn storage(&self) -> Storage {
+        S::STORAGE
+    }
+    fn uses_precision(&self) -> bool {
+        S::USES_PRECISION
     }
     fn parse(
         &self,

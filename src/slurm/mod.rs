@@ -83,13 +83,14 @@ pub fn pending(exp: &Experiment, plan: &Plan, cache: &Cache, tasks: usize) -> Pe
         ..Default::default()
     };
     let mut shards = BTreeSet::new();
+    // Derived values are never stored: they count as done once their inputs are.
+    let available = crate::experiment::plan::available(exp, plan, cache);
     for (id, n) in plan.nodes.iter().enumerate() {
-        let st = &exp.pipeline.stages[n.stage];
         let array = is_array_node(exp, plan, id);
         let c = &mut p.stages[n.stage];
         c.total += 1;
         c.per_item |= array;
-        if cache.contains(st.name(), &n.key) {
+        if available[id] {
             c.done += 1;
             continue;
         }
@@ -474,11 +475,11 @@ pub fn status(
     let final_state = sub
         .map(|s| state_of(&s.final_job))
         .unwrap_or(JobState::Gone);
+    let available = crate::experiment::plan::available(exp, plan, cache);
     for (id, n) in plan.nodes.iter().enumerate() {
-        let st = &exp.pipeline.stages[n.stage];
         let r = &mut rows[n.stage];
         r.total += 1;
-        if cache.contains(st.name(), &n.key) {
+        if available[id] {
             r.done += 1;
             continue;
         }

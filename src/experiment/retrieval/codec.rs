@@ -1,10 +1,36 @@
 //! Little-endian encodings of the retrieval stages' values for the cache: a flat
 //! writer/reader of u64s and f64 arrays (the big matrices stay raw arrays; postcard is
 //! used for small structured values).
+//!
+//! Two compact layouts, each announced by a leading tag that no length can equal, so
+//! entries written before them still read: a dense matrix whose every value is exactly
+//! an f32 (values rounded to the storage precision, `round_to_f32`) is written in f32;
+//! a sparse matrix is written as compressed columns with u32 row indices instead of
+//! (row, column, value) triplets.
 
 use crate::shape::Mesh;
 use faer::Mat;
 use faer::sparse::{SparseColMat, Triplet};
+
+/// Tag before a dense matrix stored in f32 (larger than any row count).
+const F32_MATRIX: u64 = 0xF32F_32F3_2F32_F32F;
+/// Tag before a sparse matrix stored as compressed columns with u32 row indices.
+const CSC_U32: u64 = 0xC5C3_2C5C_32C5_C32C;
+
+/// Whether `x` is exactly representable in f32 (NaN included).
+fn is_f32(x: f64) -> bool {
+    (x as f32) as f64 == x || x.is_nan()
+}
+
+/// Round every value to the nearest f32 (the single storage precision): the value a
+/// stage passes on then equals the one read back from the cache.
+pub fn round_to_f32(m: &mut Mat<f64>) {
+    for j in 0..m.ncols() {
+        for x in m.col_mut(j).iter_mut() {
+            *x = (*x as f32) as f64;
+        }
+    }
+}
 
 /// Appends fields to a byte buffer.
 #[derive(Default)]
@@ -25,13 +51,23 @@ impl Writer {
         }
         self
     }
-    /// A dense matrix: rows, cols, then the values column by column.
+    /// A dense matrix: rows, cols, then the values column by column (as f32 after the
+    /// tag [`F32_MATRIX`] when every value is exactly an f32, else as f64).
     pub fn mat(&mut self, m: &Mat<f64>) -> &mut Self {
+        let single = (0..m.ncols()).all(|j| m.col(j).iter().all(|&x| is_f32(x)));
+        if single {
+            self.u64(F32_MATRIX);
+        }
         self.u64(m.nrows() as u64).u64(m.ncols() as u64);
-        self.bytes.reserve(8 * m.nrows() * m.ncols());
+        let width = if single { 4 } else { 8 };
+        self.bytes.reserve(width * m.nrows() * m.ncols());
         for j in 0..m.ncols() {
-            for x in m.col(j).iter() {
-                self.bytes.extend_from_slice(&x.to_le_bytes());
+            for &x in m.col(j).iter() {
+                if single {
+                    self.bytes.extend_from_slice(&(x as f32).to_le_bytes());
+                } else {
+                    self.bytes.extend_from_slice(&x.to_le_bytes());
+                }
             }
         }
         self
@@ -84,11 +120,54 @@ impl<'a> Reader<'a> {
         let n = self.usize()?;
         self.f64_run(n)
     }
+    /// The next u64, without consuming it.
+    fn peek_u64(&self) -> Option<u64> {
+        let b = self.bytes.get(self.pos..self.pos.checked_add(8)?)?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(b);
+        Some(u64::from_le_bytes(a))
+    }
+    /// Consumes `tag` if it comes next.
+    fn tagged(&mut self, tag: u64) -> bool {
+        let found = self.peek_u64() == Some(tag);
+        if found {
+            self.pos += 8;
+        }
+        found
+    }
+    fn f32_run(&mut self, n: usize) -> Result<Vec<f64>, String> {
+        let bytes = self.take(n.checked_mul(4).ok_or("length overflow")?)?;
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|c| {
+                let mut a = [0u8; 4];
+                a.copy_from_slice(c);
+                f32::from_le_bytes(a) as f64
+            })
+            .collect())
+    }
     pub fn mat(&mut self) -> Result<Mat<f64>, String> {
+        let single = self.tagged(F32_MATRIX);
         let rows = self.usize()?;
         let cols = self.usize()?;
-        let data = self.f64_run(rows.checked_mul(cols).ok_or("matrix size overflow")?)?;
+        let n = rows.checked_mul(cols).ok_or("matrix size overflow")?;
+        let data = if single {
+            self.f32_run(n)?
+        } else {
+            self.f64_run(n)?
+        };
         Ok(Mat::from_fn(rows, cols, |i, j| data[j * rows + i]))
+    }
+    fn u32s(&mut self, n: usize) -> Result<Vec<usize>, String> {
+        let bytes = self.take(n.checked_mul(4).ok_or("length overflow")?)?;
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|c| {
+                let mut a = [0u8; 4];
+                a.copy_from_slice(c);
+                u32::from_le_bytes(a) as usize
+            })
+            .collect())
     }
     /// Fails unless every byte was read.
     pub fn end(&self) -> Result<(), String> {
@@ -135,35 +214,84 @@ pub fn read_mesh(r: &mut Reader<'_>) -> Result<Mesh, String> {
     Ok(Mesh { vertices, faces })
 }
 
+/// A sparse matrix as compressed columns: tag, rows, cols, nnz, the column pointers, the
+/// row indices (u32), the values (f64). Matrices with 2³² rows or more keep the triplet
+/// layout (rows, cols, nnz, then (row, col, value) per entry).
 pub fn write_sparse(w: &mut Writer, m: &SparseColMat<usize, f64>) {
-    w.u64(m.nrows() as u64).u64(m.ncols() as u64);
-    let t: Vec<(usize, usize, f64)> = m
-        .as_ref()
-        .triplet_iter()
-        .map(|t| (t.row, t.col, *t.val))
-        .collect();
-    w.u64(t.len() as u64);
-    for (i, j, v) in t {
-        w.u64(i as u64).u64(j as u64);
-        w.bytes.extend_from_slice(&v.to_le_bytes());
+    let m = m.as_ref();
+    let nnz: usize = (0..m.ncols()).map(|j| m.row_idx_of_col_raw(j).len()).sum();
+    if u32::try_from(m.nrows()).is_err() {
+        w.u64(m.nrows() as u64)
+            .u64(m.ncols() as u64)
+            .u64(nnz as u64);
+        for t in m.triplet_iter() {
+            w.u64(t.row as u64).u64(t.col as u64);
+            w.bytes.extend_from_slice(&t.val.to_le_bytes());
+        }
+        return;
+    }
+    w.u64(CSC_U32)
+        .u64(m.nrows() as u64)
+        .u64(m.ncols() as u64)
+        .u64(nnz as u64);
+    let mut at = 0u64;
+    w.u64(0);
+    for j in 0..m.ncols() {
+        at += m.row_idx_of_col_raw(j).len() as u64;
+        w.u64(at);
+    }
+    w.bytes.reserve(12 * nnz);
+    for j in 0..m.ncols() {
+        for &i in m.row_idx_of_col_raw(j) {
+            w.bytes.extend_from_slice(&(i as u32).to_le_bytes());
+        }
+    }
+    for j in 0..m.ncols() {
+        for x in m.val_of_col(j) {
+            w.bytes.extend_from_slice(&x.to_le_bytes());
+        }
     }
 }
 
 pub fn read_sparse(r: &mut Reader<'_>) -> Result<SparseColMat<usize, f64>, String> {
+    let compressed = r.tagged(CSC_U32);
     let rows = r.usize()?;
     let cols = r.usize()?;
     let nnz = r.usize()?;
     let mut t = Vec::with_capacity(nnz.min(1 << 26));
-    for _ in 0..nnz {
-        let i = r.usize()?;
-        let j = r.usize()?;
-        let v = r.f64_run(1)?[0];
+    if compressed {
+        let mut ptr = Vec::with_capacity(cols.saturating_add(1).min(1 << 26));
+        for _ in 0..=cols {
+            ptr.push(r.usize()?);
+        }
+        if ptr.first() != Some(&0)
+            || ptr.last() != Some(&nnz)
+            || ptr.windows(2).any(|w| w[0] > w[1])
+        {
+            return Err("sparse matrix with inconsistent column pointers".into());
+        }
+        let idx = r.u32s(nnz)?;
+        let val = r.f64_run(nnz)?;
+        for j in 0..cols {
+            for k in ptr[j]..ptr[j + 1] {
+                t.push((idx[k], j, val[k]));
+            }
+        }
+    } else {
+        for _ in 0..nnz {
+            let i = r.usize()?;
+            let j = r.usize()?;
+            t.push((i, j, r.f64_run(1)?[0]));
+        }
+    }
+    let mut triplets = Vec::with_capacity(t.len());
+    for (i, j, v) in t {
         if i >= rows || j >= cols {
             return Err(format!("entry ({i}, {j}) outside a {rows}×{cols} matrix"));
         }
-        t.push(Triplet::new(i, j, v));
+        triplets.push(Triplet::new(i, j, v));
     }
-    SparseColMat::try_new_from_triplets(rows, cols, &t).map_err(|e| format!("{e:?}"))
+    SparseColMat::try_new_from_triplets(rows, cols, &triplets).map_err(|e| format!("{e:?}"))
 }
 
 #[cfg(test)]
@@ -201,5 +329,66 @@ mod tests {
         short.mat().unwrap();
         read_sparse(&mut short).unwrap();
         assert!(short.f64s().is_err());
+    }
+
+    #[test]
+    fn f32_numbers_are_stored_in_four_bytes_and_others_in_eight() {
+        let mut m = Mat::from_fn(5, 3, |i, j| (i as f64 - 2.0) * 0.1 + j as f64);
+        round_to_f32(&mut m);
+        let mut w = Writer::default();
+        w.mat(&m);
+        let b = w.finish();
+        assert_eq!(b.len(), 8 + 16 + 4 * 15);
+        let mut r = Reader::new(&b);
+        assert_eq!(r.mat().unwrap(), m);
+        r.end().unwrap();
+        // One value that is not an f32 keeps the whole matrix in f64.
+        m[(4, 2)] = 0.1;
+        let mut w = Writer::default();
+        w.mat(&m);
+        let b = w.finish();
+        assert_eq!(b.len(), 16 + 8 * 15);
+        assert_eq!(Reader::new(&b).mat().unwrap(), m);
+        // Rounding is to the nearest f32.
+        let mut x = Mat::from_fn(1, 1, |_, _| 0.1);
+        round_to_f32(&mut x);
+        assert_eq!(x[(0, 0)], 0.1f32 as f64);
+    }
+
+    #[test]
+    fn sparse_matrices_in_the_triplet_layout_still_read() {
+        let s = SparseColMat::try_new_from_triplets(
+            4,
+            3,
+            &[
+                Triplet::new(0, 0, 2.0),
+                Triplet::new(3, 0, 0.5),
+                Triplet::new(2, 2, -1.5),
+            ],
+        )
+        .unwrap();
+        // rows, cols, nnz, then (row, col, value) per entry: the earlier layout.
+        let mut w = Writer::default();
+        w.u64(4).u64(3).u64(3);
+        for (i, j, v) in [(0u64, 0u64, 2.0f64), (3, 0, 0.5), (2, 2, -1.5)] {
+            w.u64(i).u64(j);
+            w.bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        let legacy = w.finish();
+        let mut w = Writer::default();
+        write_sparse(&mut w, &s);
+        let compact = w.finish();
+        // tag + 3 sizes + 4 column pointers + 3 × (u32 + f64).
+        assert_eq!(compact.len(), 8 + 24 + 32 + 3 * 12);
+        for b in [&legacy, &compact] {
+            let mut r = Reader::new(b);
+            assert_eq!(read_sparse(&mut r).unwrap().to_dense(), s.to_dense());
+            r.end().unwrap();
+        }
+        // A row index outside the matrix is an error, not a panic.
+        let mut bad = compact.clone();
+        let at = 8 + 24 + 32;
+        bad[at..at + 4].copy_from_slice(&9u32.to_le_bytes());
+        assert!(read_sparse(&mut Reader::new(&bad)).is_err());
     }
 }

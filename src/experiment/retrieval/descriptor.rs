@@ -7,8 +7,12 @@
 //! m = 0.3); `log_normalization = { enabled, method, ... }` (default off; `method =
 //! "log"`: ln(x + ε), or `"range"`, `descriptor::normalize`); `unit_mass` (default
 //! true: the spectrum rescaled to unit total mass first, `DescriptorParams::unit_mass`).
+//!
+//! Not stored by default: the dictionary, the encodings and the report's viewer compute
+//! it from the stored spectrum (`[cache] persist = ["descriptor"]` keeps it, in the
+//! storage precision).
 
-use super::codec::{Reader, Writer};
+use super::codec::{Reader, Writer, round_to_f32};
 use super::operator::OperatorValue;
 use super::{kind_table, options_json, tagged, untag};
 use crate::descriptor::Descriptor;
@@ -16,7 +20,7 @@ use crate::descriptor::{
     DescriptorKind, DescriptorParams, GpsParams, HksParams, IwksParams, LogNormParams,
     ShapeDnaParams, ShiftParams, SiHksParams, WksParams,
 };
-use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use crate::experiment::stage::{Claim, Ctx, ParamError, Precision, Scope, Stage, Storage};
 use crate::spectrum::Spectrum;
 use faer::Mat;
 use serde::{Deserialize, Serialize};
@@ -116,6 +120,11 @@ impl Stage for DescriptorStage {
     // 2: log normalisation's default became ln(x + ε) (`method = "log"`).
     const ALGORITHM_VERSION: u32 = 2;
     const SCOPE: Scope = Scope::Item;
+    // An n×k by k×T product and a few passes over the result: about 1 % of reading the
+    // spectrum back and a fraction of a per cent of computing it, so the stages that
+    // read a descriptor compute it (`[cache] persist = ["descriptor"]` stores it).
+    const STORAGE: Storage = Storage::Derived;
+    const USES_PRECISION: bool = true;
     const SECTION: &'static str = "descriptor";
     const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["spectrum", "operator"];
@@ -139,8 +148,13 @@ impl Stage for DescriptorStage {
         let op = ctx.one::<OperatorValue>(1)?;
         // k₁ is filled for meshes and (by the local quadric fit) for point clouds.
         let k1 = (!op.k1.is_empty()).then_some(&op.k1[..]);
-        p.0.compute(spectrum, k1, &op.operator.mass)
-            .map_err(|e| e.to_string())
+        let mut d =
+            p.0.compute(spectrum, k1, &op.operator.mass)
+                .map_err(|e| e.to_string())?;
+        if ctx.precision == Precision::F32 {
+            round_to_f32(&mut d);
+        }
+        Ok(d)
     }
 
     fn encode(v: &Mat<f64>) -> Vec<u8> {

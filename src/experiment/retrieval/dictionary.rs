@@ -11,10 +11,10 @@
 use super::{postcard_bytes, postcard_value};
 use crate::dictionary::{
     DictionaryModel, DictionaryParams, GmmParams, KMeansParams, TrainingModels, TrainingParams,
-    select_training,
+    TrainingSet,
 };
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
-use faer::{Mat, MatRef};
+use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Deserialize)]
@@ -175,15 +175,17 @@ impl Stage for DictionaryStage {
     }
 
     fn compute(p: &DictionaryStageParams, ctx: &Ctx<'_>) -> Result<DictionaryModel, String> {
-        let descriptors: Vec<&Mat<f64>> = ctx.all::<Mat<f64>>(0)?;
-        let views: Vec<MatRef<'_, f64>> = descriptors.iter().map(|m| m.as_ref()).collect();
+        // One training model's descriptors at a time: only the selected rows stay.
+        let count = ctx.count(0)?;
         let training = without_excluded(&p.training, ctx.dataset)?;
-        let (data, weights) = select_training(&views, None, &training, ctx.seed).map_err(|e| {
-            format!(
-                "dictionary training set ({} shapes in the dataset): {e}",
-                views.len()
-            )
-        })?;
+        let in_dataset =
+            |e| format!("dictionary training set ({count} shapes in the dataset): {e}");
+        let mut set = TrainingSet::new(&training, count, ctx.seed, false).map_err(in_dataset)?;
+        for m in set.models().to_vec() {
+            let x = ctx.item_value::<Mat<f64>>(0, m)?;
+            set.add(m, x.as_ref(), None).map_err(in_dataset)?;
+        }
+        let (data, _) = set.finish();
         if data.nrows() < p.size {
             return Err(format!(
                 "dictionary.size = {} but the training set has only {} descriptors",
@@ -192,7 +194,7 @@ impl Stage for DictionaryStage {
             ));
         }
         p.model
-            .fit(data.as_ref(), weights.as_deref(), ctx.seed)
+            .fit(data.as_ref(), None, ctx.seed)
             .map_err(|e| format!("dictionary fit: {e}"))
     }
 

@@ -1,10 +1,12 @@
 //! `spectrum` (per shape): the smallest `k` eigenpairs of W φ = λ M φ (thesis: k = 300
 //! on meshes). Keys of `[operator]`: `k`, and `solver = { seed, tol, block_size,
-//! dense_below, slices }` (the eigensolver's options, `docs/eigensolver.md`).
+//! dense_below, slices }` (the eigensolver's options, `docs/eigensolver.md`). The
+//! eigenvectors are stored in the experiment's precision (`[cache] precision`, f32 by
+//! default: 1.2 KB per vertex at k = 300), the eigenvalues in f64.
 
-use super::codec::{Reader, Writer};
+use super::codec::{Reader, Writer, round_to_f32};
 use super::operator::OperatorValue;
-use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use crate::experiment::stage::{Claim, Ctx, ParamError, Precision, Scope, Stage};
 use crate::spectrum::{EigenOptions, Spectrum, smallest_eigenpairs};
 use serde::{Deserialize, Serialize};
 
@@ -68,6 +70,8 @@ impl Stage for SpectrumStage {
     // errors. Spectra whose shifts were never nudged are bit-identical.
     const ALGORITHM_VERSION: u32 = 4;
     const SCOPE: Scope = Scope::Item;
+    // The eigenvectors are rounded to the storage precision; the eigenvalues stay f64.
+    const USES_PRECISION: bool = true;
     const SECTION: &'static str = "operator";
     const CLAIM: Claim = Claim::Keys(&["k", "solver"]);
     const INPUTS: &'static [&'static str] = &["operator"];
@@ -110,9 +114,12 @@ impl Stage for SpectrumStage {
             slices: p.solver.slices,
             ..EigenOptions::default()
         };
-        smallest_eigenpairs(&op.stiffness, &op.mass, p.k, &options)
-            .map(|(s, _)| s)
-            .map_err(|e| format!("eigensolver: {e}"))
+        let (mut spectrum, _) = smallest_eigenpairs(&op.stiffness, &op.mass, p.k, &options)
+            .map_err(|e| format!("eigensolver: {e}"))?;
+        if ctx.precision == Precision::F32 {
+            round_to_f32(&mut spectrum.vectors);
+        }
+        Ok(spectrum)
     }
 
     fn encode(v: &Spectrum) -> Vec<u8> {
