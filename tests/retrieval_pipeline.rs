@@ -468,3 +468,72 @@ fn single_precision_stores_eigenvectors_rounded_and_f64_keeps_them_whole() {
         assert_eq!(column(&a, name), column(&b, name), "{name}");
     }
 }
+
+fn dir_bytes(dir: &Path) -> u64 {
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let m = e.metadata().unwrap();
+        n += if m.is_dir() {
+            dir_bytes(&e.path())
+        } else {
+            m.len()
+        };
+    }
+    n
+}
+
+/// The storage target on the built-in creatures at resolution 38 (48 shapes of 3K–12K
+/// vertices): LBO k = 300, four descriptors, Fisher Vectors, EMR, at most 1.5 KB of cache
+/// per vertex, and a warm rerun computes nothing. About a minute in release on 2 cores:
+/// `cargo test --release --test retrieval_pipeline -- --ignored cache_bytes`.
+#[test]
+#[ignore]
+fn cache_bytes_per_vertex_on_the_creatures_at_resolution_38() {
+    use shapeprint::geometry::builtin::{BuiltinParams, generate};
+    let dir = tempfile::tempdir().unwrap();
+    let params = BuiltinParams {
+        resolution: 38,
+        ..BuiltinParams::default()
+    };
+    let shapes = generate(&params).unwrap();
+    let data = dir.path().join("b38");
+    std::fs::create_dir_all(&data).unwrap();
+    let mut vertices = 0;
+    let mut csv = String::from("file,class\n");
+    for (i, s) in shapes.iter().enumerate() {
+        let name = format!("{i:02}.off");
+        std::fs::write(
+            data.join(&name),
+            shapeprint::shape::off::write_mesh_off(&s.mesh),
+        )
+        .unwrap();
+        csv.push_str(&format!("{name},{}\n", s.label.class));
+        vertices += s.mesh.vertices.len();
+    }
+    std::fs::write(data.join("classes.csv"), csv).unwrap();
+    let f = dir.path().join("b38.toml");
+    std::fs::write(
+        &f,
+        "[experiment]\nname = \"b38\"\n[dataset]\npath = \"b38\"\nclasses = \"classes.csv\"\n\
+         [operator]\nkind = \"lbo\"\nk = 300\n\
+         [descriptor]\nkind = [\"hks\", \"wks\", \"iwks\", \"sihks\"]\n\
+         [dictionary]\nsize = 16\ntraining = { models = 48, max_points_per_model = 400 }\n\
+         [encoding]\nkind = \"fisher\"\n[distance]\nkind = \"emr\"\n",
+    )
+    .unwrap();
+    let e = experiment::load(&f, &LoadOptions::default()).unwrap();
+    let opts = RunOptions {
+        cache_dir: dir.path().join("cache"),
+        out_dir: Some(dir.path().join("out")),
+        ..Default::default()
+    };
+    let o = experiment::run(&e, &opts).unwrap();
+    assert!(o.failures.is_empty(), "{:?}", o.failures);
+    let bytes = dir_bytes(&dir.path().join("cache"));
+    let per_vertex = bytes as f64 / vertices as f64;
+    eprintln!("{bytes} bytes for {vertices} vertices: {per_vertex:.0} B per vertex");
+    assert!(per_vertex <= 1500.0, "{per_vertex:.0} B per vertex");
+    let o = experiment::run(&e, &opts).unwrap();
+    assert_eq!(o.computed_total(), 0);
+}

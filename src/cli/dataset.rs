@@ -133,6 +133,10 @@ pub struct BuiltinArgs {
     /// Poses per instance, the rest pose included (default 2).
     #[arg(long, value_name = "N")]
     pub poses: Option<usize>,
+    /// Edges shorter than this many grid cells are collapsed after polygonisation
+    /// (default 0.3; smaller keeps more vertices at the same resolution).
+    #[arg(long, value_name = "CELLS")]
+    pub min_edge: Option<f64>,
     /// Output directory (created if missing; existing files of the same names are
     /// replaced).
     #[arg(long)]
@@ -164,6 +168,9 @@ fn builtin_cmd(args: BuiltinArgs) -> Result<ExitCode> {
     }
     if let Some(n) = args.poses {
         params.poses_per_instance = n;
+    }
+    if let Some(x) = args.min_edge {
+        params.min_edge = x;
     }
     params.validate()?;
     if args.out.exists() && !args.out.is_dir() {

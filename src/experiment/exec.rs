@@ -840,20 +840,45 @@ fn execute(
 /// A node's value outside a run (the report's viewer): read from the cache, or, for a
 /// stage that is not stored, computed from its inputs read the same way. None when an
 /// entry is missing or a computation fails (the viewer then leaves the field out).
-pub(crate) fn value_of(exp: &Experiment, plan: &Plan, cache: &Cache, id: usize) -> Option<Value> {
+/// `memo` keeps what was read or computed, for a caller that asks for several values of
+/// one shape (its descriptors share one spectrum).
+pub(crate) fn value_of(
+    exp: &Experiment,
+    plan: &Plan,
+    cache: &Cache,
+    id: usize,
+    memo: &Mutex<HashMap<usize, Value>>,
+) -> Option<Value> {
+    if let Some(v) = memo.lock().ok().and_then(|m| m.get(&id).cloned()) {
+        return Some(v);
+    }
     let n = &plan.nodes[id];
     let st = &exp.pipeline.stages[n.stage];
-    if let Lookup::Hit(bytes) = cache.get(st.name(), st.version(), &n.key) {
-        return st.decode(&bytes).ok();
+    let value = match cache.get(st.name(), st.version(), &n.key) {
+        Lookup::Hit(bytes) => st.decode(&bytes).ok()?,
+        _ if exp.stores(n.stage) => return None,
+        _ => derive(exp, plan, cache, id, memo)?,
+    };
+    if let Ok(mut m) = memo.lock() {
+        m.insert(id, value.clone());
     }
-    if exp.stores(n.stage) {
-        return None;
-    }
-    let fetch = |i: usize| value_of(exp, plan, cache, i).ok_or_else(|| "missing".to_string());
+    Some(value)
+}
+
+/// A derived node's value computed from its inputs ([`value_of`]).
+fn derive(
+    exp: &Experiment,
+    plan: &Plan,
+    cache: &Cache,
+    id: usize,
+    memo: &Mutex<HashMap<usize, Value>>,
+) -> Option<Value> {
+    let n = &plan.nodes[id];
+    let fetch = |i: usize| value_of(exp, plan, cache, i, memo).ok_or_else(|| "missing".to_string());
     let mut inputs = Vec::with_capacity(n.inputs.len());
     for inp in &n.inputs {
         inputs.push(match inp {
-            NodeInput::One(i) => Input::One(value_of(exp, plan, cache, *i)?),
+            NodeInput::One(i) => Input::One(value_of(exp, plan, cache, *i, memo)?),
             NodeInput::All(v) => Input::All(Items {
                 nodes: v.clone(),
                 fetch: &fetch,
@@ -868,6 +893,7 @@ pub(crate) fn value_of(exp: &Experiment, plan: &Plan, cache: &Cache, id: usize) 
         precision: exp.cache.precision,
         inputs: &inputs,
     };
+    let st = &exp.pipeline.stages[n.stage];
     st.compute(&exp.cells[n.cell].params[n.stage].0, &ctx).ok()
 }
 

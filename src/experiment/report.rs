@@ -689,10 +689,6 @@ const EIGENFUNCTIONS: usize = 6;
 const DESCRIPTOR_COLUMNS: usize = 6;
 const MAX_DESCRIPTORS: usize = 3;
 
-fn cached_value(cache: &Cache, exp: &Experiment, plan: &Plan, id: usize) -> Option<Value> {
-    super::exec::value_of(exp, plan, cache, id)
-}
-
 /// One item's thumbnail and display mesh, from the cached values of the viewer cell.
 fn item_display(
     exp: &Experiment,
@@ -717,7 +713,10 @@ fn item_display(
         return (None, None);
     };
     let node = |ci: usize, s: usize| plan.cell_nodes[ci][s].get(item).copied();
-    let value = |ci: usize, s: usize| node(ci, s).and_then(|id| cached_value(cache, exp, plan, id));
+    // This shape's values, read or computed once (its descriptors share one spectrum).
+    let memo = std::sync::Mutex::new(std::collections::HashMap::new());
+    let cached_value = |id: usize| super::exec::value_of(exp, plan, cache, id, &memo);
+    let value = |ci: usize, s: usize| node(ci, s).and_then(cached_value);
     let Some(shape_v) = value(c0, load_s) else {
         return (None, None);
     };
@@ -782,7 +781,7 @@ fn item_display(
             continue;
         }
         seen.push(id);
-        let Some(v) = cached_value(cache, exp, plan, id) else {
+        let Some(v) = cached_value(id) else {
             continue;
         };
         let kind = exp.cells[ci].params[de_s]
