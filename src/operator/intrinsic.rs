@@ -178,13 +178,17 @@ impl IntrinsicMesh {
         };
         for (&(u, v), incid) in &by_edge {
             let len = norm(sub(vertices[v], vertices[u]));
+            // The edge's direction in its first face (in face order).
+            let (tail, head) = mesh.side_vertices(incid[0]);
             let mut sorted = incid.clone();
-            sort_about_edge(vertices, &mesh.faces, u, v, &mut sorted);
+            sort_about_edge(vertices, &mesh.faces, tail, head, &mut sorted);
             // Glue consecutive faces, alternating sheets so that each glued pair traverses
-            // the edge in opposite directions.
+            // the edge in opposite directions. The gluing starts on the sheet that runs
+            // against the edge's first face (in face order), as geometry-central's does:
+            // which sheet starts changes the cover where more than two faces meet.
             let forward = |m: &IntrinsicMesh, h: (usize, usize)| m.side_vertices(h).0 == u;
             let mut curr = sorted[0];
-            if !forward(&mesh, curr) {
+            if mesh.side_vertices(curr).0 == tail {
                 curr = other(curr);
             }
             for i in 0..sorted.len() {
@@ -412,8 +416,15 @@ impl IntrinsicMesh {
     }
 }
 
-/// Sort the (front face, side) incidences of edge u–v by the angle of each face's third
-/// vertex about the edge (descending, ties by face), the radial order of the tufted cover.
+/// Sort the (front face, side) incidences of edge u → v (u → v: the edge's direction in
+/// its first face) by the angle of each face's third vertex about the edge (descending),
+/// the radial order of the tufted cover. The angle is measured as geometry-central's
+/// `buildIntrinsicTuftedCover` measures it (about the edge's direction in its first face,
+/// in the basis of `Vector3::buildTangentBasis` of the edge vector, to the unit direction
+/// of the third vertex from u), and ties keep its order of the edge's faces: the first face, then the others
+/// from the last to the second (`incid` comes in face order). Matching both matters where
+/// faces coincide (a triangle soup with repeated triangles), whose gluing order then
+/// decides the cover.
 fn sort_about_edge(
     vertices: &[[f64; 3]],
     faces: &[[usize; 3]],
@@ -422,31 +433,34 @@ fn sort_about_edge(
     incid: &mut [(usize, usize)],
 ) {
     let (pu, pv) = (vertices[u], vertices[v]);
-    let d = sub(pv, pu);
-    let dn = norm(d);
-    let axis = if dn > 0.0 {
-        [d[0] / dn, d[1] / dn, d[2] / dn]
-    } else {
-        [1.0, 0.0, 0.0]
+    let unit = |a: [f64; 3]| {
+        let n = norm(a);
+        [a[0] / n, a[1] / n, a[2] / n]
     };
-    // A basis (b1, b2) of the plane orthogonal to the axis.
-    let pick = if axis[0].abs() < 0.9 {
-        [1.0, 0.0, 0.0]
-    } else {
+    let axis = unit(sub(pv, pu));
+    let pick = if axis[0].abs() > 0.9 {
         [0.0, 1.0, 0.0]
+    } else {
+        [1.0, 0.0, 0.0]
     };
-    let b1 = {
-        let c = cross(axis, pick);
-        let n = norm(c);
-        [c[0] / n, c[1] / n, c[2] / n]
-    };
-    let b2 = cross(axis, b1);
+    // NaN where the edge has length 0: the order is then the tie order alone.
+    let b1 = unit(cross(pick, axis));
+    let b2 = unit(cross(axis, b1));
     let angle = |&(f, k): &(usize, usize)| {
-        let q = vertices[faces[f][k]];
-        let r = sub(q, pu);
-        dot(r, b2).atan2(dot(r, b1))
+        let r = unit(sub(vertices[faces[f][k]], pu));
+        dot(b2, r).atan2(dot(b1, r))
     };
-    incid.sort_by(|a, b| angle(b).total_cmp(&angle(a)).then(a.0.cmp(&b.0)));
+    if incid.len() > 2 {
+        incid[1..].reverse();
+    }
+    let key: Vec<f64> = incid.iter().map(angle).collect();
+    let mut order: Vec<usize> = (0..incid.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (x, y) = (key[a], key[b]);
+        y.partial_cmp(&x).unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let sorted: Vec<(usize, usize)> = order.iter().map(|&i| incid[i]).collect();
+    incid.copy_from_slice(&sorted);
 }
 
 #[cfg(test)]
