@@ -8,4 +8,5 @@ pub mod knn;
 pub mod mesh_check;
 pub mod primitives;
 pub mod sampling;
+pub mod star_sweep;
 pub mod tangent;
