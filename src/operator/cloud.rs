@@ -1,5 +1,6 @@
 //! Shared pieces of the point-cloud Laplace operators ([`super::gl`], [`super::wgl`],
-//! [`super::mflo`]): the error type and the assembly of L = D − W from symmetric
+//! [`super::mflo`]; the error type also for [`super::pcdl`], [`super::pbmht`] and
+//! [`super::tufted_cloud`]): the error type and the assembly of L = D − W from symmetric
 //! edge weights on a [`KnnGraph`].
 //!
 //! Every point-cloud operator here has the identity mass (M = I): the thesis defines
@@ -35,6 +36,12 @@ pub enum CloudOperatorError {
     },
     #[error("edge ({row}, {col}) got the non-finite or negative weight {weight}")]
     BadWeight { row: usize, col: usize, weight: f64 },
+    #[error(
+        "no local triangle in a cloud of {points} points ({distinct} distinct positions): it is collinear or too small, the tufted Laplacian needs a surface"
+    )]
+    NoTriangles { points: usize, distinct: usize },
+    #[error(transparent)]
+    Operator(#[from] crate::operator::lbo::OperatorError),
 }
 
 /// L = D − W with W_ij = `weight(i, j, l_ij)` on the edges of `graph` (evaluated for

@@ -21,4 +21,5 @@ pub mod mflo;
 pub mod pbmht;
 pub mod pcdl;
 pub mod tufted;
+pub mod tufted_cloud;
 pub mod wgl;
