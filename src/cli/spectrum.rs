@@ -13,6 +13,7 @@ use shapeprint::operator::mflo::{MfloParams, mflo};
 use shapeprint::operator::pbmht::{PbmhtParams, pbmht};
 use shapeprint::operator::pcdl::{PcdlParams, pcdl};
 use shapeprint::operator::tufted::tufted;
+use shapeprint::operator::tufted_cloud::{TuftedCloudParams, tufted_cloud};
 use shapeprint::operator::wgl::{WglParams, wgl};
 use shapeprint::shape::{Shape, read_shape};
 use shapeprint::spectrum::{EigenInfo, EigenOptions, smallest_eigenpairs};
@@ -23,7 +24,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 /// Laplace operators: on triangle meshes (lbo, klbo, tufted) and on point clouds (gl, wgl,
-/// mflo, pcdl, pbmht; on a mesh these use its vertices as the cloud).
+/// mflo, pcdl, pbmht; on a mesh these use its vertices as the cloud; tufted on a point
+/// cloud is the point-cloud tufted Laplacian).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OperatorArg {
     /// Cotangent Laplace–Beltrami operator with the mixed Voronoi mass (thesis 2.1).
@@ -78,6 +80,10 @@ pub struct SpectrumArgs {
     /// k of the symmetrised kNN graph of the point-cloud operators (thesis 7.2).
     #[arg(long, default_value_t = 15)]
     pub neighbours: usize,
+    /// Neighbours of each point's local triangulation for `--operator tufted` on a point
+    /// cloud (robust-laplacian's default).
+    #[arg(long, default_value_t = 30)]
+    pub tufted_neighbours: usize,
     /// Keep the file's scale. By default a mesh is scaled to unit surface area first
     /// (as the retrieval pipeline does): eigenvalues scale inversely with the area.
     /// A point cloud always keeps its scale (it has no area).
@@ -112,11 +118,13 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     let k = args.k.unwrap_or(if is_cloud { 100 } else { 300 });
     let mesh = match shape {
         Shape::Mesh(m) => Some(m),
-        Shape::Cloud(_) if !operator.is_cloud_operator() => bail!(
-            "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh (use gl, wgl, mflo, pcdl or pbmht)",
-            args.shape.display(),
-            operator
-        ),
+        Shape::Cloud(_) if !operator.is_cloud_operator() && operator != OperatorArg::Tufted => {
+            bail!(
+                "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh (use tufted, gl, wgl, mflo, pcdl or pbmht)",
+                args.shape.display(),
+                operator
+            )
+        }
         Shape::Cloud(c) => {
             points_of_cloud = c.points;
             None
@@ -201,6 +209,26 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             )
             .with_context(|| format!("{}: building the PB-MHT", args.shape.display()))?;
             let s = cloud_summary("PB-MHT", &op);
+            (op, s)
+        }
+        (OperatorArg::Tufted, None) => {
+            let params = TuftedCloudParams {
+                n_neighbors: args.tufted_neighbours,
+                ..TuftedCloudParams::default()
+            };
+            let (op, r) = tufted_cloud(points, &params).with_context(|| {
+                format!("{}: building the tufted Laplacian", args.shape.display())
+            })?;
+            let s = format!(
+                "tufted Laplacian (point cloud): {} points ({} distinct), {} neighbours, {} soup triangles, {} point(s) in no triangle, {} flip(s), mollified by {:.2e}",
+                r.points,
+                r.distinct_points,
+                r.neighbours,
+                r.triangles,
+                r.unreferenced.len(),
+                r.intrinsic.flips,
+                r.intrinsic.mollify_epsilon
+            );
             (op, s)
         }
         (_, None) => bail!("{}: a mesh operator needs a mesh", args.shape.display()),

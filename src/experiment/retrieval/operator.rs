@@ -8,13 +8,16 @@
 //! `"pbmht"`, `unit_area` (default true), `mass` =
 //! `"mixed-voronoi"` (default) | `"barycentric"`, `max_cotangent` (1e5), `non_manifold`
 //! = `"keep"` (default) | `"refuse"`, `lbo = { intrinsic_delaunay = false,
-//! mollify_factor = 1e-5 }` (LBO and KLBO; `tufted` uses `mollify_factor`), for the KLBO
+//! mollify_factor = 1e-5 }` (LBO and KLBO; `tufted` uses `mollify_factor`), for `tufted` on
+//! point clouds `tufted = { n_neighbors = 30 }` (a cloud, or a mesh sampled by
+//! `[dataset] sample`, gets the point-cloud tufted Laplacian of
+//! [`crate::operator::tufted_cloud`]; a mesh gets the mesh one), for the KLBO
 //! `klbo = { epsilon = 1e-8, normalize = true, min_weight = 1e-4 }`, and for each point-cloud operator a table of its name
 //! (`mflo = { neighbours = 15 }`, `pcdl = { neighbours = 15, t = ... }`, `pbmht =
 //! { ... }`). The point-cloud operators fill k₁ from the cloud's local quadric fit
 //! ([`crate::geometry::cloud_curvature`]), with `curvature = { orientation =
 //! "tangency" }` (default; `"hoppe"`: Hoppe et al.'s propagation cost alone, which flips
-//! the normals of thin parts; read only by the point-cloud kinds).
+//! the normals of thin parts; read only by the point-cloud kinds and by `tufted` on clouds).
 
 use super::codec::{Reader, Writer, read_sparse, write_sparse};
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
@@ -29,6 +32,7 @@ use crate::operator::mflo::{MfloParams, mflo};
 use crate::operator::pbmht::{PbmhtParams, pbmht};
 use crate::operator::pcdl::{PcdlParams, pcdl};
 use crate::operator::tufted::tufted;
+use crate::operator::tufted_cloud::{TuftedCloudParams, merge_coincident, tufted_cloud};
 use crate::operator::wgl::{WglParams, wgl};
 use crate::shape::{Mesh, Shape};
 use serde::{Deserialize, Serialize};
@@ -40,7 +44,8 @@ pub enum OperatorKind {
     Lbo,
     Klbo,
     /// Tufted Laplacian (Sharp & Crane 2020): intrinsic Delaunay on the tufted cover,
-    /// defined on non-manifold meshes.
+    /// defined on non-manifold meshes; on a point cloud, that of the soup of its local
+    /// triangulations (robust-laplacian's `point_cloud_laplacian`).
     Tufted,
     /// Point-cloud graph Laplacian (thesis eq. 7.1–7.3).
     Gl,
@@ -65,6 +70,13 @@ impl OperatorKind {
                 | OperatorKind::Pcdl
                 | OperatorKind::Pbmht
         )
+    }
+
+    /// Whether the operator can be built on a point cloud: the point-cloud kinds, and the
+    /// tufted Laplacian (whose cloud variant builds local triangulations first; on a mesh
+    /// it uses the mesh's faces).
+    pub fn accepts_clouds(self) -> bool {
+        self.on_points() || self == OperatorKind::Tufted
     }
 }
 
@@ -143,7 +155,25 @@ struct OperatorSection {
     mflo: Option<MfloParams>,
     pcdl: Option<PcdlParams>,
     pbmht: Option<PbmhtParams>,
+    tufted: Option<TuftedSection>,
     curvature: Option<CloudCurvatureParams>,
+}
+
+/// Options of the tufted Laplacian on point clouds (`[operator] tufted = { ... }`; the
+/// mollification is `lbo.mollify_factor`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TuftedSection {
+    /// Neighbours of each point's local triangulation (robust-laplacian's default 30).
+    pub n_neighbors: usize,
+}
+
+impl Default for TuftedSection {
+    fn default() -> Self {
+        TuftedSection {
+            n_neighbors: TuftedCloudParams::default().n_neighbors,
+        }
+    }
 }
 
 /// How the point-cloud operators' k₁ (for the descriptors' curvature shift) is computed.
@@ -178,6 +208,7 @@ impl Default for OperatorSection {
             mflo: None,
             pcdl: None,
             pbmht: None,
+            tufted: None,
             curvature: None,
         }
     }
@@ -208,7 +239,12 @@ pub struct OperatorParams {
     pub pcdl: Option<PcdlParams>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pbmht: Option<PbmhtParams>,
-    /// The cloud curvature's options: `Some` (written out) for the point-cloud kinds only.
+    /// The tufted Laplacian's cloud options: present (for `kind = "tufted"`) only where they
+    /// differ from the defaults, so the mesh tufted Laplacian's cache keys are unchanged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tufted: Option<TuftedSection>,
+    /// The cloud curvature's options: `Some` (written out) for the point-cloud kinds, and
+    /// for `tufted` where they differ from the defaults.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub curvature: Option<CloudCurvatureParams>,
 }
@@ -234,7 +270,17 @@ impl From<OperatorSection> for OperatorParams {
             mflo: (s.kind == OperatorKind::Mflo).then(|| s.mflo.unwrap_or_default()),
             pcdl: (s.kind == OperatorKind::Pcdl).then(|| s.pcdl.unwrap_or_default()),
             pbmht: (s.kind == OperatorKind::Pbmht).then(|| s.pbmht.unwrap_or_default()),
-            curvature: s.kind.on_points().then(|| s.curvature.unwrap_or_default()),
+            tufted: s
+                .tufted
+                .filter(|t| s.kind == OperatorKind::Tufted && *t != TuftedSection::default()),
+            curvature: if s.kind.on_points() {
+                Some(s.curvature.unwrap_or_default())
+            } else if s.kind == OperatorKind::Tufted {
+                s.curvature
+                    .filter(|c| *c != CloudCurvatureParams::default())
+            } else {
+                None
+            },
         }
     }
 }
@@ -279,7 +325,16 @@ pub struct OperatorValue {
 }
 
 impl OperatorParams {
-    /// k of a point-cloud operator's neighbourhoods (None for the mesh operators).
+    /// The tufted Laplacian's options on point clouds.
+    pub fn tufted_cloud_params(&self) -> TuftedCloudParams {
+        TuftedCloudParams {
+            n_neighbors: self.tufted.clone().unwrap_or_default().n_neighbors,
+            mollify_factor: self.lbo_options().mollify_factor,
+        }
+    }
+
+    /// k of a point-cloud operator's neighbourhoods (None for the mesh operators; for
+    /// `tufted`, its cloud variant's `n_neighbors`).
     pub fn cloud_neighbours(&self) -> Option<usize> {
         match self.kind {
             OperatorKind::Gl => Some(self.gl.clone().unwrap_or_default().neighbours),
@@ -287,15 +342,19 @@ impl OperatorParams {
             OperatorKind::Mflo => Some(self.mflo.clone().unwrap_or_default().neighbours),
             OperatorKind::Pcdl => Some(self.pcdl.clone().unwrap_or_default().neighbours),
             OperatorKind::Pbmht => Some(self.pbmht.clone().unwrap_or_default().neighbours),
-            OperatorKind::Lbo | OperatorKind::Klbo | OperatorKind::Tufted => None,
+            OperatorKind::Tufted => Some(self.tufted_cloud_params().n_neighbors),
+            OperatorKind::Lbo | OperatorKind::Klbo => None,
         }
     }
 }
 
 /// Build a point-cloud operator on `points` (pure), with k₁ from the cloud's local
 /// quadric fit (same k as the operator). `area` is the operator's mass (1 for GL,
-/// WGL, MFLO; the local areas for PCDLaplace and PB-MHT).
+/// WGL, MFLO; the local areas for PCDLaplace, PB-MHT and the tufted Laplacian).
 pub fn build_on_points(points: &[[f64; 3]], p: &OperatorParams) -> Result<OperatorValue, String> {
+    if p.kind == OperatorKind::Tufted {
+        return build_tufted_on_points(points, p);
+    }
     let operator = match p.kind {
         OperatorKind::Gl => gl(points, &p.gl.clone().unwrap_or_default()),
         OperatorKind::Wgl => wgl(points, &p.wgl.clone().unwrap_or_default()),
@@ -314,6 +373,33 @@ pub fn build_on_points(points: &[[f64; 3]], p: &OperatorParams) -> Result<Operat
         cloud_curvatures_oriented(points, neighbours, curvature.orientation, curvature.outward)
             .map_err(|e| format!("curvature: {e}"))?
             .k1;
+    Ok(OperatorValue { operator, area, k1 })
+}
+
+/// The tufted Laplacian of a point cloud, with k₁ from the local quadric fit over the
+/// distinct positions (`n_neighbors` of them, fewer on a small cloud; coincident points
+/// share their position's k₁).
+fn build_tufted_on_points(
+    points: &[[f64; 3]],
+    p: &OperatorParams,
+) -> Result<OperatorValue, String> {
+    let params = p.tufted_cloud_params();
+    let (operator, _) = tufted_cloud(points, &params).map_err(|e| e.to_string())?;
+    let merged = merge_coincident(points);
+    let k = params
+        .n_neighbors
+        .min(merged.distinct.len().saturating_sub(1));
+    let curvature = p.curvature.clone().unwrap_or_default();
+    let k1_distinct = cloud_curvatures_oriented(
+        &merged.distinct,
+        k,
+        curvature.orientation,
+        curvature.outward,
+    )
+    .map_err(|e| format!("curvature: {e}"))?
+    .k1;
+    let k1 = merged.of_point.iter().map(|&u| k1_distinct[u]).collect();
+    let area = operator.mass.clone();
     Ok(OperatorValue { operator, area, k1 })
 }
 
@@ -392,7 +478,9 @@ impl Stage for Operator {
     const NAME: &'static str = "operator";
     /// 2: a triangle with a cotangent beyond `max_cotangent` has its three cotangents
     /// scaled together (PSD) instead of each clamped (indefinite W on slivers).
-    const ALGORITHM_VERSION: u32 = 2;
+    /// 3: the tufted cover glues the faces around an edge as geometry-central does (can
+    /// change the tufted Laplacian where three or more faces share an edge).
+    const ALGORITHM_VERSION: u32 = 3;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "operator";
     const CLAIM: Claim = Claim::Rest;
@@ -422,6 +510,9 @@ impl Stage for Operator {
         {
             return Err(ParamError::new("klbo.min_weight", "a number in [0, 1)"));
         }
+        if p.kind == OperatorKind::Tufted && p.tufted_cloud_params().n_neighbors < 2 {
+            return Err(ParamError::new("tufted.n_neighbors", "an integer >= 2"));
+        }
         if p.cloud_neighbours() == Some(0) {
             let key = match p.kind {
                 OperatorKind::Gl => "gl.neighbours",
@@ -446,9 +537,9 @@ impl Stage for Operator {
         match ctx.one::<Shape>(0)? {
             Shape::Mesh(m) if p.kind.on_points() => build_on_points(&m.vertices, p),
             Shape::Mesh(m) => build(m, p),
-            Shape::Cloud(c) if p.kind.on_points() => build_on_points(&c.points, p),
+            Shape::Cloud(c) if p.kind.accepts_clouds() => build_on_points(&c.points, p),
             Shape::Cloud(c) => Err(format!(
-                "a point cloud ({} points) and operator.kind = {:?}, which needs a triangle mesh: use gl, wgl, mflo, pcdl or pbmht",
+                "a point cloud ({} points) and operator.kind = {:?}, which needs a triangle mesh: use tufted, gl, wgl, mflo, pcdl or pbmht",
                 c.points.len(),
                 p.kind
             )),
