@@ -1,5 +1,7 @@
 //! Adversarial meshes for robustness tests: slivers, needles, near-duplicate vertices and
-//! tiny components, built deterministically from the primitives and the crate's seeded RNG.
+//! tiny components, built deterministically from the primitives and the crate's seeded RNG;
+//! and adversarial point clouds (duplicate and coincident points, co-circular grids,
+//! collinear parts, few distinct positions).
 
 use crate::shape::Mesh;
 
@@ -203,4 +205,84 @@ pub fn adversarial_set(count: usize, min_n: usize, max_n: usize, seed: u64) -> V
             adversarial_mesh(i, n, seed)
         })
         .collect()
+}
+
+/// Kinds of [`adversarial_cloud`], in index order.
+pub const ADVERSARIAL_CLOUD_KINDS: [&str; 6] = [
+    "duplicates",
+    "near-duplicates",
+    "grid",
+    "line-segment",
+    "few-distinct",
+    "coincident-cluster",
+];
+
+/// The vertices of a jittered torus of about `n` vertices.
+fn torus_points(n: usize, rng: &mut crate::rng::Rng) -> Vec<[f64; 3]> {
+    jittered_torus(n, rng).vertices
+}
+
+/// A point cloud with degenerate neighbourhoods for the point-cloud operators (about `n`
+/// points, deterministic for `seed`), of kind `ADVERSARIAL_CLOUD_KINDS[index % 6]`:
+/// - duplicates: a jittered torus with a fifth of its points repeated exactly (some
+///   three times);
+/// - near-duplicates: as many copies moved by 1e-12…1e-9 of the torus's size;
+/// - grid: a regular planar √n × √n grid (every neighbourhood co-circular);
+/// - line-segment: a planar grid with a line segment of √n + 40 points leaving one side (the
+///   segment's far points have collinear neighbourhoods);
+/// - few-distinct: 4 distinct positions (a tetrahedron), each repeated n/4 times;
+/// - coincident-cluster: a torus plus 50 points at one position and 2 points beside it.
+pub fn adversarial_cloud(index: usize, n: usize, seed: u64) -> (String, Vec<[f64; 3]>) {
+    let kind = ADVERSARIAL_CLOUD_KINDS[index % ADVERSARIAL_CLOUD_KINDS.len()];
+    let mut rng = crate::rng::Rng::stream(seed, 1000 + index as u64);
+    let side = ((n as f64).sqrt().round() as usize).max(4);
+    let grid = |m: usize| -> Vec<[f64; 3]> {
+        (0..m * m)
+            .map(|i| [(i / m) as f64, (i % m) as f64, 0.0])
+            .collect()
+    };
+    let points = match kind {
+        "duplicates" | "near-duplicates" => {
+            let mut p = torus_points(n, &mut rng);
+            let copies = p.len() / 5;
+            for c in 0..copies {
+                let q = p[rng.below(p.len())];
+                let rel = if kind == "duplicates" {
+                    0.0
+                } else {
+                    10f64.powf(-12.0 + 3.0 * rng.uniform())
+                };
+                p.push([q[0] + rel, q[1] - rel, q[2] + rel]);
+                if kind == "duplicates" && c % 10 == 0 {
+                    p.push(q);
+                }
+            }
+            p
+        }
+        "grid" => grid(side),
+        "line-segment" => {
+            let mut p = grid(side);
+            let mid = (side / 2) as f64;
+            p.extend((1..=side + 40).map(|i| [(side - 1) as f64 + 0.5 * i as f64, mid, 0.0]));
+            p
+        }
+        "few-distinct" => {
+            let tet = [
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ];
+            (0..n.max(16)).map(|i| tet[i % 4]).collect()
+        }
+        _ => {
+            let mut p = torus_points(n, &mut rng);
+            let q = p[0];
+            p.extend(std::iter::repeat_n([q[0], q[1], q[2] + 0.5], 50));
+            p.push([q[0] + 1e-3, q[1], q[2] + 0.5]);
+            p.push([q[0], q[1] + 1e-3, q[2] + 0.5]);
+            p
+        }
+    };
+    (format!("{index:02}-{kind}-{}", points.len()), points)
 }
