@@ -6,6 +6,7 @@
 use shapeprint::geometry::adversarial::{ADVERSARIAL_CLOUD_KINDS, adversarial_cloud};
 use shapeprint::geometry::primitives::{icosphere, torus};
 use shapeprint::geometry::sampling::{SamplingParams, poisson_disk_sample};
+use shapeprint::geometry::star_sweep::NormalRule;
 use shapeprint::operator::LaplaceOperator;
 use shapeprint::operator::tufted_cloud::{TuftedCloudParams, tufted_cloud};
 use shapeprint::shape::{Mesh, Shape, read_shape};
@@ -112,16 +113,24 @@ fn tufted_cloud_matches_robust_laplacian() {
     if let Some(m) = data_mesh("faust-5k/vtx_5k/tr_reg_000.off") {
         clouds.push(("FAUST tr_reg_000 vertices".to_owned(), m.vertices.clone()));
     }
+    // With robust-laplacian's normals the operators must agree to rounding; with the
+    // default (translation-invariant) normals the differences are printed only.
+    let exact = TuftedCloudParams {
+        normal: NormalRule::RobustLaplacian,
+        ..TuftedCloudParams::default()
+    };
     let mut ok = true;
     for (tag, pts) in &clouds {
-        let (op, rep) = tufted_cloud(pts, &TuftedCloudParams::default()).unwrap();
+        let (op, rep) = tufted_cloud(pts, &exact).unwrap();
         println!(
             "{tag}: {} triangles, {} flips, {} unreferenced",
             rep.triangles,
             rep.intrinsic.flips,
             rep.unreferenced.len()
         );
-        ok &= robust_laplacian_agrees(pts, &op, tag);
+        ok &= robust_laplacian_agrees(pts, &op, &format!("{tag} (normal = robust-laplacian)"));
+        let (op, _) = tufted_cloud(pts, &TuftedCloudParams::default()).unwrap();
+        robust_laplacian_agrees(pts, &op, &format!("{tag} (normal = centroid)"));
     }
     assert!(ok, "see the differences above");
 }
@@ -354,8 +363,9 @@ fn operator_stage_and_cli_build_the_tufted_laplacian_of_a_cloud() {
     assert!(json.get("tufted").is_none() && json.get("curvature").is_none());
     assert_eq!(p.tufted_cloud_params(), TuftedCloudParams::default());
     let p = params(
-        "kind = \"tufted\"\ntufted = { n_neighbors = 20 }\nlbo = { mollify_factor = 1e-6 }\n",
+        "kind = \"tufted\"\ntufted = { n_neighbors = 20, normal = \"robust-laplacian\" }\nlbo = { mollify_factor = 1e-6 }\n",
     );
+    assert_eq!(p.tufted_cloud_params().normal, NormalRule::RobustLaplacian);
     assert_eq!(p.tufted_cloud_params().n_neighbors, 20);
     assert_eq!(p.tufted_cloud_params().mollify_factor, 1e-6);
     assert_eq!(p.cloud_neighbours(), Some(20));
@@ -404,4 +414,44 @@ fn operator_stage_and_cli_build_the_tufted_laplacian_of_a_cloud() {
     {
         assert!((l / w - 1.0).abs() < 0.03, "{v:?}");
     }
+}
+
+/// The default normals make the operator independent of the cloud's position (up to the
+/// rounding of the translated coordinates); robust-laplacian's do not.
+#[test]
+fn default_normals_are_translation_invariant() {
+    let pts = sphere(1500, 9);
+    let moved: Vec<[f64; 3]> = pts
+        .iter()
+        .map(|p| [p[0] + 10.0, p[1] - 5.0, p[2] + 10.0])
+        .collect();
+    let k = 10;
+    let spectrum = |pts: &[[f64; 3]], normal| {
+        let p = TuftedCloudParams {
+            normal,
+            ..TuftedCloudParams::default()
+        };
+        let (op, _) = tufted_cloud(pts, &p).unwrap();
+        smallest_eigenpairs_dense(&op.stiffness, &op.mass, k)
+            .unwrap()
+            .values
+    };
+    let max_rel = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .skip(1)
+            .map(|(x, y)| (x / y - 1.0).abs())
+            .fold(0.0, f64::max)
+    };
+    let d = max_rel(
+        &spectrum(&pts, NormalRule::Centroid),
+        &spectrum(&moved, NormalRule::Centroid),
+    );
+    let r = max_rel(
+        &spectrum(&pts, NormalRule::RobustLaplacian),
+        &spectrum(&moved, NormalRule::RobustLaplacian),
+    );
+    println!("translated: centroid normals {d:.2e}, robust-laplacian normals {r:.2e}");
+    assert!(d < 1e-9, "{d}");
+    assert!(r > 1e-3, "{r}");
 }

@@ -5,10 +5,15 @@
 //! union of these stars is the triangle soup of the point-cloud tufted Laplacian
 //! ([`crate::operator::tufted_cloud`]).
 //!
-//! **Normal.** The least-squares normal of the neighbours q₁…q_k alone: the direction of
-//! least spread of the vectors qⱼ − c about `c = Σ qⱼ / (k + 1)` (the sum is divided by
-//! k + 1 although the centre point is not in it, as robust-laplacian does; this is not
-//! [`super::tangent::pca_frame`], which includes the centre). Its sign is arbitrary.
+//! **Normal** ([`NormalRule`]). The least-squares normal of the neighbours q₁…q_k: the
+//! direction of least spread of the vectors qⱼ − c, with c the centroid of the point p
+//! and its neighbours, `(p + Σ qⱼ)/(k + 1)` ([`NormalRule::Centroid`], the default). robust-
+//! laplacian divides the neighbours' sum alone by k + 1, `c = Σ qⱼ/(k + 1)`
+//! ([`NormalRule::RobustLaplacian`]): the vectors then carry an offset of 1/(k + 1) of the
+//! neighbourhood's position, so its normals (and its operator) depend on where the cloud
+//! is: a unit sphere translated by (10, 10, 10) had its first eigenvalues moved by up to 8%
+//! in robust-laplacian 1.1.0. Either way the sign is that of the singular vector computed
+//! as below.
 //!
 //! **Tangent basis.** x = normalize(t × n) with t = (1, 0, 0), or (0, 1, 0) where
 //! |t · n| > 0.9; y = normalize(n × x). Neighbour j projects to (x · dⱼ, y · dⱼ),
@@ -73,10 +78,24 @@ fn normalize3(a: [f64; 3]) -> [f64; 3] {
     [a[0] / n, a[1] / n, a[2] / n]
 }
 
-/// The least-squares normal of `neighbours` (module docs), unit length; NaN components
-/// if the neighbourhood has no spread at all.
-pub fn neighbour_normal(neighbours: &[[f64; 3]]) -> [f64; 3] {
-    let mut c = [0.0; 3];
+/// Which centroid the normal is fitted about (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NormalRule {
+    /// The centroid of the point and its neighbours (translation invariant).
+    #[default]
+    Centroid,
+    /// robust-laplacian's: the neighbours' sum divided by k + 1 (depends on the origin).
+    RobustLaplacian,
+}
+
+/// The least-squares normal of `neighbours` of `centre` (module docs), unit length; NaN
+/// components if the neighbourhood has no spread at all.
+pub fn neighbour_normal(centre: &[f64; 3], neighbours: &[[f64; 3]], rule: NormalRule) -> [f64; 3] {
+    let mut c = match rule {
+        NormalRule::Centroid => *centre,
+        NormalRule::RobustLaplacian => [0.0; 3],
+    };
     for q in neighbours {
         for a in 0..3 {
             c[a] += q[a];
@@ -327,8 +346,12 @@ pub fn tangent_basis(normal: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
 }
 
 /// Coordinates of `neighbours` in the tangent plane at `centre` (module docs).
-pub fn project_neighbours(centre: &[f64; 3], neighbours: &[[f64; 3]]) -> Vec<[f64; 2]> {
-    let normal = neighbour_normal(neighbours);
+pub fn project_neighbours(
+    centre: &[f64; 3],
+    neighbours: &[[f64; 3]],
+    rule: NormalRule,
+) -> Vec<[f64; 2]> {
+    let normal = neighbour_normal(centre, neighbours, rule);
     let (x, y) = tangent_basis(&normal);
     neighbours
         .iter()
@@ -568,12 +591,19 @@ mod tests {
                 [0.5 + a.cos(), -1.0 + a.sin(), 2.0]
             })
             .collect();
-        let n = neighbour_normal(&nb);
+        let n = neighbour_normal(&centre, &nb, NormalRule::Centroid);
         assert!((n[2].abs() - 1.0).abs() < 1e-14, "{n:?}");
-        let uv = project_neighbours(&centre, &nb);
+        let uv = project_neighbours(&centre, &nb, NormalRule::Centroid);
         for (q, p) in nb.iter().zip(&uv) {
             let d = sub(q, &centre);
             assert!((norm2d(*p) - dot(&d, &d).sqrt()).abs() < 1e-14);
         }
+        // robust-laplacian's centroid leaves an offset of the neighbourhood's mean / 13 in
+        // the vectors, which tilts the normal of this plane at z = 2 (numpy's SVD: 0.9996).
+        let r = neighbour_normal(&centre, &nb, NormalRule::RobustLaplacian);
+        assert!(
+            (r[2].abs() - 0.999_619_478_837_670_9).abs() < 1e-12,
+            "{r:?}"
+        );
     }
 }

@@ -3,7 +3,10 @@
 //! builds it:
 //!
 //! 1. for every point, its `n_neighbors` nearest neighbours (ties by index), their
-//!    tangent-plane projection and the triangles incident to the point of a local
+//!    least-squares normal (about the centroid of the point and its neighbours by default;
+//!    `normal = NormalRule::RobustLaplacian` uses robust-laplacian's origin-dependent
+//!    centroid and then reproduces its operator to rounding), their tangent-plane
+//!    projection and the triangles incident to the point of a local
 //!    Delaunay-like triangulation ([`crate::geometry::star_sweep`]);
 //! 2. the union of these stars, a triangle soup in which a triangle appears up to three
 //!    times (once per corner whose star holds it);
@@ -53,7 +56,7 @@ use super::cloud::CloudOperatorError;
 use super::intrinsic::{IntrinsicMesh, IntrinsicReport};
 use super::lbo::{LboOptions, MassKind, assemble_intrinsic, assert_finite};
 use crate::geometry::knn::{KnnError, check_finite, k_nearest};
-use crate::geometry::star_sweep::{project_neighbours, star_sweep};
+use crate::geometry::star_sweep::{NormalRule, project_neighbours, star_sweep};
 use crate::operator::LaplaceOperator;
 use faer::sparse::{SparseColMat, Triplet};
 use rayon::prelude::*;
@@ -71,6 +74,9 @@ pub struct TuftedCloudParams {
     /// Mollification margin, a fraction of the soup's mean edge length (1e-5, as
     /// robust-laplacian's default); 0 disables it.
     pub mollify_factor: f64,
+    /// The local normals' centroid ([`NormalRule`]; default the translation-invariant one,
+    /// `robust-laplacian` reproduces that library's operator).
+    pub normal: NormalRule,
 }
 
 impl Default for TuftedCloudParams {
@@ -78,6 +84,7 @@ impl Default for TuftedCloudParams {
         TuftedCloudParams {
             n_neighbors: DEFAULT_NEIGHBOURS,
             mollify_factor: LboOptions::default().mollify_factor,
+            normal: NormalRule::default(),
         }
     }
 }
@@ -170,14 +177,18 @@ fn check_params(params: &TuftedCloudParams) -> Result<(), CloudOperatorError> {
 }
 
 /// The triangle soup of the points' local stars (`points` distinct, k ≥ 1 neighbours).
-pub fn star_soup(points: &[[f64; 3]], k: usize) -> Result<Vec<[usize; 3]>, KnnError> {
+pub fn star_soup(
+    points: &[[f64; 3]],
+    k: usize,
+    rule: NormalRule,
+) -> Result<Vec<[usize; 3]>, KnnError> {
     let directed = k_nearest(points, k)?;
     let stars: Vec<Vec<[usize; 3]>> = directed
         .par_iter()
         .enumerate()
         .map(|(i, row)| {
             let nb: Vec<[f64; 3]> = row.iter().map(|&(j, _)| points[j]).collect();
-            let coords = project_neighbours(&points[i], &nb);
+            let coords = project_neighbours(&points[i], &nb, rule);
             let ids: Vec<usize> = row.iter().map(|&(j, _)| j).collect();
             star_sweep(&coords, (i, &ids))
                 .into_iter()
@@ -307,7 +318,7 @@ pub fn tufted_cloud(
     if k < 2 {
         return Err(no_triangles);
     }
-    let soup = star_soup(&merged.distinct, k)?;
+    let soup = star_soup(&merged.distinct, k, params.normal)?;
     if soup.is_empty() {
         return Err(no_triangles);
     }

@@ -9,7 +9,7 @@
 //! `"mixed-voronoi"` (default) | `"barycentric"`, `max_cotangent` (1e5), `non_manifold`
 //! = `"keep"` (default) | `"refuse"`, `lbo = { intrinsic_delaunay = false,
 //! mollify_factor = 1e-5 }` (LBO and KLBO; `tufted` uses `mollify_factor`), for `tufted` on
-//! point clouds `tufted = { n_neighbors = 30 }` (a cloud, or a mesh sampled by
+//! point clouds `tufted = { n_neighbors = 30, normal = "centroid" }` (a cloud, or a mesh sampled by
 //! `[dataset] sample`, gets the point-cloud tufted Laplacian of
 //! [`crate::operator::tufted_cloud`]; a mesh gets the mesh one), for the KLBO
 //! `klbo = { epsilon = 1e-8, normalize = true, min_weight = 1e-4 }`, and for each point-cloud operator a table of its name
@@ -24,6 +24,7 @@ use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
 use crate::geometry::cloud_curvature::{Orientation, Outward, cloud_curvatures_oriented};
 use crate::geometry::curvature::curvatures;
 use crate::geometry::mesh_check::{self, NonManifoldPolicy};
+use crate::geometry::star_sweep::NormalRule;
 use crate::operator::LaplaceOperator;
 use crate::operator::gl::{GlParams, gl};
 use crate::operator::klbo::{KlboOptions, klbo};
@@ -166,12 +167,17 @@ struct OperatorSection {
 pub struct TuftedSection {
     /// Neighbours of each point's local triangulation (robust-laplacian's default 30).
     pub n_neighbors: usize,
+    /// Centroid of the local normals: `"centroid"` (default, translation invariant) or
+    /// `"robust-laplacian"` (that library's, which depends on the cloud's position).
+    pub normal: NormalRule,
 }
 
 impl Default for TuftedSection {
     fn default() -> Self {
+        let d = TuftedCloudParams::default();
         TuftedSection {
-            n_neighbors: TuftedCloudParams::default().n_neighbors,
+            n_neighbors: d.n_neighbors,
+            normal: d.normal,
         }
     }
 }
@@ -327,9 +333,11 @@ pub struct OperatorValue {
 impl OperatorParams {
     /// The tufted Laplacian's options on point clouds.
     pub fn tufted_cloud_params(&self) -> TuftedCloudParams {
+        let t = self.tufted.clone().unwrap_or_default();
         TuftedCloudParams {
-            n_neighbors: self.tufted.clone().unwrap_or_default().n_neighbors,
+            n_neighbors: t.n_neighbors,
             mollify_factor: self.lbo_options().mollify_factor,
+            normal: t.normal,
         }
     }
 
