@@ -7,7 +7,7 @@
 //! count therefore changes only the manifest's timings.
 
 use super::cache::{Cache, CacheError, Lookup, Origin, Record};
-use super::plan::{self, MissReason, NodeInput, Plan, PlanError};
+use super::plan::{self, NodeInput, Plan, PlanError};
 use super::schema::Experiment;
 use super::stage::{Ctx, ExcludedItem, Input, Items, ReportCtx, Scope, Value};
 use crate::io_util::PathError;
@@ -922,11 +922,6 @@ pub fn reachable(
         .iter()
         .map(|n| (exp.pipeline.stages[n.stage].name().to_string(), n.key))
         .collect())
-}
-
-/// Unused helper kept for symmetry with `plan::corrupt`.
-pub fn describe_miss(m: &MissReason) -> String {
-    m.to_string()
 }
 
 /// The values of a cell's final stages, with the report context.

@@ -109,26 +109,19 @@ fn safe_relative(p: &str) -> Option<PathBuf> {
     }
 }
 
+/// The source's commit and whether tracked files differed from it, as of the build
+/// (`build.rs`); both null when the build had no git repository.
 fn git_info() -> serde_json::Value {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let run = |args: &[&str]| -> Option<String> {
-        let o = std::process::Command::new("git")
-            .arg("-C")
-            .arg(dir)
-            .args(args)
-            .output()
-            .ok()?;
-        o.status
-            .success()
-            .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    let commit = env!("SHAPEPRINT_GIT_COMMIT");
+    let dirty = match env!("SHAPEPRINT_GIT_DIRTY") {
+        "true" => Some(true),
+        "false" => Some(false),
+        _ => None,
     };
-    match run(&["rev-parse", "HEAD"]) {
-        Some(commit) => {
-            let dirty =
-                run(&["status", "--porcelain", "--untracked-files=no"]).map(|s| !s.is_empty());
-            serde_json::json!({ "commit": commit, "dirty": dirty })
-        }
-        None => serde_json::json!({ "commit": null, "dirty": null }),
+    if commit.is_empty() {
+        serde_json::json!({ "commit": null, "dirty": null })
+    } else {
+        serde_json::json!({ "commit": commit, "dirty": dirty })
     }
 }
 

@@ -24,7 +24,7 @@ use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
-use toml::de::{DeArray, DeTable, DeValue};
+use toml::de::{DeTable, DeValue};
 
 /// A raw TOML value with its span in the experiment file.
 pub type Raw = Spanned<DeValue<'static>>;
@@ -1481,6 +1481,3 @@ impl Experiment {
         st.storage() == Storage::Stored || self.cache.persist.iter().any(|p| p == st.name())
     }
 }
-
-#[allow(dead_code)]
-fn _assert_types(_: DeArray<'static>) {}
