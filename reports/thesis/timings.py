@@ -9,8 +9,7 @@ import csv, os
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 THESIS = os.path.join(HERE, "..", "..", "..", "shared", "thesis", "spectral-signatures-thesis.txt")
-if not os.path.exists(THESIS):
-    THESIS = "/work/shared/thesis/spectral-signatures-thesis.txt"
+THESIS = os.environ.get("THESIS", THESIS)
 
 DESCRIPTORS = [("descriptor:hks", "HKS"), ("descriptor:sihks", "SIHKS"), ("descriptor:wks", "WKS"),
                ("descriptor:iwks", "IWKS")]
@@ -34,7 +33,7 @@ TABLES = [
                    "speed claim (speed claims are the benchmarks, docs/eigensolver.md and docs/encodings.md). "
                    "The thesis does not say whether its FV / SV times (6.03 s / 28.89 s per shape) include "
                    "any dictionary work; ours are the encoding alone, with the GMM fit in timings.csv's "
-                   "`dictionary:gmm per fit` column (SHREC'10 KLBO: 2.81 s per fit). An earlier version of this table (runs on a loaded host in session 5) had 4.64 s and 2.09 s per shape in the KLBO column.",
+                   "`dictionary:gmm per fit` column (SHREC'10 KLBO: 2.81 s per fit). Earlier timings: docs/benchmarks-history.md.",
     },
     {
         "number": "7.12", "title": "per-shape computation times (MFLO, 3K-point clouds)", "operator": "mflo",
