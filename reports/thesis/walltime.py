@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Total compute time of the thesis set (issue 9: "total wall time of the whole set on 2 cores").
+"""Total compute time of the thesis set ("total wall time of the whole set on 2 cores").
 
-The set ran in pieces over several sessions, reusing cached stages, so no single run's clock
+When the set runs in pieces, reusing cached stages, no single run's clock
 measures it. Every run's manifest.json records, for each cache entry it used, the seconds of
 the entry's first computation (`entries`: per-shape stages; `dataset_entries`: dictionaries,
 distances, scores, in manifests written since the timing tables landed). This script
@@ -14,7 +14,7 @@ convergence tables are timed separately (their commands print no manifest).
 
 Usage: python3 reports/thesis/walltime.py [RUN_ROOT]
   (default: reports/thesis, whose curated <stem>/ folders keep each run's manifest.json;
-  /work/thesis-out holds the raw runs)
+  $THESIS_OUT, the folder of raw runs, can be given as RUN_ROOT too)
 """
 import collections, json, os, sys
 
