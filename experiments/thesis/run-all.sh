@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Rerun every thesis experiment (issue 9): each experiments/thesis/*.toml through
+# Rerun every thesis experiment: each experiments/thesis/*.toml through
 # `shapeprint run` (cached stages are reused), skipping the files whose data is absent
 # (`shapeprint validate` exit status 3), then the Laplacian convergence tables 7.1-7.3
 # (`shapeprint convergence`, not a TOML pipeline), Figures 3.3, 4.3/4.4, 5.2/5.3, 7.8/7.9
