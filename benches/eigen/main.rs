@@ -200,7 +200,9 @@ fn main() {
         .split(',')
         .map(|x| x.parse().expect("--sizes"))
         .collect();
-    let out = PathBuf::from(get("--out").unwrap_or_else(|| "/tmp/shapeprint-eigen-bench".into()));
+    let out = get("--out")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| std::env::temp_dir().join("shapeprint-eigen-bench"));
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/eigen/scipy_peer.py");
     let me = std::env::current_exe().expect("current exe");
     println!(
