@@ -105,16 +105,24 @@ impl<'a> Reader<'a> {
     pub fn usize(&mut self) -> Result<usize, String> {
         usize::try_from(self.u64()?).map_err(|_| "length does not fit in memory".to_string())
     }
-    fn f64_run(&mut self, n: usize) -> Result<Vec<f64>, String> {
-        let bytes = self.take(n.checked_mul(8).ok_or("length overflow")?)?;
+    /// `n` little-endian words of `W` bytes, each converted by `word`.
+    fn words<const W: usize, T>(
+        &mut self,
+        n: usize,
+        word: impl Fn([u8; W]) -> T,
+    ) -> Result<Vec<T>, String> {
+        let bytes = self.take(n.checked_mul(W).ok_or("length overflow")?)?;
         Ok(bytes
-            .chunks_exact(8)
+            .chunks_exact(W)
             .map(|c| {
-                let mut a = [0u8; 8];
+                let mut a = [0u8; W];
                 a.copy_from_slice(c);
-                f64::from_le_bytes(a)
+                word(a)
             })
             .collect())
+    }
+    fn f64_run(&mut self, n: usize) -> Result<Vec<f64>, String> {
+        self.words(n, f64::from_le_bytes)
     }
     pub fn f64s(&mut self) -> Result<Vec<f64>, String> {
         let n = self.usize()?;
@@ -136,15 +144,7 @@ impl<'a> Reader<'a> {
         found
     }
     fn f32_run(&mut self, n: usize) -> Result<Vec<f64>, String> {
-        let bytes = self.take(n.checked_mul(4).ok_or("length overflow")?)?;
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|c| {
-                let mut a = [0u8; 4];
-                a.copy_from_slice(c);
-                f32::from_le_bytes(a) as f64
-            })
-            .collect())
+        self.words(n, |a| f32::from_le_bytes(a) as f64)
     }
     pub fn mat(&mut self) -> Result<Mat<f64>, String> {
         let single = self.tagged(F32_MATRIX);
@@ -159,15 +159,7 @@ impl<'a> Reader<'a> {
         Ok(Mat::from_fn(rows, cols, |i, j| data[j * rows + i]))
     }
     fn u32s(&mut self, n: usize) -> Result<Vec<usize>, String> {
-        let bytes = self.take(n.checked_mul(4).ok_or("length overflow")?)?;
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|c| {
-                let mut a = [0u8; 4];
-                a.copy_from_slice(c);
-                u32::from_le_bytes(a) as usize
-            })
-            .collect())
+        self.words(n, |a| u32::from_le_bytes(a) as usize)
     }
     /// Fails unless every byte was read.
     pub fn end(&self) -> Result<(), String> {
