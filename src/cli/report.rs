@@ -4,7 +4,8 @@
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use shapeprint::experiment::cache::{Cache, Key};
-use shapeprint::report::timings::{TimingManifest, timing_table};
+use shapeprint::experiment::manifest::Manifest;
+use shapeprint::report::timings::timing_table;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -44,7 +45,7 @@ fn timings(a: TimingsArgs) -> anyhow::Result<ExitCode> {
         a.manifest.clone()
     };
     let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut m = TimingManifest::from_json(&bytes).with_context(|| path.display().to_string())?;
+    let mut m = Manifest::from_json(&bytes).with_context(|| path.display().to_string())?;
     if let Some(dir) = &a.cache {
         anyhow::ensure!(dir.is_dir(), "--cache {}: not a directory", dir.display());
         let cache = Cache::existing(dir);

@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::Args;
-use shapeprint::report::{TABLE_VALUE_CHARS, abbreviate};
+use shapeprint::experiment::report::{TABLE_VALUE_CHARS, abbreviate};
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -3,6 +3,7 @@
 //! from a PSB class file, a CSV or a file-name pattern, checked before anything is
 //! computed), and an overview of what a run will meet (`info`).
 
+pub mod builtin;
 pub mod info;
 pub mod truth;
 

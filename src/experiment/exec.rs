@@ -18,9 +18,6 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
-/// Version of `manifest.json`'s layout.
-pub const MANIFEST_SCHEMA_VERSION: u32 = 1;
-
 /// How to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -82,6 +79,7 @@ pub enum RunError {
 
 /// Counters of one stage in one run.
 #[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(default)]
 pub struct StageStats {
     pub stage: String,
     /// Entries computed (and published) in this run.
@@ -105,7 +103,7 @@ fn stored_default() -> bool {
 }
 
 /// One failed node.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Failure {
     pub stage: String,
     /// The item's file (per-item stages).
@@ -483,7 +481,7 @@ pub fn run(exp: &Experiment, opts: &RunOptions) -> Result<RunOutcome, RunError> 
     if opts.progress {
         for d in &exp.datasets {
             if let Some(b) = &d.builtin
-                && !super::builtin::is_materialized(b, &opts.cache_dir)
+                && !crate::dataset::builtin::is_materialized(b, &opts.cache_dir)
             {
                 eprintln!(
                     "generating the built-in dataset `{b}` into {} (first use)",
@@ -842,7 +840,7 @@ fn execute(
 /// entry is missing or a computation fails (the viewer then leaves the field out).
 /// `memo` keeps what was read or computed, for a caller that asks for several values of
 /// one shape (its descriptors share one spectrum).
-pub(crate) fn value_of(
+pub fn value_of(
     exp: &Experiment,
     plan: &Plan,
     cache: &Cache,
@@ -925,7 +923,7 @@ pub fn reachable(
 }
 
 /// The values of a cell's final stages, with the report context.
-pub(crate) fn final_values<'m>(
+pub fn final_values<'m>(
     exp: &Experiment,
     plan: &Plan,
     memo: &'m HashMap<usize, Value>,
@@ -940,7 +938,7 @@ pub(crate) fn final_values<'m>(
     Some(out)
 }
 
-pub(crate) fn report_ctx<'a>(plan: &'a Plan, exp: &Experiment, cell: usize) -> ReportCtx<'a> {
+pub fn report_ctx<'a>(plan: &'a Plan, exp: &Experiment, cell: usize) -> ReportCtx<'a> {
     ReportCtx {
         dataset: &plan.datasets[exp.cells[cell].dataset],
         cell,

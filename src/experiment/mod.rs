@@ -7,15 +7,16 @@
 //! - [`pipelines`]: the stage lists (one registration line per stage).
 //! - [`plan`]: the graph, its keys and the miss reasons.
 //! - [`cache`]: the content-addressed store.
-//! - [`exec`]: the executor; [`report`]: the report folder and manifest; [`control`]:
-//!   the shuffled-class-label control of a report.
+//! - [`exec`]: the executor; [`report`]: the report folder (and the hook a pipeline
+//!   adds its own files with); [`manifest`]: `manifest.json`, typed; [`control`]: the
+//!   shuffled-class-label control of a report.
 //!
 //! User documentation: `docs/experiments.md`.
 
-pub mod builtin;
 pub mod cache;
 pub mod control;
 pub mod exec;
+pub mod manifest;
 pub mod pipelines;
 pub mod plan;
 pub mod report;
@@ -25,4 +26,5 @@ pub mod stage;
 pub mod synthetic;
 
 pub use exec::{RunOptions, RunOutcome, run};
-pub use schema::{Experiment, ExperimentError, LoadOptions, load};
+pub use pipelines::load;
+pub use schema::{Experiment, ExperimentError, LoadOptions};

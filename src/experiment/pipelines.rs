@@ -2,14 +2,26 @@
 //! stage list of each. Adding a stage: implement `Stage` in its own file, add one
 //! `Erased::<YourStage>::boxed()` line here (after the stages it reads).
 
-use super::stage::{Erased, Pipeline};
+use super::schema::{Experiment, ExperimentError, LoadOptions};
+use super::stage::{Erased, Pipeline, Registry};
 use super::synthetic;
+use std::path::Path;
 
 /// Pipeline names (`synthetic-test` is a test fixture).
 pub const NAMES: &[&str] = &["retrieval", "synthetic-test"];
 
-/// Built-in dataset generators available to `[dataset] builtin = "..."`.
-pub const BUILTIN_DATASETS: &[&str] = super::builtin::NAMES;
+/// The pipelines of this build; `retrieval` when a file names none.
+pub const REGISTRY: Registry = Registry {
+    default: "retrieval",
+    names: NAMES,
+    by_name,
+};
+
+/// Read, parse, expand and validate an experiment file naming one of [`NAMES`]
+/// (`schema::load` with [`REGISTRY`]).
+pub fn load(file: &Path, opts: &LoadOptions) -> Result<Experiment, Vec<ExperimentError>> {
+    super::schema::load(file, opts, &REGISTRY)
+}
 
 /// The pipeline of that name.
 pub fn by_name(name: &str) -> Option<Pipeline> {
@@ -24,6 +36,8 @@ pub fn by_name(name: &str) -> Option<Pipeline> {
                 Erased::<synthetic::Sum>::boxed(),
             ],
             item_extensions: &["txt"],
+            scores_truth: false,
+            report: None,
         }),
         _ => None,
     }
@@ -50,5 +64,7 @@ fn retrieval() -> Pipeline {
             Erased::<ScoreStage>::boxed(),
         ],
         item_extensions: &["off", "obj", "ply"],
+        scores_truth: true,
+        report: Some(&super::retrieval::report::RetrievalReport),
     }
 }

@@ -36,7 +36,8 @@ pub enum PlanError {
     Builtin {
         dataset: String,
         builtin: String,
-        reason: String,
+        #[source]
+        reason: crate::dataset::builtin::MaterializeError,
     },
 }
 
@@ -90,10 +91,12 @@ pub fn dataset_files(
 ) -> Result<(DatasetSpec, Vec<PathBuf>), PlanError> {
     let mut spec = exp.datasets[index].clone();
     if let Some(b) = &spec.builtin {
-        let m = super::builtin::materialize(b, cache_dir).map_err(|reason| PlanError::Builtin {
-            dataset: spec.name.clone(),
-            builtin: b.clone(),
-            reason,
+        let m = crate::dataset::builtin::materialize(b, cache_dir).map_err(|reason| {
+            PlanError::Builtin {
+                dataset: spec.name.clone(),
+                builtin: b.clone(),
+                reason,
+            }
         })?;
         spec.folder = Some(m.folder);
         spec.classes = Some(ClassSource::Cla(m.classes));

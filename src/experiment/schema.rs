@@ -17,8 +17,7 @@
 //!   short for `operator = { kind = "klbo" }`; `dataset = "name"`, `seed = 3` also work.
 //! - Cells whose parameters are identical after deserialisation are kept once.
 
-use super::pipelines;
-use super::stage::{Claim, DynParams, ParseParamsError, Pipeline, Precision, Storage};
+use super::stage::{Claim, DynParams, ParseParamsError, Pipeline, Precision, Registry, Storage};
 use crate::dataset::{ClassSource, PoseSource};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -480,14 +479,18 @@ fn data_root(file: &Path, opts: &LoadOptions) -> (PathBuf, &'static str) {
 ///
 /// Schema errors come back as `Err` (all found, each once); absent dataset folders
 /// are in `Experiment::missing`.
-pub fn load(file: &Path, opts: &LoadOptions) -> Result<Experiment, Vec<ExperimentError>> {
+pub fn load(
+    file: &Path,
+    opts: &LoadOptions,
+    registry: &Registry,
+) -> Result<Experiment, Vec<ExperimentError>> {
     let text = std::fs::read_to_string(file).map_err(|source| {
         vec![ExperimentError::Io {
             file: file.to_path_buf(),
             source,
         }]
     })?;
-    load_str(file, text, opts)
+    load_str(file, text, opts, registry)
 }
 
 /// As [`load`], on text already read (`file` is used for messages and relative paths).
@@ -495,6 +498,7 @@ pub fn load_str(
     file: &Path,
     text: String,
     opts: &LoadOptions,
+    registry: &Registry,
 ) -> Result<Experiment, Vec<ExperimentError>> {
     // The raw tree borrows the text for the life of the process; experiment files are
     // small and read once per command.
@@ -523,7 +527,7 @@ pub fn load_str(
     };
     let doc_span = doc.span();
     let doc: DeTable<'static> = doc.into_inner();
-    let exp = parse_all(&mut cx, &doc, doc_span, opts);
+    let exp = parse_all(&mut cx, &doc, doc_span, opts, registry);
     match exp {
         Some(e) if cx.errors.is_empty() => Ok(e),
         _ => Err(cx.errors),
@@ -556,6 +560,7 @@ fn parse_all(
     doc: &DeTable<'static>,
     doc_span: std::ops::Range<usize>,
     opts: &LoadOptions,
+    registry: &Registry,
 ) -> Option<Experiment> {
     // [experiment], without `seed` (handled raw: integer or list).
     let mut exp_raw = doc.get("experiment").cloned();
@@ -569,8 +574,11 @@ fn parse_all(
         }
     }
     let exp: ExperimentSection = deserialize_section(cx, "experiment", exp_raw.as_ref())?;
-    let pipeline_name = exp.pipeline.clone().unwrap_or_else(|| "retrieval".into());
-    let Some(pipeline) = pipelines::by_name(&pipeline_name) else {
+    let pipeline_name = exp
+        .pipeline
+        .clone()
+        .unwrap_or_else(|| registry.default.into());
+    let Some(pipeline) = (registry.by_name)(&pipeline_name) else {
         let span = exp_raw
             .as_ref()
             .and_then(as_table)
@@ -582,7 +590,7 @@ fn parse_all(
             "experiment.pipeline",
             format!(
                 "unknown pipeline `{pipeline_name}`, expected one of: {}",
-                pipelines::NAMES.join(", ")
+                registry.names.join(", ")
             ),
         );
         return None;
@@ -781,13 +789,13 @@ fn parse_all(
                 folder = Some(f);
             }
             (None, Some(b)) => {
-                if !pipelines::BUILTIN_DATASETS.contains(&b.as_str()) {
-                    let avail = if pipelines::BUILTIN_DATASETS.is_empty() {
+                if !crate::dataset::builtin::NAMES.contains(&b.as_str()) {
+                    let avail = if crate::dataset::builtin::NAMES.is_empty() {
                         "no built-in dataset is available in this build".to_string()
                     } else {
                         format!(
                             "expected one of: {}",
-                            pipelines::BUILTIN_DATASETS.join(", ")
+                            crate::dataset::builtin::NAMES.join(", ")
                         )
                     };
                     cx.key_error(
@@ -862,10 +870,7 @@ fn parse_all(
                 );
             }
         }
-        if pipeline.stage_index("score").is_some()
-            && spec.builtin.is_none()
-            && spec.classes.is_none()
-        {
+        if pipeline.scores_truth && spec.builtin.is_none() && spec.classes.is_none() {
             cx.key_error(
                 raw.span(),
                 &format!("{prefix}.classes"),
@@ -884,7 +889,7 @@ fn parse_all(
         }
         if let Some(c) = &spec.control {
             let key = format!("{prefix}.control");
-            if pipeline.stage_index("score").is_none() {
+            if !pipeline.scores_truth {
                 cx.key_error(
                     span_of("control"),
                     &key,

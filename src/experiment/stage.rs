@@ -470,6 +470,19 @@ pub struct Pipeline {
     pub stages: Vec<Box<dyn DynStage>>,
     /// File extensions (lower case, no dot) of the dataset's items.
     pub item_extensions: &'static [&'static str],
+    /// Whether its results are scores against the dataset's ground truth: its datasets
+    /// need classes, and may ask for a shuffled-label control.
+    pub scores_truth: bool,
+    /// The pipeline's own report files (after the engine's).
+    pub report: Option<&'static dyn super::report::ReportExtension>,
+}
+
+/// The pipelines an experiment file may name (`[experiment] pipeline = "..."`).
+pub struct Registry {
+    /// The pipeline of a file that names none.
+    pub default: &'static str,
+    pub names: &'static [&'static str],
+    pub by_name: fn(&str) -> Option<Pipeline>,
 }
 
 impl Pipeline {

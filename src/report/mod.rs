@@ -356,17 +356,3 @@ pub fn class_error_totals(r: &ScoreReport) -> Vec<(String, usize, f64)> {
     }
     out
 }
-
-/// Longest value a table cell shows before it is abbreviated (`abbreviate`).
-pub const TABLE_VALUE_CHARS: usize = 32;
-
-/// A value as a table cell shows it: values longer than `max` characters are cut to their
-/// first `max − 1` characters and `…` (full values stay in the CSV files).
-pub fn abbreviate(value: &str, max: usize) -> String {
-    if value.chars().count() <= max {
-        return value.to_string();
-    }
-    let mut out: String = value.chars().take(max.saturating_sub(1)).collect();
-    out.push('…');
-    out
-}

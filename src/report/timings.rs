@@ -1,9 +1,8 @@
 //! The per-stage timing table of a run (thesis Tables 5.13 and 7.12): mean wall seconds
 //! per shape of each step, from the times a run's `manifest.json` records.
 //!
-//! [`TimingManifest`] is the part of the manifest the table reads (every other field is
-//! ignored, every field it reads is optional, so manifests of older runs load);
-//! [`timing_table`] is a pure function of it; [`TimingTable::markdown`] and
+//! [`timing_table`] reads the run's [`Manifest`] (manifests of older runs load: every
+//! field it reads is optional); it is a pure function of it; [`TimingTable::markdown`] and
 //! [`TimingTable::csv`] render it (`timings.md`, `timings.csv` of every run report, and
 //! `shapeprint report timings`). User documentation: `docs/experiments.md`, "timings.md".
 //!
@@ -25,170 +24,8 @@
 //! `load` (reading the file) and `score` (evaluation) are not columns: the thesis
 //! times neither.
 
-use serde::Deserialize;
+use crate::experiment::manifest::{Manifest, ManifestCell, StageKeys};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
-
-/// Errors reading a manifest for the timing table.
-#[derive(Debug, thiserror::Error)]
-pub enum TimingError {
-    #[error("not a run manifest (manifest.json): {0}")]
-    Json(#[from] serde_json::Error),
-}
-
-/// A cell's keys of one stage: one key (dataset stages) or one per item.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(untagged)]
-pub enum StageKeys {
-    One(String),
-    PerItem(Vec<String>),
-}
-
-/// One timed entry of the manifest (`entries[]`, `dataset_entries[]`).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct TimedEntry {
-    pub stage: String,
-    #[serde(default)]
-    pub dataset: String,
-    pub key: String,
-    /// Seconds of its (first) computation; `None` when no provenance was recorded.
-    #[serde(default)]
-    pub seconds: Option<f64>,
-    #[serde(default)]
-    pub host: Option<String>,
-}
-
-/// One grid cell: its dataset, parameters per stage and keys per stage.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct ManifestCell {
-    #[serde(default)]
-    pub cell: usize,
-    #[serde(default)]
-    pub dataset: String,
-    #[serde(default)]
-    pub parameters: BTreeMap<String, serde_json::Value>,
-    #[serde(default)]
-    pub keys: BTreeMap<String, StageKeys>,
-}
-
-/// A dataset: name and number of shapes.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct ManifestDataset {
-    pub name: String,
-    #[serde(default)]
-    pub items: usize,
-}
-
-/// A stage line of `stages[]` (only its name: it gives the pipeline order).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct ManifestStage {
-    pub stage: String,
-}
-
-/// What the timing table reads of `manifest.json`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct TimingManifest {
-    #[serde(default)]
-    pub experiment: String,
-    /// `[experiment] tables`.
-    #[serde(default)]
-    pub tables: Vec<String>,
-    /// `--jobs` of the run (`None`: rayon's default, one thread per core).
-    #[serde(default)]
-    pub jobs: Option<usize>,
-    /// Size of the run's thread pool (manifests from before it was recorded: `None`).
-    #[serde(default)]
-    pub threads: Option<usize>,
-    #[serde(default)]
-    pub datasets: Vec<ManifestDataset>,
-    #[serde(default)]
-    pub stages: Vec<ManifestStage>,
-    /// Required (with `entries`): what makes a JSON file a run manifest.
-    pub cells: Vec<ManifestCell>,
-    /// Per-item entries.
-    pub entries: Vec<TimedEntry>,
-    /// Dataset-level entries (dictionary, distance, score); absent in older manifests.
-    #[serde(default)]
-    pub dataset_entries: Option<Vec<TimedEntry>>,
-}
-
-impl TimingManifest {
-    /// Parse `manifest.json`'s bytes.
-    pub fn from_json(bytes: &[u8]) -> Result<TimingManifest, TimingError> {
-        Ok(serde_json::from_slice(bytes)?)
-    }
-
-    /// Fill the times the manifest lacks from `lookup(stage, key)` (e.g. the cache's
-    /// provenance records): every key of a cell whose entry is absent or has no seconds.
-    /// Dataset-level keys become `dataset_entries`. Returns how many times were filled.
-    pub fn fill_missing(&mut self, lookup: impl Fn(&str, &str) -> Option<f64>) -> usize {
-        let mut have: HashMap<(String, String), Option<f64>> = HashMap::new();
-        for e in self
-            .entries
-            .iter()
-            .chain(self.dataset_entries.iter().flatten())
-        {
-            let slot = have.entry((e.stage.clone(), e.key.clone())).or_insert(None);
-            if slot.is_none() {
-                *slot = e.seconds;
-            }
-        }
-        let mut filled = 0;
-        let mut new_items = Vec::new();
-        let mut new_dataset = Vec::new();
-        for c in &self.cells {
-            for (stage, keys) in &c.keys {
-                let (list, per_item) = match keys {
-                    StageKeys::One(k) => (std::slice::from_ref(k), false),
-                    StageKeys::PerItem(v) => (&v[..], true),
-                };
-                for k in list {
-                    let id = (stage.clone(), k.clone());
-                    if matches!(have.get(&id), Some(Some(_))) {
-                        continue;
-                    }
-                    let Some(s) = lookup(stage, k) else { continue };
-                    let known = have.contains_key(&id);
-                    have.insert(id, Some(s));
-                    filled += 1;
-                    if known {
-                        // An entry with a null time: set it in place below.
-                        continue;
-                    }
-                    let e = TimedEntry {
-                        stage: stage.clone(),
-                        dataset: c.dataset.clone(),
-                        key: k.clone(),
-                        seconds: Some(s),
-                        host: None,
-                    };
-                    if per_item {
-                        new_items.push(e);
-                    } else {
-                        new_dataset.push(e);
-                    }
-                }
-            }
-        }
-        for e in self
-            .entries
-            .iter_mut()
-            .chain(self.dataset_entries.iter_mut().flatten())
-        {
-            if e.seconds.is_none()
-                && let Some(Some(s)) = have.get(&(e.stage.clone(), e.key.clone()))
-            {
-                e.seconds = Some(*s);
-            }
-        }
-        self.entries.extend(new_items);
-        if !new_dataset.is_empty() {
-            self.dataset_entries
-                .get_or_insert_with(Vec::new)
-                .extend(new_dataset);
-        }
-        filled
-    }
-}
 
 /// What a column holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -327,7 +164,7 @@ fn mean_of<'a>(
 }
 
 /// The timing table of a manifest.
-pub fn timing_table(m: &TimingManifest) -> TimingTable {
+pub fn timing_table(m: &Manifest) -> TimingTable {
     // Stage order: the manifest's `stages`, then any other stage of the cells.
     let mut order: Vec<String> = m.stages.iter().map(|s| s.stage.clone()).collect();
     for c in &m.cells {
@@ -939,7 +776,7 @@ mod tests {
     }
 
     fn table(m: &serde_json::Value) -> TimingTable {
-        let tm = TimingManifest::from_json(&serde_json::to_vec(m).unwrap()).unwrap();
+        let tm = Manifest::from_json(&serde_json::to_vec(m).unwrap()).unwrap();
         timing_table(&tm)
     }
 
@@ -1077,8 +914,7 @@ mod tests {
     #[test]
     fn missing_times_are_filled_from_a_lookup() {
         let full = table(&manifest(true));
-        let mut tm =
-            TimingManifest::from_json(&serde_json::to_vec(&manifest(false)).unwrap()).unwrap();
+        let mut tm = Manifest::from_json(&serde_json::to_vec(&manifest(false)).unwrap()).unwrap();
         let ds = manifest(true)["dataset_entries"]
             .as_array()
             .unwrap()

@@ -22,6 +22,7 @@ pub mod distance;
 pub mod encoding;
 pub mod load;
 pub mod operator;
+pub mod report;
 pub mod score;
 pub mod spectrum;
 

@@ -10,9 +10,20 @@
 use crate::geometry::builtin::{
     self, ALGORITHM_VERSION, BuiltinParams, cla_text, generate, off_file_name, poses_text,
 };
-use crate::io_util::{create_dir_all, write_atomic};
+use crate::io_util::{PathError, create_dir_all, write_atomic};
 use crate::shape::off::write_mesh_off;
 use std::path::{Path, PathBuf};
+
+/// Why a built-in dataset could not be generated.
+#[derive(Debug, thiserror::Error)]
+pub enum MaterializeError {
+    #[error("unknown built-in dataset `{0}`")]
+    Unknown(String),
+    #[error(transparent)]
+    Generate(#[from] builtin::BuiltinError),
+    #[error(transparent)]
+    Io(#[from] PathError),
+}
 
 /// Names accepted by `[dataset] builtin`.
 pub const NAMES: &[&str] = builtin::DATASET_NAMES;
@@ -40,10 +51,10 @@ fn folder_of(name: &str, cache_dir: &Path) -> Option<PathBuf> {
 }
 
 /// Generate the named dataset into the cache unless it is there already.
-pub fn materialize(name: &str, cache_dir: &Path) -> Result<Materialized, String> {
-    let params =
-        BuiltinParams::by_name(name).ok_or_else(|| format!("unknown built-in dataset `{name}`"))?;
-    let folder = folder_of(name, cache_dir).ok_or("unknown built-in dataset")?;
+pub fn materialize(name: &str, cache_dir: &Path) -> Result<Materialized, MaterializeError> {
+    let unknown = || MaterializeError::Unknown(name.to_string());
+    let params = BuiltinParams::by_name(name).ok_or_else(unknown)?;
+    let folder = folder_of(name, cache_dir).ok_or_else(unknown)?;
     let done = Materialized {
         classes: folder.join("classes.cla"),
         poses: Some(folder.join("poses.txt")),
@@ -52,8 +63,9 @@ pub fn materialize(name: &str, cache_dir: &Path) -> Result<Materialized, String>
     if folder.join(".complete").is_file() {
         return Ok(done);
     }
-    let parent = folder.parent().ok_or("cache folder has no parent")?;
-    create_dir_all(parent).map_err(|e| e.to_string())?;
+    // `folder_of` puts it in `<cache>/builtin/`.
+    let parent = folder.parent().unwrap_or(cache_dir);
+    create_dir_all(parent)?;
     let tmp = parent.join(format!(
         ".tmp-{name}-{}-{}",
         std::process::id(),
@@ -62,22 +74,19 @@ pub fn materialize(name: &str, cache_dir: &Path) -> Result<Materialized, String>
             .map(|d| d.as_nanos())
             .unwrap_or(0)
     ));
-    create_dir_all(&tmp).map_err(|e| e.to_string())?;
-    let result = (|| -> Result<(), String> {
-        let shapes = generate(&params).map_err(|e| e.to_string())?;
+    create_dir_all(&tmp)?;
+    let result = (|| -> Result<(), MaterializeError> {
+        let shapes = generate(&params)?;
         let labels: Vec<_> = shapes.iter().map(|s| s.label.clone()).collect();
         for (i, s) in shapes.iter().enumerate() {
             write_atomic(
                 &tmp.join(off_file_name(i, shapes.len())),
                 write_mesh_off(&s.mesh).as_bytes(),
-            )
-            .map_err(|e| e.to_string())?;
+            )?;
         }
-        write_atomic(&tmp.join("classes.cla"), cla_text(&labels).as_bytes())
-            .map_err(|e| e.to_string())?;
-        write_atomic(&tmp.join("poses.txt"), poses_text(&labels).as_bytes())
-            .map_err(|e| e.to_string())?;
-        write_atomic(&tmp.join(".complete"), b"").map_err(|e| e.to_string())?;
+        write_atomic(&tmp.join("classes.cla"), cla_text(&labels).as_bytes())?;
+        write_atomic(&tmp.join("poses.txt"), poses_text(&labels).as_bytes())?;
+        write_atomic(&tmp.join(".complete"), b"")?;
         Ok(())
     })();
     if let Err(e) = result {
@@ -93,7 +102,7 @@ pub fn materialize(name: &str, cache_dir: &Path) -> Result<Materialized, String>
         }
         Err(e) => {
             let _ = std::fs::remove_dir_all(&tmp);
-            Err(format!("publishing {}: {e}", folder.display()))
+            Err(PathError::new(folder, e).into())
         }
     }
 }
