@@ -165,12 +165,12 @@ fn stage_fills_cloud_curvature_for_the_shift() {
         }
         // The encoded value round-trips; a value without k1 (written before cloud
         // curvature existed) is refused so the engine recomputes it.
-        let bytes = Operator::encode(&v);
+        let bytes = Operator::encode(&v).unwrap();
         let back = Operator::decode(&bytes).unwrap();
         assert_eq!(back.k1, v.k1);
         let mut old = v.clone();
         old.k1.clear();
-        assert!(Operator::decode(&Operator::encode(&old)).is_err());
+        assert!(Operator::decode(&Operator::encode(&old).unwrap()).is_err());
     }
     // The descriptor's curvature shift then runs on the cloud.
     use shapeprint::descriptor::{DescriptorKind, DescriptorParams, HksParams};

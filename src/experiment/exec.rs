@@ -9,7 +9,7 @@
 use super::cache::{Cache, CacheError, Lookup, Origin, Record};
 use super::plan::{self, NodeInput, Plan, PlanError};
 use super::schema::Experiment;
-use super::stage::{Ctx, ExcludedItem, Input, Items, ReportCtx, Scope, Value};
+use super::stage::{Ctx, ExcludedItem, Input, InputError, Items, ReportCtx, Scope, Value};
 use crate::io_util::PathError;
 use std::collections::HashMap;
 use std::io::IsTerminal;
@@ -303,12 +303,12 @@ impl Runner<'_> {
                     }
                     Ok(v)
                 }
-                Err(reason) => Err(self.fail(id, item.map(|i| i.path.clone()), reason)),
+                Err(e) => Err(self.fail(id, item.map(|i| i.path.clone()), e.to_string())),
             };
         }
-        let result = computed.and_then(|v| {
+        let result = computed.map_err(|e| e.to_string()).and_then(|v| {
             let seconds = t0.elapsed().as_secs_f64();
-            let bytes = st.encode(&v)?;
+            let bytes = st.encode(&v).map_err(|e| e.to_string())?;
             self.cache
                 .put(st.name(), st.version(), &n.key, &bytes)
                 .map_err(|e| format!("cannot write the cache entry: {e}"))?;
@@ -353,7 +353,7 @@ impl Runner<'_> {
 
     /// One value of a per-item list input, for a stage's `compute`; a failed or skipped
     /// item marks the consumer's inputs as failed (it is then skipped, not failed).
-    fn fetch_item(&self, id: usize, input_failed: &AtomicBool) -> Result<Value, String> {
+    fn fetch_item(&self, id: usize, input_failed: &AtomicBool) -> Result<Value, InputError> {
         match self.obtain(id) {
             Ok(v) => {
                 self.release(id);
@@ -361,7 +361,9 @@ impl Runner<'_> {
             }
             Err(_) => {
                 input_failed.store(true, Ordering::Relaxed);
-                Err(format!("input {} failed", self.plan.nodes[id].key.hex()))
+                Err(InputError::Failed {
+                    key: self.plan.nodes[id].key.hex(),
+                })
             }
         }
     }
@@ -872,7 +874,11 @@ fn derive(
     memo: &Mutex<HashMap<usize, Value>>,
 ) -> Option<Value> {
     let n = &plan.nodes[id];
-    let fetch = |i: usize| value_of(exp, plan, cache, i, memo).ok_or_else(|| "missing".to_string());
+    let fetch = |i: usize| {
+        value_of(exp, plan, cache, i, memo).ok_or_else(|| InputError::Failed {
+            key: plan.nodes[i].key.hex(),
+        })
+    };
     let mut inputs = Vec::with_capacity(n.inputs.len());
     for inp in &n.inputs {
         inputs.push(match inp {

@@ -87,6 +87,59 @@ pub struct DatasetInfo {
     pub key: String,
 }
 
+/// Why a stage could not compute, encode or decode a value. Its message is the
+/// `reason` of the node's line in `failures.csv`.
+#[derive(Debug, thiserror::Error)]
+pub enum StageError {
+    #[error(transparent)]
+    Input(#[from] InputError),
+    #[error(transparent)]
+    Codec(#[from] CodecError),
+    /// The stage's own typed error (the pipeline's, wrapping the numeric layer's).
+    #[error(transparent)]
+    Stage(#[from] Box<dyn std::error::Error + Send + Sync>),
+}
+
+/// An input a stage asked for could not be delivered.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    #[error("input {index} is not a single value")]
+    NotOne { index: usize },
+    #[error("input {index} is not a per-item list")]
+    NotItems { index: usize },
+    #[error("input {index} has an unexpected type")]
+    WrongType { index: usize },
+    #[error("input {index} has no item {item}")]
+    NoItem { index: usize, item: usize },
+    /// The node of a per-item input failed (or was skipped, or is not in the cache).
+    #[error("input {key} failed")]
+    Failed { key: String },
+    #[error("internal: parameters of another stage")]
+    WrongParams,
+    #[error("internal: value of another stage")]
+    WrongValue,
+    /// An item-scoped stage ran without its item.
+    #[error("internal: {stage} without an item")]
+    NoItemSource { stage: &'static str },
+}
+
+/// A cached value that does not decode (the entry is then recomputed).
+#[derive(Debug, thiserror::Error)]
+pub enum CodecError {
+    #[error("payload truncated at byte {at}")]
+    Truncated { at: usize },
+    #[error("length does not fit in memory")]
+    TooLong,
+    #[error("{0} trailing bytes after the value")]
+    Trailing(usize),
+    #[error("undecodable value: {0}")]
+    Postcard(#[from] postcard::Error),
+    /// Well-formed bytes describing an impossible value (sizes that disagree, an index
+    /// out of range): what is wrong.
+    #[error("{0}")]
+    Invalid(String),
+}
+
 /// What a stage's `compute` gets besides its parameters.
 pub struct Ctx<'a> {
     pub dataset: &'a DatasetInfo,
@@ -103,7 +156,7 @@ pub struct Ctx<'a> {
 
 /// Reads the value of a node (by plan id) for a stage that consumes a per-item list:
 /// from the cache, or computed when its stage is not stored.
-pub type Fetch<'a> = &'a (dyn Fn(usize) -> Result<Value, String> + Sync);
+pub type Fetch<'a> = &'a (dyn Fn(usize) -> Result<Value, InputError> + Sync);
 
 /// One input as delivered to `compute`.
 #[derive(Clone)]
@@ -130,9 +183,9 @@ pub struct Got<T> {
 }
 
 impl<T: 'static> Got<T> {
-    fn new(value: Value, i: usize) -> Result<Self, String> {
+    fn new(value: Value, index: usize) -> Result<Self, InputError> {
         if value.downcast_ref::<T>().is_none() {
-            return Err(format!("input {i} has an unexpected type"));
+            return Err(InputError::WrongType { index });
         }
         Ok(Got {
             value,
@@ -154,40 +207,43 @@ impl<T: 'static> std::ops::Deref for Got<T> {
 
 impl Ctx<'_> {
     /// Input `i` as a single value of type `T`.
-    pub fn one<T: 'static>(&self, i: usize) -> Result<&T, String> {
-        match self.inputs.get(i) {
-            Some(Input::One(v)) => v
-                .downcast_ref::<T>()
-                .ok_or_else(|| format!("input {i} has an unexpected type")),
-            _ => Err(format!("input {i} is not a single value")),
+    pub fn one<T: 'static>(&self, index: usize) -> Result<&T, InputError> {
+        match self.inputs.get(index) {
+            Some(Input::One(v)) => v.downcast_ref::<T>().ok_or(InputError::WrongType { index }),
+            _ => Err(InputError::NotOne { index }),
         }
     }
 
-    fn items(&self, i: usize) -> Result<&Items<'_>, String> {
-        match self.inputs.get(i) {
+    fn items(&self, index: usize) -> Result<&Items<'_>, InputError> {
+        match self.inputs.get(index) {
             Some(Input::All(items)) => Ok(items),
-            _ => Err(format!("input {i} is not a per-item list")),
+            _ => Err(InputError::NotItems { index }),
         }
     }
 
     /// The number of items of the per-item input `i`.
-    pub fn count(&self, i: usize) -> Result<usize, String> {
+    pub fn count(&self, i: usize) -> Result<usize, InputError> {
         Ok(self.items(i)?.nodes.len())
     }
 
     /// The value of item `j` (in dataset order) of the per-item input `i`.
-    pub fn item_value<T: 'static>(&self, i: usize, j: usize) -> Result<Got<T>, String> {
+    pub fn item_value<T: 'static>(&self, i: usize, j: usize) -> Result<Got<T>, InputError> {
         let items = self.items(i)?;
         let node = *items
             .nodes
             .get(j)
-            .ok_or_else(|| format!("input {i} has no item {j}"))?;
+            .ok_or(InputError::NoItem { index: i, item: j })?;
         Got::new((items.fetch)(node)?, i)
+    }
+
+    /// The item an item-scoped stage runs for.
+    pub fn item(&self, stage: &'static str) -> Result<&ItemSource, InputError> {
+        self.item.ok_or(InputError::NoItemSource { stage })
     }
 
     /// Input `i` as all items' values of type `T`, in dataset order (all fetched now:
     /// for small values such as encodings; read large ones with [`Ctx::item_value`]).
-    pub fn all<T: 'static>(&self, i: usize) -> Result<Vec<Got<T>>, String> {
+    pub fn all<T: 'static>(&self, i: usize) -> Result<Vec<Got<T>>, InputError> {
         (0..self.count(i)?).map(|j| self.item_value(i, j)).collect()
     }
 }
@@ -300,11 +356,11 @@ pub trait Stage: Send + Sync + 'static {
         Ok(())
     }
 
-    fn compute(params: &Self::Params, ctx: &Ctx<'_>) -> Result<Self::Output, String>;
+    fn compute(params: &Self::Params, ctx: &Ctx<'_>) -> Result<Self::Output, StageError>;
 
     /// Serialise a value for the cache (postcard, or raw little-endian arrays).
-    fn encode(value: &Self::Output) -> Vec<u8>;
-    fn decode(bytes: &[u8]) -> Result<Self::Output, String>;
+    fn encode(value: &Self::Output) -> Result<Vec<u8>, CodecError>;
+    fn decode(bytes: &[u8]) -> Result<Self::Output, CodecError>;
 
     /// What a cell's final value contributes to the report (final stages only).
     fn report(_value: &Self::Output, _ctx: &ReportCtx<'_>) -> CellReport {
@@ -355,9 +411,9 @@ pub trait DynStage: Send + Sync {
         &self,
         table: toml::Spanned<toml::de::DeValue<'static>>,
     ) -> Result<(DynParams, serde_json::Value), ParseParamsError>;
-    fn compute(&self, params: &DynParams, ctx: &Ctx<'_>) -> Result<Value, String>;
-    fn encode(&self, value: &Value) -> Result<Vec<u8>, String>;
-    fn decode(&self, bytes: &[u8]) -> Result<Value, String>;
+    fn compute(&self, params: &DynParams, ctx: &Ctx<'_>) -> Result<Value, StageError>;
+    fn encode(&self, value: &Value) -> Result<Vec<u8>, StageError>;
+    fn decode(&self, bytes: &[u8]) -> Result<Value, CodecError>;
     fn report(&self, value: &Value, ctx: &ReportCtx<'_>) -> CellReport;
     fn summarize(&self, cells: &[SummaryCell<'_, Value>]) -> Vec<(String, Vec<u8>)>;
 }
@@ -426,19 +482,19 @@ impl<S: Stage> DynStage for Erased<S> {
         })?;
         Ok((Arc::new(p), json))
     }
-    fn compute(&self, params: &DynParams, ctx: &Ctx<'_>) -> Result<Value, String> {
+    fn compute(&self, params: &DynParams, ctx: &Ctx<'_>) -> Result<Value, StageError> {
         let p = params
             .downcast_ref::<S::Params>()
-            .ok_or("internal: parameters of another stage")?;
+            .ok_or(InputError::WrongParams)?;
         Ok(Arc::new(S::compute(p, ctx)?))
     }
-    fn encode(&self, value: &Value) -> Result<Vec<u8>, String> {
+    fn encode(&self, value: &Value) -> Result<Vec<u8>, StageError> {
         let v = value
             .downcast_ref::<S::Output>()
-            .ok_or("internal: value of another stage")?;
-        Ok(S::encode(v))
+            .ok_or(InputError::WrongValue)?;
+        Ok(S::encode(v)?)
     }
-    fn decode(&self, bytes: &[u8]) -> Result<Value, String> {
+    fn decode(&self, bytes: &[u8]) -> Result<Value, CodecError> {
         Ok(Arc::new(S::decode(bytes)?))
     }
     fn report(&self, value: &Value, ctx: &ReportCtx<'_>) -> CellReport {
@@ -514,6 +570,8 @@ impl Pipeline {
 
 /// Helpers for stages' value encodings.
 pub mod codec {
+    use super::CodecError;
+
     /// Raw little-endian f64s.
     pub fn f64s_to_le(xs: &[f64]) -> Vec<u8> {
         let mut out = Vec::with_capacity(8 * xs.len());
@@ -524,12 +582,12 @@ pub mod codec {
     }
 
     /// Inverse of [`f64s_to_le`].
-    pub fn f64s_from_le(bytes: &[u8]) -> Result<Vec<f64>, String> {
+    pub fn f64s_from_le(bytes: &[u8]) -> Result<Vec<f64>, CodecError> {
         if !bytes.len().is_multiple_of(8) {
-            return Err(format!(
+            return Err(CodecError::Invalid(format!(
                 "{} bytes is not a whole number of f64",
                 bytes.len()
-            ));
+            )));
         }
         Ok(bytes
             .chunks_exact(8)
@@ -551,9 +609,9 @@ pub mod codec {
     }
 
     /// Inverse of [`matrix_to_le`]: (rows, cols, row-major data).
-    pub fn matrix_from_le(bytes: &[u8]) -> Result<(usize, usize, Vec<f64>), String> {
+    pub fn matrix_from_le(bytes: &[u8]) -> Result<(usize, usize, Vec<f64>), CodecError> {
         if bytes.len() < 16 {
-            return Err("matrix header truncated".into());
+            return Err(CodecError::Truncated { at: bytes.len() });
         }
         let mut a = [0u8; 8];
         a.copy_from_slice(&bytes[0..8]);
@@ -562,7 +620,10 @@ pub mod codec {
         let cols = u64::from_le_bytes(a) as usize;
         let data = f64s_from_le(&bytes[16..])?;
         if rows.checked_mul(cols) != Some(data.len()) {
-            return Err(format!("{rows}×{cols} matrix with {} values", data.len()));
+            return Err(CodecError::Invalid(format!(
+                "{rows}×{cols} matrix with {} values",
+                data.len()
+            )));
         }
         Ok((rows, cols, data))
     }

@@ -10,14 +10,40 @@
 //! (dataset: `Σ wᵢ yᵢ^power` in item order).
 
 use super::stage::{
-    CellReport, Claim, Ctx, DATASET, ParamError, ReportCtx, SOURCE, Scope, Stage, codec,
+    CellReport, Claim, CodecError, Ctx, DATASET, ParamError, ReportCtx, SOURCE, Scope, Stage,
+    StageError, codec,
 };
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 
-fn one_f64(bytes: &[u8]) -> Result<f64, String> {
+/// The fixture's own failures.
+#[derive(Debug, thiserror::Error)]
+pub enum SyntheticError {
+    #[error("{}: {source}", .path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: expected a number, found {found:?}", .path.display())]
+    NotANumber { path: PathBuf, found: String },
+    #[error("{weights} weights for {items} items")]
+    Weights { weights: usize, items: usize },
+}
+
+impl From<SyntheticError> for StageError {
+    fn from(e: SyntheticError) -> Self {
+        StageError::Stage(Box::new(e))
+    }
+}
+
+fn one_f64(bytes: &[u8]) -> Result<f64, CodecError> {
     match codec::f64s_from_le(bytes)?.as_slice() {
         [x] => Ok(*x),
-        other => Err(format!("expected one f64, found {}", other.len())),
+        other => Err(CodecError::Invalid(format!(
+            "expected one f64, found {}",
+            other.len()
+        ))),
     }
 }
 
@@ -37,22 +63,25 @@ impl Stage for Load {
     const INPUTS: &'static [&'static str] = &[SOURCE];
     type Params = NoParams;
     type Output = f64;
-    fn compute(_: &NoParams, ctx: &Ctx<'_>) -> Result<f64, String> {
-        let item = ctx.item.ok_or("no item")?;
-        let text = std::fs::read_to_string(&item.path)
-            .map_err(|e| format!("{}: {e}", item.path.display()))?;
-        text.trim().parse::<f64>().map_err(|_| {
-            format!(
-                "{}: expected a number, found {:?}",
-                item.path.display(),
-                text.trim()
-            )
-        })
+    fn compute(_: &NoParams, ctx: &Ctx<'_>) -> Result<f64, StageError> {
+        let path = &ctx.item(Self::NAME)?.path;
+        let text = std::fs::read_to_string(path).map_err(|source| SyntheticError::Read {
+            path: path.clone(),
+            source,
+        })?;
+        let x = text
+            .trim()
+            .parse::<f64>()
+            .map_err(|_| SyntheticError::NotANumber {
+                path: path.clone(),
+                found: text.trim().to_string(),
+            })?;
+        Ok(x)
     }
-    fn encode(v: &f64) -> Vec<u8> {
-        codec::f64s_to_le(&[*v])
+    fn encode(v: &f64) -> Result<Vec<u8>, CodecError> {
+        Ok(codec::f64s_to_le(&[*v]))
     }
-    fn decode(b: &[u8]) -> Result<f64, String> {
+    fn decode(b: &[u8]) -> Result<f64, CodecError> {
         one_f64(b)
     }
 }
@@ -86,17 +115,17 @@ impl Stage for Square {
         }
         Ok(())
     }
-    fn compute(p: &SquareParams, ctx: &Ctx<'_>) -> Result<f64, String> {
+    fn compute(p: &SquareParams, ctx: &Ctx<'_>) -> Result<f64, StageError> {
         let x = *ctx.one::<f64>(0)?;
         if p.sleep_ms > 0 {
             std::thread::sleep(std::time::Duration::from_millis(p.sleep_ms));
         }
         Ok((x + p.offset) * (x + p.offset))
     }
-    fn encode(v: &f64) -> Vec<u8> {
-        codec::f64s_to_le(&[*v])
+    fn encode(v: &f64) -> Result<Vec<u8>, CodecError> {
+        Ok(codec::f64s_to_le(&[*v]))
     }
-    fn decode(b: &[u8]) -> Result<f64, String> {
+    fn decode(b: &[u8]) -> Result<f64, CodecError> {
         one_f64(b)
     }
 }
@@ -135,7 +164,7 @@ impl Stage for Scale {
         }
         Ok(())
     }
-    fn compute(p: &ScaleParams, ctx: &Ctx<'_>) -> Result<f64, String> {
+    fn compute(p: &ScaleParams, ctx: &Ctx<'_>) -> Result<f64, StageError> {
         let y = *ctx.one::<f64>(0)?;
         let mut v = y * p.factor;
         if p.noise {
@@ -144,10 +173,10 @@ impl Stage for Scale {
         }
         Ok(v)
     }
-    fn encode(v: &f64) -> Vec<u8> {
-        codec::f64s_to_le(&[*v])
+    fn encode(v: &f64) -> Result<Vec<u8>, CodecError> {
+        Ok(codec::f64s_to_le(&[*v]))
     }
-    fn decode(b: &[u8]) -> Result<f64, String> {
+    fn decode(b: &[u8]) -> Result<f64, CodecError> {
         one_f64(b)
     }
 }
@@ -193,12 +222,16 @@ impl Stage for Sum {
         }
         Ok(())
     }
-    fn compute(p: &SumParams, ctx: &Ctx<'_>) -> Result<Total, String> {
+    fn compute(p: &SumParams, ctx: &Ctx<'_>) -> Result<Total, StageError> {
         let ys = ctx.all::<f64>(0)?;
         if let Some(w) = &p.weights
             && w.len() != ys.len()
         {
-            return Err(format!("{} weights for {} items", w.len(), ys.len()));
+            return Err(SyntheticError::Weights {
+                weights: w.len(),
+                items: ys.len(),
+            }
+            .into());
         }
         let mut sum = 0.0;
         for (i, y) in ys.iter().enumerate() {
@@ -210,11 +243,11 @@ impl Stage for Sum {
             count: ys.len(),
         })
     }
-    fn encode(v: &Total) -> Vec<u8> {
-        postcard::to_stdvec(v).unwrap_or_default()
+    fn encode(v: &Total) -> Result<Vec<u8>, CodecError> {
+        Ok(postcard::to_stdvec(v)?)
     }
-    fn decode(b: &[u8]) -> Result<Total, String> {
-        postcard::from_bytes(b).map_err(|e| e.to_string())
+    fn decode(b: &[u8]) -> Result<Total, CodecError> {
+        Ok(postcard::from_bytes(b)?)
     }
     fn report(v: &Total, ctx: &ReportCtx<'_>) -> CellReport {
         CellReport {

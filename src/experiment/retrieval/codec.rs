@@ -8,6 +8,7 @@
 //! a sparse matrix is written as compressed columns with u32 row indices instead of
 //! (row, column, value) triplets.
 
+use super::super::stage::CodecError;
 use crate::shape::Mesh;
 use faer::Mat;
 use faer::sparse::{SparseColMat, Triplet};
@@ -87,31 +88,31 @@ impl<'a> Reader<'a> {
     pub fn new(bytes: &'a [u8]) -> Self {
         Reader { bytes, pos: 0 }
     }
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], CodecError> {
         let end = self
             .pos
             .checked_add(n)
             .filter(|&e| e <= self.bytes.len())
-            .ok_or_else(|| format!("payload truncated at byte {}", self.pos))?;
+            .ok_or(CodecError::Truncated { at: self.pos })?;
         let s = &self.bytes[self.pos..end];
         self.pos = end;
         Ok(s)
     }
-    pub fn u64(&mut self) -> Result<u64, String> {
+    pub fn u64(&mut self) -> Result<u64, CodecError> {
         let mut a = [0u8; 8];
         a.copy_from_slice(self.take(8)?);
         Ok(u64::from_le_bytes(a))
     }
-    pub fn usize(&mut self) -> Result<usize, String> {
-        usize::try_from(self.u64()?).map_err(|_| "length does not fit in memory".to_string())
+    pub fn usize(&mut self) -> Result<usize, CodecError> {
+        usize::try_from(self.u64()?).map_err(|_| CodecError::TooLong)
     }
     /// `n` little-endian words of `W` bytes, each converted by `word`.
     fn words<const W: usize, T>(
         &mut self,
         n: usize,
         word: impl Fn([u8; W]) -> T,
-    ) -> Result<Vec<T>, String> {
-        let bytes = self.take(n.checked_mul(W).ok_or("length overflow")?)?;
+    ) -> Result<Vec<T>, CodecError> {
+        let bytes = self.take(n.checked_mul(W).ok_or(CodecError::TooLong)?)?;
         Ok(bytes
             .chunks_exact(W)
             .map(|c| {
@@ -121,10 +122,10 @@ impl<'a> Reader<'a> {
             })
             .collect())
     }
-    fn f64_run(&mut self, n: usize) -> Result<Vec<f64>, String> {
+    fn f64_run(&mut self, n: usize) -> Result<Vec<f64>, CodecError> {
         self.words(n, f64::from_le_bytes)
     }
-    pub fn f64s(&mut self) -> Result<Vec<f64>, String> {
+    pub fn f64s(&mut self) -> Result<Vec<f64>, CodecError> {
         let n = self.usize()?;
         self.f64_run(n)
     }
@@ -143,14 +144,14 @@ impl<'a> Reader<'a> {
         }
         found
     }
-    fn f32_run(&mut self, n: usize) -> Result<Vec<f64>, String> {
+    fn f32_run(&mut self, n: usize) -> Result<Vec<f64>, CodecError> {
         self.words(n, |a| f32::from_le_bytes(a) as f64)
     }
-    pub fn mat(&mut self) -> Result<Mat<f64>, String> {
+    pub fn mat(&mut self) -> Result<Mat<f64>, CodecError> {
         let single = self.tagged(F32_MATRIX);
         let rows = self.usize()?;
         let cols = self.usize()?;
-        let n = rows.checked_mul(cols).ok_or("matrix size overflow")?;
+        let n = rows.checked_mul(cols).ok_or(CodecError::TooLong)?;
         let data = if single {
             self.f32_run(n)?
         } else {
@@ -158,18 +159,15 @@ impl<'a> Reader<'a> {
         };
         Ok(Mat::from_fn(rows, cols, |i, j| data[j * rows + i]))
     }
-    fn u32s(&mut self, n: usize) -> Result<Vec<usize>, String> {
+    fn u32s(&mut self, n: usize) -> Result<Vec<usize>, CodecError> {
         self.words(n, |a| u32::from_le_bytes(a) as usize)
     }
     /// Fails unless every byte was read.
-    pub fn end(&self) -> Result<(), String> {
+    pub fn end(&self) -> Result<(), CodecError> {
         if self.pos == self.bytes.len() {
             Ok(())
         } else {
-            Err(format!(
-                "{} trailing bytes after the value",
-                self.bytes.len() - self.pos
-            ))
+            Err(CodecError::Trailing(self.bytes.len() - self.pos))
         }
     }
 }
@@ -185,10 +183,13 @@ pub fn write_mesh(w: &mut Writer, m: &Mesh) {
     }
 }
 
-pub fn read_mesh(r: &mut Reader<'_>) -> Result<Mesh, String> {
+pub fn read_mesh(r: &mut Reader<'_>) -> Result<Mesh, CodecError> {
     let flat = r.f64s()?;
     if flat.len() % 3 != 0 {
-        return Err(format!("{} coordinates is not a multiple of 3", flat.len()));
+        return Err(CodecError::Invalid(format!(
+            "{} coordinates is not a multiple of 3",
+            flat.len()
+        )));
     }
     let vertices: Vec<[f64; 3]> = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let nf = r.usize()?;
@@ -198,7 +199,7 @@ pub fn read_mesh(r: &mut Reader<'_>) -> Result<Mesh, String> {
         for x in &mut f {
             *x = r.usize()?;
             if *x >= vertices.len() {
-                return Err(format!("face index {x} out of range"));
+                return Err(CodecError::Invalid(format!("face index {x} out of range")));
             }
         }
         faces.push(f);
@@ -245,7 +246,7 @@ pub fn write_sparse(w: &mut Writer, m: &SparseColMat<usize, f64>) {
     }
 }
 
-pub fn read_sparse(r: &mut Reader<'_>) -> Result<SparseColMat<usize, f64>, String> {
+pub fn read_sparse(r: &mut Reader<'_>) -> Result<SparseColMat<usize, f64>, CodecError> {
     let compressed = r.tagged(CSC_U32);
     let rows = r.usize()?;
     let cols = r.usize()?;
@@ -260,7 +261,9 @@ pub fn read_sparse(r: &mut Reader<'_>) -> Result<SparseColMat<usize, f64>, Strin
             || ptr.last() != Some(&nnz)
             || ptr.windows(2).any(|w| w[0] > w[1])
         {
-            return Err("sparse matrix with inconsistent column pointers".into());
+            return Err(CodecError::Invalid(
+                "sparse matrix with inconsistent column pointers".into(),
+            ));
         }
         let idx = r.u32s(nnz)?;
         let val = r.f64_run(nnz)?;
@@ -279,11 +282,14 @@ pub fn read_sparse(r: &mut Reader<'_>) -> Result<SparseColMat<usize, f64>, Strin
     let mut triplets = Vec::with_capacity(t.len());
     for (i, j, v) in t {
         if i >= rows || j >= cols {
-            return Err(format!("entry ({i}, {j}) outside a {rows}×{cols} matrix"));
+            return Err(CodecError::Invalid(format!(
+                "entry ({i}, {j}) outside a {rows}×{cols} matrix"
+            )));
         }
         triplets.push(Triplet::new(i, j, v));
     }
-    SparseColMat::try_new_from_triplets(rows, cols, &triplets).map_err(|e| format!("{e:?}"))
+    SparseColMat::try_new_from_triplets(rows, cols, &triplets)
+        .map_err(|e| CodecError::Invalid(format!("sparse matrix: {e:?}")))
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@
 //! it from the stored spectrum (`[cache] persist = ["descriptor"]` keeps it, in the
 //! storage precision).
 
+use super::RetrievalError;
 use super::codec::{Reader, Writer, round_to_f32};
 use super::operator::OperatorValue;
 use super::{kind_table, options_json, tagged, untag};
@@ -21,6 +22,7 @@ use crate::descriptor::{
     ShapeDnaParams, ShiftParams, SiHksParams, WksParams,
 };
 use crate::experiment::stage::{Claim, Ctx, ParamError, Precision, Scope, Stage, Storage};
+use crate::experiment::stage::{CodecError, StageError};
 use crate::spectrum::Spectrum;
 use faer::Mat;
 use serde::{Deserialize, Serialize};
@@ -143,27 +145,26 @@ impl Stage for DescriptorStage {
             .map_err(|e| ParamError::message("log_normalization", e.to_string()))
     }
 
-    fn compute(p: &DescriptorStageParams, ctx: &Ctx<'_>) -> Result<Mat<f64>, String> {
+    fn compute(p: &DescriptorStageParams, ctx: &Ctx<'_>) -> Result<Mat<f64>, StageError> {
         let spectrum = ctx.one::<Spectrum>(0)?;
         let op = ctx.one::<OperatorValue>(1)?;
         // k₁ is filled for meshes and (by the local quadric fit) for point clouds.
         let k1 = (!op.k1.is_empty()).then_some(&op.k1[..]);
-        let mut d =
-            p.0.compute(spectrum, k1, &op.operator.mass)
-                .map_err(|e| e.to_string())?;
+        let d = p.0.compute(spectrum, k1, &op.operator.mass);
+        let mut d = d.map_err(RetrievalError::Descriptor)?;
         if ctx.precision == Precision::F32 {
             round_to_f32(&mut d);
         }
         Ok(d)
     }
 
-    fn encode(v: &Mat<f64>) -> Vec<u8> {
+    fn encode(v: &Mat<f64>) -> Result<Vec<u8>, CodecError> {
         let mut w = Writer::default();
         w.mat(v);
-        w.finish()
+        Ok(w.finish())
     }
 
-    fn decode(b: &[u8]) -> Result<Mat<f64>, String> {
+    fn decode(b: &[u8]) -> Result<Mat<f64>, CodecError> {
         let mut r = Reader::new(b);
         let m = r.mat()?;
         r.end()?;

@@ -8,12 +8,14 @@
 //! max_iter, tol, local_trials }`. The cell's seed drives the k-means++ initialisation
 //! and the subsampling.
 
+use super::RetrievalError;
 use super::{postcard_bytes, postcard_value};
 use crate::dictionary::{
     DictionaryModel, DictionaryParams, GmmParams, KMeansParams, TrainingModels, TrainingParams,
     TrainingSet,
 };
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use crate::experiment::stage::{CodecError, StageError};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
@@ -124,14 +126,14 @@ pub struct DictionaryStage;
 fn without_excluded(
     training: &TrainingParams,
     ds: &crate::experiment::stage::DatasetInfo,
-) -> Result<TrainingParams, String> {
+) -> Result<TrainingParams, RetrievalError> {
     if ds.excluded.is_empty() {
         return Ok(training.clone());
     }
     let folder = ds.items.len() + ds.excluded.len();
     let wanted = training
         .indices(folder)
-        .map_err(|e| format!("dictionary training set ({folder} shapes in the folder): {e}"))?;
+        .map_err(|source| RetrievalError::TrainingModels { folder, source })?;
     let position: std::collections::HashMap<usize, usize> =
         ds.items.iter().map(|i| (i.folder_index, i.index)).collect();
     let kept: Vec<usize> = wanted
@@ -139,10 +141,9 @@ fn without_excluded(
         .filter_map(|f| position.get(f).copied())
         .collect();
     if kept.is_empty() {
-        return Err(format!(
-            "every one of the {} training models was excluded after a failure",
-            wanted.len()
-        ));
+        return Err(RetrievalError::AllTrainingExcluded {
+            models: wanted.len(),
+        });
     }
     Ok(TrainingParams {
         models: TrainingModels::List(kept),
@@ -174,12 +175,14 @@ impl Stage for DictionaryStage {
             .map_err(|e| ParamError::message(super::untag(&p.model).0, e.to_string()))
     }
 
-    fn compute(p: &DictionaryStageParams, ctx: &Ctx<'_>) -> Result<DictionaryModel, String> {
+    fn compute(p: &DictionaryStageParams, ctx: &Ctx<'_>) -> Result<DictionaryModel, StageError> {
         // One training model's descriptors at a time: only the selected rows stay.
         let count = ctx.count(0)?;
         let training = without_excluded(&p.training, ctx.dataset)?;
-        let in_dataset =
-            |e| format!("dictionary training set ({count} shapes in the dataset): {e}");
+        let in_dataset = |source| RetrievalError::TrainingSet {
+            shapes: count,
+            source,
+        };
         let mut set = TrainingSet::new(&training, count, ctx.seed, false).map_err(in_dataset)?;
         for m in set.models().to_vec() {
             let x = ctx.item_value::<Mat<f64>>(0, m)?;
@@ -187,22 +190,21 @@ impl Stage for DictionaryStage {
         }
         let (data, _) = set.finish();
         if data.nrows() < p.size {
-            return Err(format!(
-                "dictionary.size = {} but the training set has only {} descriptors",
-                p.size,
-                data.nrows()
-            ));
+            return Err(RetrievalError::SmallTrainingSet {
+                size: p.size,
+                rows: data.nrows(),
+            }
+            .into());
         }
-        p.model
-            .fit(data.as_ref(), None, ctx.seed)
-            .map_err(|e| format!("dictionary fit: {e}"))
+        let model = p.model.fit(data.as_ref(), None, ctx.seed);
+        Ok(model.map_err(RetrievalError::Fit)?)
     }
 
-    fn encode(v: &DictionaryModel) -> Vec<u8> {
+    fn encode(v: &DictionaryModel) -> Result<Vec<u8>, CodecError> {
         postcard_bytes(v)
     }
 
-    fn decode(b: &[u8]) -> Result<DictionaryModel, String> {
+    fn decode(b: &[u8]) -> Result<DictionaryModel, CodecError> {
         postcard_value(b)
     }
 }

@@ -5,10 +5,12 @@
 //! `"manifold-ranking"`, and the options of each kind in a table of its name (`emr = {
 //! anchors = 100, neighbours = 5, alpha = 0.99 }`, `pca-euclidean = { dims = 50 }`).
 
+use super::RetrievalError;
 use super::{kind_table, options_json, tagged, untag};
 use crate::distance::{Distance, DistanceParams, EmrParams, EuclideanParams, MrParams, PcaParams};
 use crate::eval::matrix::Dissimilarity;
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage, codec};
+use crate::experiment::stage::{CodecError, StageError};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
@@ -78,36 +80,43 @@ impl Stage for DistanceStage {
             .map_err(|e| ParamError::message(untag(&p.0).0, e.to_string()))
     }
 
-    fn compute(p: &DistanceStageParams, ctx: &Ctx<'_>) -> Result<Dissimilarity, String> {
+    fn compute(p: &DistanceStageParams, ctx: &Ctx<'_>) -> Result<Dissimilarity, StageError> {
         let enc = ctx.all::<Vec<f64>>(0)?;
         let n = enc.len();
         let len = enc.first().map_or(0, |e| e.len());
         if let Some((i, e)) = enc.iter().enumerate().find(|(_, e)| e.len() != len) {
-            return Err(format!(
-                "encoding of shape {i} has {} entries, shape 0's has {len}",
-                e.len()
-            ));
+            return Err(RetrievalError::EncodingLengths {
+                shape: i,
+                len: e.len(),
+                first: len,
+            }
+            .into());
         }
         let x = Mat::from_fn(n, len, |i, j| enc[i][j]);
-        let d = p.0.dissimilarities(x.as_ref()).map_err(|e| e.to_string())?;
+        let d =
+            p.0.dissimilarities(x.as_ref())
+                .map_err(RetrievalError::Distance)?;
         let mut values = Vec::with_capacity(n * n);
         for i in 0..n {
             for j in 0..n {
                 values.push(d[(i, j)]);
             }
         }
-        Dissimilarity::new(n, values).ok_or_else(|| "internal: non-square matrix".to_string())
+        Dissimilarity::new(n, values)
+            .ok_or_else(|| RetrievalError::Internal("non-square matrix".into()).into())
     }
 
-    fn encode(v: &Dissimilarity) -> Vec<u8> {
-        codec::matrix_to_le(v.n, v.n, &v.values)
+    fn encode(v: &Dissimilarity) -> Result<Vec<u8>, CodecError> {
+        Ok(codec::matrix_to_le(v.n, v.n, &v.values))
     }
 
-    fn decode(b: &[u8]) -> Result<Dissimilarity, String> {
+    fn decode(b: &[u8]) -> Result<Dissimilarity, CodecError> {
         let (r, c, data) = codec::matrix_from_le(b)?;
         if r != c {
-            return Err(format!("{r}×{c} dissimilarity matrix is not square"));
+            return Err(CodecError::Invalid(format!(
+                "{r}×{c} dissimilarity matrix is not square"
+            )));
         }
-        Dissimilarity::new(r, data).ok_or_else(|| "bad matrix".to_string())
+        Dissimilarity::new(r, data).ok_or(CodecError::Invalid("bad matrix".into()))
     }
 }

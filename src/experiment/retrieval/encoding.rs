@@ -7,6 +7,7 @@
 //! area-weighted (eq. 2.25–2.26: the vertex areas A weight each descriptor); the other
 //! encodings average over vertices as the thesis defines them.
 
+use super::RetrievalError;
 use super::operator::OperatorValue;
 use super::{kind_table, options_json, tagged, untag};
 use crate::dictionary::DictionaryModel;
@@ -14,6 +15,7 @@ use crate::encoding::{
     BofParams, Encoding, EncodingParams, FisherParams, LlcParams, SuperVectorParams, VqParams,
 };
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage, codec};
+use crate::experiment::stage::{CodecError, StageError};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
@@ -83,30 +85,31 @@ impl Stage for EncodingStage {
             .map_err(|e| ParamError::message(untag(&p.0).0, e.to_string()))
     }
 
-    fn compute(p: &EncodingStageParams, ctx: &Ctx<'_>) -> Result<Vec<f64>, String> {
+    fn compute(p: &EncodingStageParams, ctx: &Ctx<'_>) -> Result<Vec<f64>, StageError> {
         let descriptors = ctx.one::<Mat<f64>>(0)?;
         let model = ctx.one::<DictionaryModel>(1)?;
         let op = ctx.one::<OperatorValue>(2)?;
         if model.kind() != p.0.dictionary_kind() {
-            return Err(format!(
-                "internal: a {} dictionary for an encoding that needs {}",
+            return Err(RetrievalError::Internal(format!(
+                "a {} dictionary for an encoding that needs {}",
                 model.kind(),
                 p.0.dictionary_kind()
-            ));
+            ))
+            .into());
         }
         let weights = match &p.0 {
             EncodingParams::Bof(_) if op.area.len() == descriptors.nrows() => Some(&op.area[..]),
             _ => None,
         };
-        p.0.encode(model, descriptors.as_ref(), weights)
-            .map_err(|e| e.to_string())
+        let e = p.0.encode(model, descriptors.as_ref(), weights);
+        Ok(e.map_err(RetrievalError::Encoding)?)
     }
 
-    fn encode(v: &Vec<f64>) -> Vec<u8> {
-        codec::f64s_to_le(v)
+    fn encode(v: &Vec<f64>) -> Result<Vec<u8>, CodecError> {
+        Ok(codec::f64s_to_le(v))
     }
 
-    fn decode(b: &[u8]) -> Result<Vec<f64>, String> {
+    fn decode(b: &[u8]) -> Result<Vec<f64>, CodecError> {
         codec::f64s_from_le(b)
     }
 }

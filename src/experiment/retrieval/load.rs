@@ -5,8 +5,10 @@
 //! given seed (sampling: `sample.seed`, rotation: `rotate_seed`) and the shape file's
 //! content, so a shape gets the same cloud in every experiment.
 
+use super::RetrievalError;
 use super::codec::{Reader, Writer, read_mesh, write_mesh};
 use crate::experiment::stage::{Claim, Ctx, ParamError, SOURCE, Scope, Stage};
+use crate::experiment::stage::{CodecError, StageError};
 use crate::geometry::sampling::{
     SamplingParams, poisson_disk_sample, random_rotation, rotate_points,
 };
@@ -55,22 +57,23 @@ impl Stage for Load {
         Ok(())
     }
 
-    fn compute(p: &LoadParams, ctx: &Ctx<'_>) -> Result<Shape, String> {
-        let item = ctx.item.ok_or("internal: load without an item")?;
-        let mut shape = read_shape(&item.path).map_err(|e| e.to_string())?;
+    fn compute(p: &LoadParams, ctx: &Ctx<'_>) -> Result<Shape, StageError> {
+        let item = ctx.item(Self::NAME)?;
+        let mut shape = read_shape(&item.path).map_err(RetrievalError::Read)?;
         if let Some(sp) = &p.sample {
             let Shape::Mesh(m) = &shape else {
-                return Err(format!(
-                    "{}: dataset.sample needs a triangle mesh, this is a point cloud",
-                    item.path.display()
-                ));
+                let path = item.path.clone();
+                return Err(RetrievalError::SampleCloud { path }.into());
             };
             let params = SamplingParams {
                 seed: shape_seed(sp.seed, &item.content_key),
                 ..sp.clone()
             };
-            let cloud = poisson_disk_sample(m, &params)
-                .map_err(|e| format!("{}: sampling: {e}", item.path.display()))?;
+            let cloud =
+                poisson_disk_sample(m, &params).map_err(|source| RetrievalError::Sampling {
+                    path: item.path.clone(),
+                    source,
+                })?;
             shape = Shape::Cloud(cloud);
         }
         if p.rotate {
@@ -88,7 +91,7 @@ impl Stage for Load {
         Ok(shape)
     }
 
-    fn encode(v: &Shape) -> Vec<u8> {
+    fn encode(v: &Shape) -> Result<Vec<u8>, CodecError> {
         let mut w = Writer::default();
         match v {
             Shape::Mesh(m) => {
@@ -101,23 +104,25 @@ impl Stage for Load {
                 w.f64s(&flat);
             }
         }
-        w.finish()
+        Ok(w.finish())
     }
 
-    fn decode(b: &[u8]) -> Result<Shape, String> {
+    fn decode(b: &[u8]) -> Result<Shape, CodecError> {
         let mut r = Reader::new(b);
         let shape = match r.u64()? {
             0 => Shape::Mesh(read_mesh(&mut r)?),
             1 => {
                 let flat = r.f64s()?;
                 if flat.len() % 3 != 0 {
-                    return Err("point coordinates not a multiple of 3".into());
+                    return Err(CodecError::Invalid(
+                        "point coordinates not a multiple of 3".into(),
+                    ));
                 }
                 Shape::Cloud(PointCloud {
                     points: flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
                 })
             }
-            t => return Err(format!("unknown shape tag {t}")),
+            t => return Err(CodecError::Invalid(format!("unknown shape tag {t}"))),
         };
         r.end()?;
         Ok(shape)

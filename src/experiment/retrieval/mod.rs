@@ -26,26 +26,139 @@ pub mod report;
 pub mod score;
 pub mod spectrum;
 
+use super::stage::{CodecError, InputError, StageError};
+use crate::dictionary::DictionaryError;
+use crate::distance::DistanceError;
+use crate::encoding::EncodingError;
+use crate::geometry::knn::KnnError;
+use crate::geometry::mesh_check::MeshError;
+use crate::geometry::sampling::SamplingError;
+use crate::operator::cloud::CloudOperatorError;
+use crate::operator::lbo::OperatorError;
+use crate::shape::ShapeError;
+use crate::spectrum::EigenError;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
+use std::path::PathBuf;
+
+/// Why a retrieval stage failed: the numeric layer's typed errors with the step they
+/// come from, and the pipeline's own refusals. The message is the failure's `reason`.
+#[derive(Debug, thiserror::Error)]
+pub enum RetrievalError {
+    #[error(transparent)]
+    Input(#[from] InputError),
+    #[error(transparent)]
+    Read(#[from] ShapeError),
+    #[error("{}: dataset.sample needs a triangle mesh, this is a point cloud", .path.display())]
+    SampleCloud { path: PathBuf },
+    #[error("{}: sampling: {source}", .path.display())]
+    Sampling {
+        path: PathBuf,
+        #[source]
+        source: SamplingError,
+    },
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    #[error("scaling to unit area: {0}")]
+    UnitArea(#[source] MeshError),
+    #[error("curvature: {0}")]
+    Curvature(#[source] MeshError),
+    #[error("curvature: {0}")]
+    CloudCurvature(#[source] KnnError),
+    #[error(transparent)]
+    Operator(#[from] OperatorError),
+    #[error(
+        "a point cloud ({points} points) and operator.kind = {kind}, which needs a triangle mesh: use tufted, gl, wgl, mflo, pcdl or pbmht"
+    )]
+    MeshOperatorOnCloud { points: usize, kind: String },
+    #[error(transparent)]
+    CloudOperator(#[from] CloudOperatorError),
+    #[error("operator.k = {k} eigenpairs, but the mesh has only {vertices} vertices")]
+    TooManyEigenpairs { k: usize, vertices: usize },
+    #[error("eigensolver: {0}")]
+    Eigensolver(#[source] EigenError),
+    #[error(transparent)]
+    Descriptor(#[from] crate::descriptor::DescriptorError),
+    #[error("dictionary training set ({shapes} shapes in the dataset): {source}")]
+    TrainingSet {
+        shapes: usize,
+        #[source]
+        source: DictionaryError,
+    },
+    #[error("dictionary training set ({folder} shapes in the folder): {source}")]
+    TrainingModels {
+        folder: usize,
+        #[source]
+        source: DictionaryError,
+    },
+    #[error("every one of the {models} training models was excluded after a failure")]
+    AllTrainingExcluded { models: usize },
+    #[error("dictionary.size = {size} but the training set has only {rows} descriptors")]
+    SmallTrainingSet { size: usize, rows: usize },
+    #[error("dictionary fit: {0}")]
+    Fit(#[source] DictionaryError),
+    #[error(transparent)]
+    Encoding(#[from] EncodingError),
+    #[error("encoding of shape {shape} has {len} entries, shape 0's has {first}")]
+    EncodingLengths {
+        shape: usize,
+        len: usize,
+        first: usize,
+    },
+    #[error(transparent)]
+    Distance(#[from] DistanceError),
+    #[error("dataset `{dataset}` has no ground truth (dataset.classes): retrieval scores need one")]
+    NoTruth { dataset: String },
+    #[error("{n}×{n} matrix for {shapes} shapes")]
+    MatrixSize { n: usize, shapes: usize },
+    /// A broken invariant of the pipeline (a bug, not bad input): what broke.
+    #[error("internal: {0}")]
+    Internal(String),
+}
+
+impl From<RetrievalError> for StageError {
+    fn from(e: RetrievalError) -> Self {
+        match e {
+            RetrievalError::Input(e) => StageError::Input(e),
+            other => StageError::Stage(Box::new(other)),
+        }
+    }
+}
+
+/// Why a kind and its options do not make a method ([`tagged`]).
+#[derive(Debug, thiserror::Error)]
+pub enum TaggedError {
+    #[error("options of `{kind}`: expected a table, got {got}")]
+    NotATable { kind: String, got: String },
+    #[error("{kind}: {source}")]
+    Options {
+        kind: String,
+        #[source]
+        source: serde_json::Error,
+    },
+}
 
 /// The library's internally tagged enum (`{ kind = "...", fields }`) from a kind and
 /// the (serialised) options of that kind.
 pub fn tagged<T: DeserializeOwned>(
     kind: &str,
     options: Option<serde_json::Value>,
-) -> Result<T, String> {
+) -> Result<T, TaggedError> {
     let mut obj = match options {
         None | Some(serde_json::Value::Null) => serde_json::Map::new(),
         Some(serde_json::Value::Object(m)) => m,
         Some(other) => {
-            return Err(format!(
-                "options of `{kind}`: expected a table, got {other}"
-            ));
+            return Err(TaggedError::NotATable {
+                kind: kind.to_string(),
+                got: other.to_string(),
+            });
         }
     };
     obj.insert("kind".into(), serde_json::Value::String(kind.to_string()));
-    serde_json::from_value(serde_json::Value::Object(obj)).map_err(|e| format!("{kind}: {e}"))
+    serde_json::from_value(serde_json::Value::Object(obj)).map_err(|source| TaggedError::Options {
+        kind: kind.to_string(),
+        source,
+    })
 }
 
 /// The kind and the remaining fields of an internally tagged enum value.
@@ -76,14 +189,13 @@ pub(crate) fn options_json<T: Serialize>(t: &Option<T>) -> Option<serde_json::Va
     t.as_ref().and_then(|x| serde_json::to_value(x).ok())
 }
 
-/// postcard encoding of small structured values (cannot fail for our types; an error
-/// would show up as a decode failure and a recomputation).
-pub(crate) fn postcard_bytes<T: Serialize>(v: &T) -> Vec<u8> {
-    postcard::to_stdvec(v).unwrap_or_default()
+/// postcard encoding of small structured values.
+pub(crate) fn postcard_bytes<T: Serialize>(v: &T) -> Result<Vec<u8>, CodecError> {
+    Ok(postcard::to_stdvec(v)?)
 }
 
-pub(crate) fn postcard_value<T: DeserializeOwned>(b: &[u8]) -> Result<T, String> {
-    postcard::from_bytes(b).map_err(|e| format!("undecodable value: {e}"))
+pub(crate) fn postcard_value<T: DeserializeOwned>(b: &[u8]) -> Result<T, CodecError> {
+    Ok(postcard::from_bytes(b)?)
 }
 
 #[cfg(test)]

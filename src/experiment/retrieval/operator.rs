@@ -19,8 +19,10 @@
 //! "tangency" }` (default; `"hoppe"`: Hoppe et al.'s propagation cost alone, which flips
 //! the normals of thin parts; read only by the point-cloud kinds and by `tufted` on clouds).
 
+use super::RetrievalError;
 use super::codec::{Reader, Writer, read_sparse, write_sparse};
 use crate::experiment::stage::{Claim, Ctx, ParamError, Scope, Stage};
+use crate::experiment::stage::{CodecError, StageError};
 use crate::geometry::cloud_curvature::{Orientation, Outward, cloud_curvatures_oriented};
 use crate::geometry::curvature::curvatures;
 use crate::geometry::mesh_check::{self, NonManifoldPolicy};
@@ -359,7 +361,10 @@ impl OperatorParams {
 /// Build a point-cloud operator on `points` (pure), with k₁ from the cloud's local
 /// quadric fit (same k as the operator). `area` is the operator's mass (1 for GL,
 /// WGL, MFLO; the local areas for PCDLaplace, PB-MHT and the tufted Laplacian).
-pub fn build_on_points(points: &[[f64; 3]], p: &OperatorParams) -> Result<OperatorValue, String> {
+pub fn build_on_points(
+    points: &[[f64; 3]],
+    p: &OperatorParams,
+) -> Result<OperatorValue, RetrievalError> {
     if p.kind == OperatorKind::Tufted {
         return build_tufted_on_points(points, p);
     }
@@ -369,17 +374,19 @@ pub fn build_on_points(points: &[[f64; 3]], p: &OperatorParams) -> Result<Operat
         OperatorKind::Mflo => mflo(points, &p.mflo.clone().unwrap_or_default()),
         OperatorKind::Pcdl => pcdl(points, &p.pcdl.clone().unwrap_or_default()),
         OperatorKind::Pbmht => pbmht(points, &p.pbmht.clone().unwrap_or_default()),
-        k => return Err(format!("internal: {k:?} is not a point-cloud operator")),
-    }
-    .map_err(|e| e.to_string())?;
+        k => {
+            let what = format!("{k:?} is not a point-cloud operator");
+            return Err(RetrievalError::Internal(what));
+        }
+    }?;
     let area = operator.mass.clone();
-    let neighbours = p
-        .cloud_neighbours()
-        .ok_or_else(|| format!("internal: {:?} has no neighbourhood size", p.kind))?;
+    let neighbours = p.cloud_neighbours().ok_or_else(|| {
+        RetrievalError::Internal(format!("{:?} has no neighbourhood size", p.kind))
+    })?;
     let curvature = p.curvature.clone().unwrap_or_default();
     let k1 =
         cloud_curvatures_oriented(points, neighbours, curvature.orientation, curvature.outward)
-            .map_err(|e| format!("curvature: {e}"))?
+            .map_err(RetrievalError::CloudCurvature)?
             .k1;
     Ok(OperatorValue { operator, area, k1 })
 }
@@ -390,9 +397,9 @@ pub fn build_on_points(points: &[[f64; 3]], p: &OperatorParams) -> Result<Operat
 fn build_tufted_on_points(
     points: &[[f64; 3]],
     p: &OperatorParams,
-) -> Result<OperatorValue, String> {
+) -> Result<OperatorValue, RetrievalError> {
     let params = p.tufted_cloud_params();
-    let (operator, _) = tufted_cloud(points, &params).map_err(|e| e.to_string())?;
+    let (operator, _) = tufted_cloud(points, &params)?;
     let merged = merge_coincident(points);
     let k = params
         .n_neighbors
@@ -404,7 +411,7 @@ fn build_tufted_on_points(
         curvature.orientation,
         curvature.outward,
     )
-    .map_err(|e| format!("curvature: {e}"))?
+    .map_err(RetrievalError::CloudCurvature)?
     .k1;
     let k1 = merged.of_point.iter().map(|&u| k1_distinct[u]).collect();
     let area = operator.mass.clone();
@@ -412,37 +419,37 @@ fn build_tufted_on_points(
 }
 
 /// Build the operator of one mesh (pure).
-pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
+pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, RetrievalError> {
     let lbo_opts = p.lbo_options();
-    let clean = mesh_check::clean(mesh, lbo_opts.non_manifold).map_err(|e| e.to_string())?;
-    let (oriented, _, _) = mesh_check::orient_outward(&clean.mesh).map_err(|e| e.to_string())?;
+    let clean = mesh_check::clean(mesh, lbo_opts.non_manifold)?;
+    let (oriented, _, _) = mesh_check::orient_outward(&clean.mesh)?;
     let mesh = if p.unit_area {
         mesh_check::normalize_to_unit_area(&oriented)
-            .map_err(|e| format!("scaling to unit area: {e}"))?
+            .map_err(RetrievalError::UnitArea)?
             .0
     } else {
         oriented
     };
-    let k1 = curvatures(&mesh).map_err(|e| format!("curvature: {e}"))?.k1;
+    let k1 = curvatures(&mesh).map_err(RetrievalError::Curvature)?.k1;
     let (operator, area) = match p.kind {
         OperatorKind::Lbo => {
-            let (op, report) = lbo(&mesh, &lbo_opts).map_err(|e| e.to_string())?;
+            let (op, report) = lbo(&mesh, &lbo_opts)?;
             if report.vertices != mesh.vertices.len() {
-                return Err(format!(
-                    "internal: the LBO dropped {} vertices of a cleaned mesh",
+                return Err(RetrievalError::Internal(format!(
+                    "the LBO dropped {} vertices of a cleaned mesh",
                     mesh.vertices.len() - report.vertices
-                ));
+                )));
             }
             let area = op.mass.clone();
             (op, area)
         }
         OperatorKind::Tufted => {
-            let (op, _) = tufted(&mesh, &lbo_opts).map_err(|e| e.to_string())?;
+            let (op, _) = tufted(&mesh, &lbo_opts)?;
             if op.mass.len() != mesh.vertices.len() {
-                return Err(format!(
-                    "internal: the tufted Laplacian dropped {} vertices of a cleaned mesh",
+                return Err(RetrievalError::Internal(format!(
+                    "the tufted Laplacian dropped {} vertices of a cleaned mesh",
                     mesh.vertices.len() - op.mass.len()
-                ));
+                )));
             }
             let area = op.mass.clone();
             (op, area)
@@ -458,8 +465,7 @@ pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
                     min_weight: ks.min_weight,
                     lbo: lbo_opts,
                 },
-            )
-            .map_err(|e| e.to_string())?;
+            )?;
             (k.operator, k.area_mass)
         }
         OperatorKind::Gl
@@ -471,11 +477,11 @@ pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
         }
     };
     if k1.len() != operator.mass.len() {
-        return Err(format!(
-            "internal: {} curvature values for an operator of {} rows",
+        return Err(RetrievalError::Internal(format!(
+            "{} curvature values for an operator of {} rows",
             k1.len(),
             operator.mass.len()
-        ));
+        )));
     }
     Ok(OperatorValue { operator, area, k1 })
 }
@@ -541,27 +547,27 @@ impl Stage for Operator {
         Ok(())
     }
 
-    fn compute(p: &OperatorParams, ctx: &Ctx<'_>) -> Result<OperatorValue, String> {
-        match ctx.one::<Shape>(0)? {
+    fn compute(p: &OperatorParams, ctx: &Ctx<'_>) -> Result<OperatorValue, StageError> {
+        let built = match ctx.one::<Shape>(0)? {
             Shape::Mesh(m) if p.kind.on_points() => build_on_points(&m.vertices, p),
             Shape::Mesh(m) => build(m, p),
             Shape::Cloud(c) if p.kind.accepts_clouds() => build_on_points(&c.points, p),
-            Shape::Cloud(c) => Err(format!(
-                "a point cloud ({} points) and operator.kind = {:?}, which needs a triangle mesh: use tufted, gl, wgl, mflo, pcdl or pbmht",
-                c.points.len(),
-                p.kind
-            )),
-        }
+            Shape::Cloud(c) => Err(RetrievalError::MeshOperatorOnCloud {
+                points: c.points.len(),
+                kind: format!("{:?}", p.kind),
+            }),
+        };
+        Ok(built?)
     }
 
-    fn encode(v: &OperatorValue) -> Vec<u8> {
+    fn encode(v: &OperatorValue) -> Result<Vec<u8>, CodecError> {
         let mut w = Writer::default();
         write_sparse(&mut w, &v.operator.stiffness);
         w.f64s(&v.operator.mass).f64s(&v.area).f64s(&v.k1);
-        w.finish()
+        Ok(w.finish())
     }
 
-    fn decode(b: &[u8]) -> Result<OperatorValue, String> {
+    fn decode(b: &[u8]) -> Result<OperatorValue, CodecError> {
         let mut r = Reader::new(b);
         let stiffness = read_sparse(&mut r)?;
         let mass = r.f64s()?;
@@ -569,16 +575,18 @@ impl Stage for Operator {
         let k1 = r.f64s()?;
         r.end()?;
         if mass.len() != stiffness.nrows() || area.len() != mass.len() {
-            return Err("operator value with inconsistent lengths".into());
+            return Err(CodecError::Invalid(
+                "operator value with inconsistent lengths".into(),
+            ));
         }
         // Point-cloud entries written before the cloud curvature existed have no k₁:
         // refuse them so the engine recomputes them (same key, now with k₁).
         if k1.len() != mass.len() {
-            return Err(format!(
+            return Err(CodecError::Invalid(format!(
                 "operator value with {} curvature values for {} rows (an entry from before point-cloud curvature)",
                 k1.len(),
                 mass.len()
-            ));
+            )));
         }
         Ok(OperatorValue {
             operator: LaplaceOperator { stiffness, mass },

@@ -11,6 +11,7 @@
 //! `[evaluation]`: `resamples` (bootstrap, default 1000), `flips` (randomisation test,
 //! 10000), `level` (0.95), `alpha` (0.05), `seed`.
 
+use super::RetrievalError;
 use super::codec::{Reader, Writer};
 use crate::eval::matrix::{Dissimilarity, to_text};
 use crate::eval::metrics::{self, Average, SCORE_NAMES};
@@ -18,6 +19,7 @@ use crate::eval::significance::{SignificanceConfig, bootstrap_ci};
 use crate::experiment::stage::{
     CellReport, Claim, Ctx, DATASET, DatasetInfo, ParamError, ReportCtx, Scope, Stage, SummaryCell,
 };
+use crate::experiment::stage::{CodecError, StageError};
 use crate::report::{all_exporters, score_report};
 use crate::shape::classes::Assignment;
 use crate::shape::poses::Poses;
@@ -85,12 +87,11 @@ impl ScoreValue {
 }
 
 /// The ground truth of a dataset's items (resolved and checked when the plan was built).
-pub fn ground_truth(ds: &DatasetInfo) -> Result<(Assignment, Option<Poses>), String> {
+pub fn ground_truth(ds: &DatasetInfo) -> Result<(Assignment, Option<Poses>), RetrievalError> {
     let Some(t) = &ds.truth else {
-        return Err(format!(
-            "dataset `{}` has no ground truth (dataset.classes): retrieval scores need one",
-            ds.name
-        ));
+        return Err(RetrievalError::NoTruth {
+            dataset: ds.name.clone(),
+        });
     };
     Ok((t.assignment(), t.poses.clone()))
 }
@@ -113,11 +114,15 @@ impl Stage for ScoreStage {
             .map_err(|e| ParamError::message("", e.to_string()))
     }
 
-    fn compute(p: &EvaluationParams, ctx: &Ctx<'_>) -> Result<ScoreValue, String> {
+    fn compute(p: &EvaluationParams, ctx: &Ctx<'_>) -> Result<ScoreValue, StageError> {
         let d = ctx.one::<Dissimilarity>(0)?;
         let (a, _) = ground_truth(ctx.dataset)?;
         if a.len() != d.n {
-            return Err(format!("{}×{} matrix for {} shapes", d.n, d.n, a.len()));
+            return Err(RetrievalError::MatrixSize {
+                n: d.n,
+                shapes: a.len(),
+            }
+            .into());
         }
         let ms = metrics::score_matrix(d, &a);
         let scores = metrics::average(&ms, &a, Average::Psb);
@@ -142,26 +147,34 @@ impl Stage for ScoreStage {
         })
     }
 
-    fn encode(v: &ScoreValue) -> Vec<u8> {
+    fn encode(v: &ScoreValue) -> Result<Vec<u8>, CodecError> {
         let mut w = Writer::default();
         w.u64(v.matrix.n as u64)
             .f64s(&v.matrix.values)
             .f64s(&v.scores);
         let ci: Vec<f64> = v.ci.iter().flat_map(|&(a, b)| [a, b]).collect();
         w.f64s(&ci).f64s(&v.config);
-        w.finish()
+        Ok(w.finish())
     }
 
-    fn decode(b: &[u8]) -> Result<ScoreValue, String> {
+    fn decode(b: &[u8]) -> Result<ScoreValue, CodecError> {
         let mut r = Reader::new(b);
         let n = r.usize()?;
-        let matrix = Dissimilarity::new(n, r.f64s()?).ok_or("matrix of the wrong size")?;
-        let scores: [f64; 6] = r.f64s()?.try_into().map_err(|_| "expected 6 scores")?;
+        let invalid = |what: &str| CodecError::Invalid(what.to_string());
+        let matrix =
+            Dissimilarity::new(n, r.f64s()?).ok_or_else(|| invalid("matrix of the wrong size"))?;
+        let scores: [f64; 6] = r
+            .f64s()?
+            .try_into()
+            .map_err(|_| invalid("expected 6 scores"))?;
         let ci = r.f64s()?;
-        let config: [f64; 5] = r.f64s()?.try_into().map_err(|_| "expected 5 settings")?;
+        let config: [f64; 5] = r
+            .f64s()?
+            .try_into()
+            .map_err(|_| invalid("expected 5 settings"))?;
         r.end()?;
         if ci.len() != 12 {
-            return Err("expected 12 interval bounds".into());
+            return Err(invalid("expected 12 interval bounds"));
         }
         Ok(ScoreValue {
             matrix,

@@ -4,9 +4,11 @@
 //! eigenvectors are stored in the experiment's precision (`[cache] precision`, f32 by
 //! default: 1.2 KB per vertex at k = 300), the eigenvalues in f64.
 
+use super::RetrievalError;
 use super::codec::{Reader, Writer, round_to_f32};
 use super::operator::OperatorValue;
 use crate::experiment::stage::{Claim, Ctx, ParamError, Precision, Scope, Stage};
+use crate::experiment::stage::{CodecError, StageError};
 use crate::spectrum::{EigenOptions, Spectrum, smallest_eigenpairs};
 use serde::{Deserialize, Serialize};
 
@@ -97,14 +99,15 @@ impl Stage for SpectrumStage {
         Ok(())
     }
 
-    fn compute(p: &SpectrumParams, ctx: &Ctx<'_>) -> Result<Spectrum, String> {
+    fn compute(p: &SpectrumParams, ctx: &Ctx<'_>) -> Result<Spectrum, StageError> {
         let op = &ctx.one::<OperatorValue>(0)?.operator;
         let n = op.mass.len();
         if p.k > n {
-            return Err(format!(
-                "operator.k = {} eigenpairs, but the mesh has only {n} vertices",
-                p.k
-            ));
+            return Err(RetrievalError::TooManyEigenpairs {
+                k: p.k,
+                vertices: n,
+            }
+            .into());
         }
         let options = EigenOptions {
             seed: p.solver.seed,
@@ -115,26 +118,28 @@ impl Stage for SpectrumStage {
             ..EigenOptions::default()
         };
         let (mut spectrum, _) = smallest_eigenpairs(&op.stiffness, &op.mass, p.k, &options)
-            .map_err(|e| format!("eigensolver: {e}"))?;
+            .map_err(RetrievalError::Eigensolver)?;
         if ctx.precision == Precision::F32 {
             round_to_f32(&mut spectrum.vectors);
         }
         Ok(spectrum)
     }
 
-    fn encode(v: &Spectrum) -> Vec<u8> {
+    fn encode(v: &Spectrum) -> Result<Vec<u8>, CodecError> {
         let mut w = Writer::default();
         w.f64s(&v.values).mat(&v.vectors);
-        w.finish()
+        Ok(w.finish())
     }
 
-    fn decode(b: &[u8]) -> Result<Spectrum, String> {
+    fn decode(b: &[u8]) -> Result<Spectrum, CodecError> {
         let mut r = Reader::new(b);
         let values = r.f64s()?;
         let vectors = r.mat()?;
         r.end()?;
         if vectors.ncols() != values.len() {
-            return Err("spectrum with inconsistent sizes".into());
+            return Err(CodecError::Invalid(
+                "spectrum with inconsistent sizes".into(),
+            ));
         }
         Ok(Spectrum { values, vectors })
     }
