@@ -2,8 +2,10 @@
 //! plotting outside shapeprint.
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, ValueEnum};
-use shapeprint::descriptor::{Descriptor, DescriptorKind, DescriptorParams, ShiftParams};
+use clap::Args;
+use shapeprint::descriptor::{
+    Descriptor, DescriptorKind, DescriptorName, DescriptorParams, ShiftParams,
+};
 use shapeprint::eval::matrix::npy_f64;
 use shapeprint::experiment::retrieval::operator::{
     OperatorKind, OperatorParams, OperatorValue, build, build_on_points,
@@ -20,28 +22,6 @@ use shapeprint::spectrum::{EigenOptions, Spectrum, smallest_eigenpairs};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-use super::spectrum::OperatorArg as AnyOperatorArg;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum OperatorArg {
-    /// Cotangent LBO with the mixed Voronoi mass (thesis 2.1).
-    Lbo,
-    /// Kinetic LBO (thesis ch. 5).
-    Klbo,
-    /// Tufted Laplacian (Sharp & Crane 2020), for non-manifold meshes.
-    Tufted,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum DescriptorArg {
-    Shapedna,
-    Gps,
-    Hks,
-    Sihks,
-    Wks,
-    Iwks,
-}
 
 /// Compute one shape's descriptor matrix (T×D: one row per vertex of the cleaned mesh or
 /// per point of the cloud, one column per time / energy / frequency; ShapeDNA: one row).
@@ -61,10 +41,10 @@ pub struct DescribeArgs {
     #[arg(value_name = "SHAPE")]
     pub shape: PathBuf,
     /// Laplace operator [default: lbo for a mesh, mflo for a point cloud].
-    #[arg(long, value_enum)]
-    pub operator: Option<AnyOperatorArg>,
-    #[arg(long, value_enum)]
-    pub descriptor: DescriptorArg,
+    #[arg(long, value_parser = super::kinds::any_operator())]
+    pub operator: Option<OperatorKind>,
+    #[arg(long, value_parser = super::kinds::descriptor())]
+    pub descriptor: DescriptorName,
     /// Number of eigenpairs [default: 300 on meshes, 100 with a point-cloud operator, as
     /// in the thesis].
     #[arg(long)]
@@ -102,7 +82,7 @@ pub struct DescribeArgs {
 /// name the shape.
 pub fn mesh_spectrum(
     shape: &std::path::Path,
-    operator: OperatorArg,
+    operator: OperatorKind,
     unit_area: bool,
     k: usize,
 ) -> Result<(
@@ -125,7 +105,7 @@ pub fn mesh_spectrum(
 /// that `k` eigenpairs exist. Shared by `describe` and `view`.
 pub fn mesh_operator(
     shape: &std::path::Path,
-    operator: OperatorArg,
+    operator: OperatorKind,
     unit_area: bool,
     k: usize,
 ) -> Result<(
@@ -140,17 +120,13 @@ pub fn mesh_operator(
             operator
         ),
     };
+    if operator.on_points() {
+        bail!("internal: --operator {operator} is not a mesh operator");
+    }
     let op_params = OperatorParams {
-        kind: match operator {
-            OperatorArg::Lbo => OperatorKind::Lbo,
-            OperatorArg::Klbo => OperatorKind::Klbo,
-            OperatorArg::Tufted => OperatorKind::Tufted,
-        },
+        kind: operator,
         unit_area,
-        klbo: match operator {
-            OperatorArg::Klbo => Some(Default::default()),
-            OperatorArg::Lbo | OperatorArg::Tufted => None,
-        },
+        klbo: (operator == OperatorKind::Klbo).then(Default::default),
         ..OperatorParams::default()
     };
     let op = build(&mesh, &op_params)
@@ -237,29 +213,17 @@ pub fn cloud_spectrum(
 fn describe_spectrum(a: &DescribeArgs) -> Result<(OperatorValue, Spectrum)> {
     let shape = read_shape(&a.shape)?;
     let is_cloud = matches!(shape, Shape::Cloud(_));
-    let operator = a.operator.unwrap_or(if is_cloud {
-        AnyOperatorArg::Mflo
+    let kind = a.operator.unwrap_or(if is_cloud {
+        OperatorKind::Mflo
     } else {
-        AnyOperatorArg::Lbo
+        OperatorKind::Lbo
     });
-    let kind = match operator {
-        AnyOperatorArg::Lbo | AnyOperatorArg::Klbo | AnyOperatorArg::Tufted => {
-            drop(shape);
-            let mesh_op = match operator {
-                AnyOperatorArg::Lbo => OperatorArg::Lbo,
-                AnyOperatorArg::Klbo => OperatorArg::Klbo,
-                _ => OperatorArg::Tufted,
-            };
-            let k = a.k.unwrap_or(300);
-            let (_, op, spectrum) = mesh_spectrum(&a.shape, mesh_op, !a.no_unit_area, k)?;
-            return Ok((op, spectrum));
-        }
-        AnyOperatorArg::Gl => OperatorKind::Gl,
-        AnyOperatorArg::Wgl => OperatorKind::Wgl,
-        AnyOperatorArg::Mflo => OperatorKind::Mflo,
-        AnyOperatorArg::Pcdl => OperatorKind::Pcdl,
-        AnyOperatorArg::Pbmht => OperatorKind::Pbmht,
-    };
+    if !kind.on_points() {
+        drop(shape);
+        let k = a.k.unwrap_or(300);
+        let (_, op, spectrum) = mesh_spectrum(&a.shape, kind, !a.no_unit_area, k)?;
+        return Ok((op, spectrum));
+    }
     let points = match &shape {
         Shape::Mesh(m) => &m.vertices[..],
         Shape::Cloud(c) => &c.points[..],
@@ -318,14 +282,7 @@ fn options(set: &[String]) -> Result<serde_json::Value> {
 }
 
 pub fn run(a: DescribeArgs) -> Result<ExitCode> {
-    let kind = match a.descriptor {
-        DescriptorArg::Shapedna => "shapedna",
-        DescriptorArg::Gps => "gps",
-        DescriptorArg::Hks => "hks",
-        DescriptorArg::Sihks => "sihks",
-        DescriptorArg::Wks => "wks",
-        DescriptorArg::Iwks => "iwks",
-    };
+    let kind = a.descriptor.name();
     let signature: DescriptorKind =
         tagged(kind, Some(options(&a.set)?)).map_err(|e| anyhow::anyhow!("--set: {e}"))?;
     let mut params = DescriptorParams::new(signature);

@@ -4,10 +4,13 @@
 //! in `shapeprint::figure`, see docs/figures.md.
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, Subcommand, ValueEnum};
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use clap::{Args, Subcommand};
 use rayon::prelude::*;
 use shapeprint::dataset::model_id;
-use shapeprint::descriptor::{DescriptorKind, DescriptorParams, LogNormParams, ShiftParams};
+use shapeprint::descriptor::{
+    DescriptorKind, DescriptorName, DescriptorParams, LogNormParams, ShiftParams,
+};
 use shapeprint::experiment::retrieval::operator::{OperatorKind, OperatorParams, OperatorValue};
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::figure::{
@@ -25,8 +28,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use super::describe::{OperatorArg, cloud_spectrum, mesh_spectrum};
-use super::spectrum::OperatorArg as FigureOperator;
+use super::describe::{cloud_spectrum, mesh_spectrum};
 
 #[derive(Debug, Subcommand)]
 pub enum FigureCommand {
@@ -73,14 +75,33 @@ pub struct EigenScalingArgs {
     pub out: PathBuf,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+/// `--descriptor` of `gmm-residuals`: one of the four signatures of Figure 4.3, or all.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FigureDescriptor {
-    Hks,
-    Sihks,
-    Wks,
-    Iwks,
+    One(DescriptorName),
     /// HKS, SI-HKS, WKS and IWKS (the four rows of Figure 4.3).
     All,
+}
+
+/// The signatures of Figure 4.3's rows, in its order.
+const FIGURE_DESCRIPTORS: [DescriptorName; 4] = [
+    DescriptorName::Hks,
+    DescriptorName::Sihks,
+    DescriptorName::Wks,
+    DescriptorName::Iwks,
+];
+
+/// Parses `--descriptor`: the library's names of [`FIGURE_DESCRIPTORS`], or `all`.
+fn figure_descriptor() -> impl TypedValueParser<Value = FigureDescriptor> {
+    let values = FIGURE_DESCRIPTORS
+        .iter()
+        .map(|d| PossibleValue::new(d.name()).help(d.help()))
+        .chain([PossibleValue::new("all")
+            .help("HKS, SI-HKS, WKS and IWKS (the four rows of Figure 4.3)")]);
+    PossibleValuesParser::new(values).try_map(|s| match s.as_str() {
+        "all" => Ok(FigureDescriptor::All),
+        name => name.parse().map(FigureDescriptor::One),
+    })
 }
 
 #[derive(Debug, Args)]
@@ -96,9 +117,9 @@ pub struct GmmResidualsArgs {
     /// triangle mesh; gl, wgl, mflo (7.8/7.9), pcdl and pbmht take a point cloud, or a
     /// mesh whose vertices (as in the file: no cleaning, no rescaling) are used as the
     /// cloud.
-    #[arg(long, value_enum, default_value_t = FigureOperator::Lbo)]
-    pub operator: FigureOperator,
-    #[arg(long, value_enum, default_value_t = FigureDescriptor::All)]
+    #[arg(long, value_parser = super::kinds::any_operator(), default_value_t = OperatorKind::Lbo)]
+    pub operator: OperatorKind,
+    #[arg(long, value_parser = figure_descriptor(), default_value = "all")]
     pub descriptor: FigureDescriptor,
     /// Component counts: a range `1..10` (inclusive) or a list `1,2,5,10`.
     #[arg(long, default_value = "1..10")]
@@ -239,7 +260,7 @@ fn eigen_class_spectra(a: &EigenScalingArgs) -> Result<(Vec<u64>, Vec<Vec<f64>>)
     let spectra: Vec<Result<Vec<f64>>> = paths
         .par_iter()
         .map(|(_, p)| {
-            let (_, _, s) = mesh_spectrum(p, OperatorArg::Lbo, !a.no_unit_area, a.k)?;
+            let (_, _, s) = mesh_spectrum(p, OperatorKind::Lbo, !a.no_unit_area, a.k)?;
             pb.inc(1);
             Ok(s.values)
         })
@@ -514,91 +535,41 @@ fn parse_components(s: &str) -> Result<Vec<usize>> {
     Ok(v)
 }
 
-fn descriptor_name(d: FigureDescriptor) -> &'static str {
+/// The offset of a signature's seed (HKS 0, SI-HKS 1, WKS 2, IWKS 3: its row of Figure
+/// 4.3), the same whether run alone or with `all`.
+fn descriptor_offset(d: DescriptorName) -> u64 {
     match d {
-        FigureDescriptor::Hks => "hks",
-        FigureDescriptor::Sihks => "sihks",
-        FigureDescriptor::Wks => "wks",
-        FigureDescriptor::Iwks => "iwks",
-        FigureDescriptor::All => "all",
-    }
-}
-
-fn descriptor_offset(d: FigureDescriptor) -> u64 {
-    match d {
-        FigureDescriptor::Hks | FigureDescriptor::All => 0,
-        FigureDescriptor::Sihks => 1,
-        FigureDescriptor::Wks => 2,
-        FigureDescriptor::Iwks => 3,
-    }
-}
-
-/// The pipeline's operator kind of a `--operator` value.
-fn operator_kind(o: FigureOperator) -> OperatorKind {
-    match o {
-        FigureOperator::Lbo => OperatorKind::Lbo,
-        FigureOperator::Klbo => OperatorKind::Klbo,
-        FigureOperator::Tufted => OperatorKind::Tufted,
-        FigureOperator::Gl => OperatorKind::Gl,
-        FigureOperator::Wgl => OperatorKind::Wgl,
-        FigureOperator::Mflo => OperatorKind::Mflo,
-        FigureOperator::Pcdl => OperatorKind::Pcdl,
-        FigureOperator::Pbmht => OperatorKind::Pbmht,
-    }
-}
-
-/// The `--operator` value as typed (and as written in the CSV files).
-fn operator_flag(o: FigureOperator) -> &'static str {
-    match o {
-        FigureOperator::Lbo => "lbo",
-        FigureOperator::Klbo => "klbo",
-        FigureOperator::Tufted => "tufted",
-        FigureOperator::Gl => "gl",
-        FigureOperator::Wgl => "wgl",
-        FigureOperator::Mflo => "mflo",
-        FigureOperator::Pcdl => "pcdl",
-        FigureOperator::Pbmht => "pbmht",
-    }
-}
-
-/// The operator's name in titles.
-fn operator_label(o: FigureOperator) -> &'static str {
-    match o {
-        FigureOperator::Lbo => "LBO",
-        FigureOperator::Klbo => "KLBO",
-        FigureOperator::Tufted => "tufted Laplacian",
-        FigureOperator::Gl => "GL",
-        FigureOperator::Wgl => "WGL",
-        FigureOperator::Mflo => "MFLO",
-        FigureOperator::Pcdl => "PCDLaplace",
-        FigureOperator::Pbmht => "PB-MHT",
+        DescriptorName::Sihks => 1,
+        DescriptorName::Wks => 2,
+        DescriptorName::Iwks => 3,
+        _ => 0,
     }
 }
 
 /// The thesis's (histogram figure, residual figure) for an operator, if it has one.
-fn thesis_figures(o: FigureOperator) -> Option<(&'static str, &'static str)> {
+fn thesis_figures(o: OperatorKind) -> Option<(&'static str, &'static str)> {
     match o {
-        FigureOperator::Lbo => Some(("4.3", "4.4")),
-        FigureOperator::Klbo => Some(("5.2", "5.3")),
-        FigureOperator::Mflo => Some(("7.8", "7.9")),
+        OperatorKind::Lbo => Some(("4.3", "4.4")),
+        OperatorKind::Klbo => Some(("5.2", "5.3")),
+        OperatorKind::Mflo => Some(("7.8", "7.9")),
         _ => None,
     }
 }
 
 /// The thesis's plateau of R for an operator and a signature (Figures 4.4, 5.3: ≈ 0.002
 /// for every signature; Figure 7.9: ≈ 0.006 for SI-HKS, WKS, IWKS and ≈ 0.008 for HKS).
-fn thesis_plateau(o: FigureOperator, descriptor: &str) -> Option<f64> {
+fn thesis_plateau(o: OperatorKind, descriptor: &str) -> Option<f64> {
     match o {
-        FigureOperator::Lbo | FigureOperator::Klbo => Some(0.002),
-        FigureOperator::Mflo if descriptor == "hks" => Some(0.008),
-        FigureOperator::Mflo => Some(0.006),
+        OperatorKind::Lbo | OperatorKind::Klbo => Some(0.002),
+        OperatorKind::Mflo if descriptor == "hks" => Some(0.008),
+        OperatorKind::Mflo => Some(0.006),
         _ => None,
     }
 }
 
 /// What `gmm-residuals` computed on, for the titles and table.md.
 struct GmmRun {
-    operator: FigureOperator,
+    operator: OperatorKind,
     k: usize,
     /// The input as used, e.g. "mesh, 1002 vertices, unit area".
     input: String,
@@ -614,30 +585,25 @@ struct GmmRun {
 /// the file (the operator stage's `Shape::Mesh` + point-cloud kind), with each
 /// operator's defaults and the default eigensolver options.
 fn figure_spectrum(a: &GmmResidualsArgs) -> Result<(OperatorValue, Spectrum, GmmRun)> {
-    let kind = operator_kind(a.operator);
-    let (flag, label) = (operator_flag(a.operator), operator_label(a.operator));
+    let kind = a.operator;
+    let (flag, label) = (kind.name(), kind.label());
     let k = a.k.unwrap_or(if kind.on_points() { 100 } else { 300 });
     let shape = read_shape(&a.shape)?;
     if !kind.on_points() {
-        let mesh_op = match (a.operator, &shape) {
+        match (kind, &shape) {
             (_, Shape::Cloud(c)) => bail!(
                 "{}: is a point cloud ({} points, no faces); --operator {flag} needs a triangle \
                  mesh (for a point cloud use --operator gl, wgl, mflo, pcdl or pbmht)",
                 a.shape.display(),
                 c.points.len()
             ),
-            (FigureOperator::Lbo, _) => OperatorArg::Lbo,
-            (FigureOperator::Klbo, _) => OperatorArg::Klbo,
-            (FigureOperator::Tufted, _) => {
+            (OperatorKind::Tufted, _) => {
                 bail!("--operator tufted is not available in gmm-residuals (use lbo or klbo)")
             }
-            (o, _) => bail!(
-                "internal: --operator {} is not a mesh operator",
-                operator_flag(o)
-            ),
-        };
+            _ => {}
+        }
         drop(shape);
-        let (_, op, spectrum) = mesh_spectrum(&a.shape, mesh_op, !a.no_unit_area, k)?;
+        let (_, op, spectrum) = mesh_spectrum(&a.shape, kind, !a.no_unit_area, k)?;
         let input = format!(
             "mesh, {} vertices after cleaning, {}",
             op.operator.mass.len(),
@@ -711,21 +677,16 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         ..GmmResidualParams::default()
     };
     params.validate()?;
-    let kinds: Vec<FigureDescriptor> = match a.descriptor {
-        FigureDescriptor::All => vec![
-            FigureDescriptor::Hks,
-            FigureDescriptor::Sihks,
-            FigureDescriptor::Wks,
-            FigureDescriptor::Iwks,
-        ],
-        d => vec![d],
+    let kinds: Vec<DescriptorName> = match a.descriptor {
+        FigureDescriptor::All => FIGURE_DESCRIPTORS.to_vec(),
+        FigureDescriptor::One(d) => vec![d],
     };
     let (op, spectrum, run) = figure_spectrum(&a)?;
-    let op_flag = operator_flag(a.operator);
+    let op_flag = a.operator.name();
     let pb = progress(kinds.len(), "gmm fits");
     let mut results: Vec<(&'static str, GmmResidualResult)> = Vec::new();
     for &kind in &kinds {
-        let name = descriptor_name(kind);
+        let name = kind.name();
         pb.set_message(name);
         let signature: DescriptorKind = tagged(name, None).map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut dp = DescriptorParams::new(signature);
@@ -850,7 +811,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         ),
     )?;
     write(&a.out, "table.md", gmm_table(&a, &run, &results).as_bytes())?;
-    let label = operator_label(a.operator);
+    let label = a.operator.label();
     write(
         &a.out,
         "gmm-histograms.svg",
@@ -866,7 +827,7 @@ fn run_gmm_residuals(a: GmmResidualsArgs) -> Result<ExitCode> {
         eprintln!(
             "{}: {} {name}: {} vertices, columns {:?}, mean R {:.4} ({} components) … {:.4} ({} components)",
             a.shape.display(),
-            operator_label(a.operator),
+            a.operator.label(),
             r.vertices,
             r.features,
             r.mean_residual[0],
@@ -886,7 +847,7 @@ fn gmm_table(
 ) -> String {
     let mut s = String::new();
     let v = results.first().map_or(0, |r| r.1.vertices);
-    let (flag, label) = (operator_flag(run.operator), operator_label(run.operator));
+    let (flag, label) = (run.operator.name(), run.operator.label());
     let figures = thesis_figures(run.operator);
     match figures {
         Some((h, r)) => {
@@ -954,15 +915,15 @@ fn gmm_table(
     }
     let _ = writeln!(s, "\n## Against the thesis\n");
     let claim = match run.operator {
-        FigureOperator::Lbo => Some(
+        OperatorKind::Lbo => Some(
             "Thesis (Figure 4.4, section 4.4.1): the error decreases with the number of \
              components and stabilises at ≈ 0.002 from about 5 components.",
         ),
-        FigureOperator::Klbo => Some(
+        OperatorKind::Klbo => Some(
             "Thesis (Figure 5.3, section 5.2): the errors stabilise around 0.002 for all \
              signatures (HKS, SI-HKS, WKS, IWKS), in most cases from about 5 components.",
         ),
-        FigureOperator::Mflo => Some(
+        OperatorKind::Mflo => Some(
             "Thesis (Figure 7.9, section 7.4.2): the errors stabilise around 0.006 for \
              SI-HKS, WKS and IWKS and around 0.008 for the HKS, from about 5 components.",
         ),

@@ -17,6 +17,7 @@ macro_rules! outln {
 pub mod convergence;
 pub mod describe;
 pub mod figure;
+pub mod kinds;
 pub mod sample;
 pub mod score;
 pub mod spectrum;

@@ -1,11 +1,10 @@
 //! `shapeprint spectrum`: the smallest eigenpairs of one shape's Laplace operator.
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use shapeprint::eval::matrix::npy_f64;
 use shapeprint::geometry::mesh_check::normalize_to_unit_area;
 use shapeprint::io_util::write_atomic;
-use shapeprint::operator::LaplaceOperator;
 use shapeprint::operator::gl::{GlParams, gl};
 use shapeprint::operator::klbo::{KlboOptions, klbo};
 use shapeprint::operator::lbo::{LboOptions, lbo};
@@ -15,6 +14,7 @@ use shapeprint::operator::pcdl::{PcdlParams, pcdl};
 use shapeprint::operator::tufted::tufted;
 use shapeprint::operator::tufted_cloud::{TuftedCloudParams, tufted_cloud};
 use shapeprint::operator::wgl::{WglParams, wgl};
+use shapeprint::operator::{LaplaceOperator, OperatorKind};
 use shapeprint::shape::{Shape, read_shape};
 use shapeprint::spectrum::{EigenInfo, EigenOptions, smallest_eigenpairs};
 use std::fmt::Write as _;
@@ -22,43 +22,6 @@ use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
-
-/// Laplace operators: on triangle meshes (lbo, klbo, tufted) and on point clouds (gl, wgl,
-/// mflo, pcdl, pbmht; on a mesh these use its vertices as the cloud; tufted on a point
-/// cloud is the point-cloud tufted Laplacian).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum OperatorArg {
-    /// Cotangent Laplace–Beltrami operator with the mixed Voronoi mass (thesis 2.1).
-    Lbo,
-    /// Kinetic LBO: W φ = λ A K φ, K = diag(max(ε, H)) (thesis ch. 5).
-    Klbo,
-    /// Tufted Laplacian (Sharp & Crane 2020): intrinsic Delaunay on the tufted cover, for
-    /// non-manifold meshes.
-    Tufted,
-    /// Graph Laplacian D − A of the symmetrised kNN graph (thesis 7.1).
-    Gl,
-    /// Heat-kernel weighted graph Laplacian (thesis eq. 7.6).
-    Wgl,
-    /// Mesh-free Laplace operator (thesis 7.2).
-    Mflo,
-    /// PCDLaplace (Belkin, Sun & Wang 2009): heat kernel with local-Delaunay areas.
-    Pcdl,
-    /// Point-based manifold harmonics (Liu et al. 2012): tangent-plane Voronoi areas.
-    Pbmht,
-}
-
-impl OperatorArg {
-    fn is_cloud_operator(self) -> bool {
-        matches!(
-            self,
-            OperatorArg::Gl
-                | OperatorArg::Wgl
-                | OperatorArg::Mflo
-                | OperatorArg::Pcdl
-                | OperatorArg::Pbmht
-        )
-    }
-}
 
 /// Compute the smallest eigenpairs W φ = λ M φ of a shape's Laplace operator.
 ///
@@ -71,9 +34,11 @@ pub struct SpectrumArgs {
     /// Mesh or point-cloud file (OFF, OBJ or PLY; a vertex-only OFF is a cloud).
     #[arg(value_name = "SHAPE")]
     pub shape: PathBuf,
-    /// Laplace operator [default: lbo for a mesh, mflo for a point cloud].
-    #[arg(long, value_enum)]
-    pub operator: Option<OperatorArg>,
+    /// Laplace operator [default: lbo for a mesh, mflo for a point cloud]. On a mesh,
+    /// the point-cloud operators (gl, wgl, mflo, pcdl, pbmht) use its vertices as the
+    /// cloud; tufted on a point cloud is the point-cloud tufted Laplacian.
+    #[arg(long, value_parser = super::kinds::any_operator())]
+    pub operator: Option<OperatorKind>,
     /// Number of eigenpairs [default: 300 on meshes, 100 on point clouds, as in the thesis].
     #[arg(long)]
     pub k: Option<usize>,
@@ -111,14 +76,14 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     let shape = read_shape(&args.shape)?;
     let is_cloud = matches!(shape, Shape::Cloud(_));
     let operator = args.operator.unwrap_or(if is_cloud {
-        OperatorArg::Mflo
+        OperatorKind::Mflo
     } else {
-        OperatorArg::Lbo
+        OperatorKind::Lbo
     });
     let k = args.k.unwrap_or(if is_cloud { 100 } else { 300 });
     let mesh = match shape {
         Shape::Mesh(m) => Some(m),
-        Shape::Cloud(_) if !operator.is_cloud_operator() && operator != OperatorArg::Tufted => {
+        Shape::Cloud(_) if !operator.accepts_clouds() => {
             bail!(
                 "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh (use tufted, gl, wgl, mflo, pcdl or pbmht)",
                 args.shape.display(),
@@ -157,13 +122,13 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         )
     };
     let (op, summary): (LaplaceOperator, String) = match (operator, &mesh) {
-        (OperatorArg::Gl, _) => {
+        (OperatorKind::Gl, _) => {
             let op = gl(points, &GlParams { neighbours })
                 .with_context(|| format!("{}: building the GL", args.shape.display()))?;
             let s = cloud_summary("GL", &op);
             (op, s)
         }
-        (OperatorArg::Wgl, _) => {
+        (OperatorKind::Wgl, _) => {
             let op = wgl(
                 points,
                 &WglParams {
@@ -175,7 +140,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             let s = cloud_summary("WGL", &op);
             (op, s)
         }
-        (OperatorArg::Mflo, _) => {
+        (OperatorKind::Mflo, _) => {
             let op = mflo(
                 points,
                 &MfloParams {
@@ -187,7 +152,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             let s = cloud_summary("MFLO", &op);
             (op, s)
         }
-        (OperatorArg::Pcdl, _) => {
+        (OperatorKind::Pcdl, _) => {
             let op = pcdl(
                 points,
                 &PcdlParams {
@@ -199,7 +164,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             let s = cloud_summary("PCDL", &op);
             (op, s)
         }
-        (OperatorArg::Pbmht, _) => {
+        (OperatorKind::Pbmht, _) => {
             let op = pbmht(
                 points,
                 &PbmhtParams {
@@ -211,7 +176,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             let s = cloud_summary("PB-MHT", &op);
             (op, s)
         }
-        (OperatorArg::Tufted, None) => {
+        (OperatorKind::Tufted, None) => {
             let params = TuftedCloudParams {
                 n_neighbors: args.tufted_neighbours,
                 ..TuftedCloudParams::default()
@@ -232,7 +197,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             (op, s)
         }
         (_, None) => bail!("{}: a mesh operator needs a mesh", args.shape.display()),
-        (OperatorArg::Lbo, Some(mesh)) => {
+        (OperatorKind::Lbo, Some(mesh)) => {
             let (op, r) = lbo(mesh, &lbo_options)
                 .with_context(|| format!("{}: building the LBO", args.shape.display()))?;
             let mut s = format!(
@@ -253,7 +218,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             }
             (op, s)
         }
-        (OperatorArg::Tufted, Some(mesh)) => {
+        (OperatorKind::Tufted, Some(mesh)) => {
             let (op, r) = tufted(mesh, &lbo_options).with_context(|| {
                 format!("{}: building the tufted Laplacian", args.shape.display())
             })?;
@@ -264,7 +229,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             );
             (op, s)
         }
-        (OperatorArg::Klbo, Some(mesh)) => {
+        (OperatorKind::Klbo, Some(mesh)) => {
             let k = klbo(
                 mesh,
                 &KlboOptions {

@@ -1,16 +1,16 @@
 //! `shapeprint view`: the 3D viewer page for one shape (eigenfunctions, descriptors,
 //! curvature, curvature shift, KLBO weight), for a quick look at a descriptor.
 
-use super::describe::{DescriptorArg, OperatorArg};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use shapeprint::descriptor::shift::curvature_shift;
-use shapeprint::descriptor::{DescriptorKind, DescriptorParams, ShiftParams};
+use shapeprint::descriptor::{DescriptorKind, DescriptorName, DescriptorParams, ShiftParams};
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::geometry::mesh_check::{self, NonManifoldPolicy};
 use shapeprint::html::shapes::{DisplayShape, ShapeFields, fields_of, sample_labels, thumbnail};
 use shapeprint::html::{Page, ShapeEntry, build as build_page};
 use shapeprint::io_util::write_atomic;
+use shapeprint::operator::OperatorKind;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -22,11 +22,11 @@ pub struct ViewArgs {
     /// Mesh file (OFF, OBJ or PLY).
     #[arg(value_name = "SHAPE")]
     pub shape: PathBuf,
-    #[arg(long, value_enum, default_value_t = OperatorArg::Lbo)]
-    pub operator: OperatorArg,
+    #[arg(long, value_parser = super::kinds::mesh_operator(), default_value_t = OperatorKind::Lbo)]
+    pub operator: OperatorKind,
     /// Descriptors to show (repeatable).
-    #[arg(long, value_enum, default_values_t = [DescriptorArg::Hks, DescriptorArg::Wks])]
-    pub descriptor: Vec<DescriptorArg>,
+    #[arg(long, value_parser = super::kinds::descriptor(), default_values_t = [DescriptorName::Hks, DescriptorName::Wks])]
+    pub descriptor: Vec<DescriptorName>,
     /// Number of eigenpairs (not the thesis's 300: a quick look; pass --k 300 for that).
     #[arg(long, default_value_t = 100)]
     pub k: usize,
@@ -52,17 +52,6 @@ pub struct ViewArgs {
     /// Output file (.html).
     #[arg(long, value_name = "FILE.html")]
     pub out: PathBuf,
-}
-
-fn name_of(d: DescriptorArg) -> &'static str {
-    match d {
-        DescriptorArg::Shapedna => "shapedna",
-        DescriptorArg::Gps => "gps",
-        DescriptorArg::Hks => "hks",
-        DescriptorArg::Sihks => "sihks",
-        DescriptorArg::Wks => "wks",
-        DescriptorArg::Iwks => "iwks",
-    }
 }
 
 pub fn run(a: ViewArgs) -> Result<ExitCode> {
@@ -92,20 +81,20 @@ pub fn run(a: ViewArgs) -> Result<ExitCode> {
     let mut descs = Vec::new();
     for d in &a.descriptor {
         let signature: DescriptorKind =
-            tagged(name_of(*d), None).map_err(|e| anyhow::anyhow!("{e}"))?;
+            tagged(d.name(), None).map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut p = DescriptorParams::new(signature);
         p.shift = ShiftParams::disabled();
         let m = p
             .compute(&spectrum, Some(&op.k1), &op.operator.mass)
-            .with_context(|| format!("{}: {}", a.shape.display(), name_of(*d)))?;
+            .with_context(|| format!("{}: {}", a.shape.display(), d.name()))?;
         let labels = sample_labels(&p.signature, &spectrum, &op.operator.mass);
-        descs.push((name_of(*d).to_string(), m, labels));
+        descs.push((d.name().to_string(), m, labels));
     }
     let s = curvature_shift(&op.k1, &op.operator.mass, &shift)?;
     let h = shapeprint::geometry::curvature::curvatures(&shown)
         .ok()
         .map(|c| c.mean());
-    let klbo_weight = (a.operator == OperatorArg::Klbo).then(|| {
+    let klbo_weight = (a.operator == OperatorKind::Klbo).then(|| {
         op.operator
             .mass
             .iter()

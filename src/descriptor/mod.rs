@@ -339,3 +339,107 @@ pub(crate) fn check_zero_tolerance(
         ))
     }
 }
+
+/// The name of every descriptor: the one list, spelt as in TOML (`[descriptor] kind =
+/// "..."`), in cache keys and on the command line (`--descriptor ...`), with the help
+/// text the command line shows. [`DescriptorKind`] carries the options of each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DescriptorName {
+    Shapedna,
+    Gps,
+    Hks,
+    Sihks,
+    Wks,
+    Iwks,
+}
+
+/// A name that is no [`DescriptorName`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown descriptor `{0}` (expected one of {names})", names = DescriptorName::names())]
+pub struct UnknownDescriptor(pub String);
+
+impl DescriptorName {
+    /// Every descriptor, in the order of the documentation and the command-line help.
+    pub const ALL: [DescriptorName; 6] = [
+        DescriptorName::Shapedna,
+        DescriptorName::Gps,
+        DescriptorName::Hks,
+        DescriptorName::Sihks,
+        DescriptorName::Wks,
+        DescriptorName::Iwks,
+    ];
+
+    /// The name as written in TOML, cache keys and on the command line (the serde
+    /// spelling, and the `kind` tag of [`DescriptorKind`]; a unit test checks they agree).
+    pub fn name(self) -> &'static str {
+        match self {
+            DescriptorName::Shapedna => "shapedna",
+            DescriptorName::Gps => "gps",
+            DescriptorName::Hks => "hks",
+            DescriptorName::Sihks => "sihks",
+            DescriptorName::Wks => "wks",
+            DescriptorName::Iwks => "iwks",
+        }
+    }
+
+    /// Every name, comma-separated (for messages).
+    pub fn names() -> String {
+        DescriptorName::ALL.map(DescriptorName::name).join(", ")
+    }
+
+    /// One line of help: what the descriptor is.
+    pub fn help(self) -> &'static str {
+        match self {
+            DescriptorName::Shapedna => {
+                "ShapeDNA: the eigenvalues, one row per shape (Reuter et al. 2006)"
+            }
+            DescriptorName::Gps => "Global point signature (thesis eq. 2.7; Rustamov 2007)",
+            DescriptorName::Hks => "Heat kernel signature (thesis eq. 2.9; Sun et al. 2009)",
+            DescriptorName::Sihks => {
+                "Scale-invariant HKS (thesis eq. 2.10–2.14; Bronstein and Kokkinos 2010)"
+            }
+            DescriptorName::Wks => {
+                "Wave kernel signature (thesis eq. 2.16–2.17; Aubry et al. 2011)"
+            }
+            DescriptorName::Iwks => "Improved WKS (thesis eq. 3.4; Limberger and Wilson 2015)",
+        }
+    }
+}
+
+impl std::fmt::Display for DescriptorName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for DescriptorName {
+    type Err = UnknownDescriptor;
+    fn from_str(s: &str) -> Result<Self, UnknownDescriptor> {
+        DescriptorName::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| UnknownDescriptor(s.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::*;
+
+    #[test]
+    fn names_are_the_serde_spelling_and_the_kind_tag() {
+        for d in DescriptorName::ALL {
+            assert_eq!(
+                serde_json::to_string(&d).unwrap(),
+                format!("\"{}\"", d.name())
+            );
+            assert_eq!(d.name().parse::<DescriptorName>(), Ok(d));
+            // The tag of the options-carrying enum is the same word.
+            let kind: DescriptorKind =
+                serde_json::from_value(serde_json::json!({ "kind": d.name() })).unwrap();
+            assert_eq!(kind.name(), d.name());
+        }
+        assert!("HKS".parse::<DescriptorName>().is_err());
+    }
+}

@@ -17,24 +17,13 @@ use super::operator::OperatorValue;
 use super::{kind_table, options_json, tagged, untag};
 use crate::descriptor::Descriptor;
 use crate::descriptor::{
-    DescriptorKind, DescriptorParams, GpsParams, HksParams, IwksParams, LogNormParams,
-    ShapeDnaParams, ShiftParams, SiHksParams, WksParams,
+    DescriptorKind, DescriptorName, DescriptorParams, GpsParams, HksParams, IwksParams,
+    LogNormParams, ShapeDnaParams, ShiftParams, SiHksParams, WksParams,
 };
 use crate::experiment::stage::{Claim, Ctx, ParamError, Precision, Scope, Stage, Storage};
 use crate::spectrum::Spectrum;
 use faer::Mat;
 use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-enum DescriptorName {
-    Shapedna,
-    Gps,
-    Hks,
-    Sihks,
-    Wks,
-    Iwks,
-}
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -79,15 +68,16 @@ impl Default for DescriptorStageParams {
 impl<'de> Deserialize<'de> for DescriptorStageParams {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         let s = DescriptorSection::deserialize(d)?;
-        let (name, options) = match s.kind {
-            DescriptorName::Shapedna => ("shapedna", options_json(&s.shapedna)),
-            DescriptorName::Gps => ("gps", options_json(&s.gps)),
-            DescriptorName::Hks => ("hks", options_json(&s.hks)),
-            DescriptorName::Sihks => ("sihks", options_json(&s.sihks)),
-            DescriptorName::Wks => ("wks", options_json(&s.wks)),
-            DescriptorName::Iwks => ("iwks", options_json(&s.iwks)),
+        let options = match s.kind {
+            DescriptorName::Shapedna => options_json(&s.shapedna),
+            DescriptorName::Gps => options_json(&s.gps),
+            DescriptorName::Hks => options_json(&s.hks),
+            DescriptorName::Sihks => options_json(&s.sihks),
+            DescriptorName::Wks => options_json(&s.wks),
+            DescriptorName::Iwks => options_json(&s.iwks),
         };
-        let signature: DescriptorKind = tagged(name, options).map_err(serde::de::Error::custom)?;
+        let signature: DescriptorKind =
+            tagged(s.kind.name(), options).map_err(serde::de::Error::custom)?;
         Ok(DescriptorStageParams(DescriptorParams {
             signature,
             shift: s.shift,

@@ -38,48 +38,7 @@ use crate::operator::wgl::{WglParams, wgl};
 use crate::shape::{Mesh, Shape};
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum OperatorKind {
-    #[default]
-    Lbo,
-    Klbo,
-    /// Tufted Laplacian (Sharp & Crane 2020): intrinsic Delaunay on the tufted cover,
-    /// defined on non-manifold meshes; on a point cloud, that of the soup of its local
-    /// triangulations (robust-laplacian's `point_cloud_laplacian`).
-    Tufted,
-    /// Point-cloud graph Laplacian (thesis eq. 7.1–7.3).
-    Gl,
-    /// Heat-kernel weighted graph Laplacian (eq. 7.6).
-    Wgl,
-    /// Mesh-free Laplace operator (eq. 7.11–7.12).
-    Mflo,
-    /// PCDLaplace (Belkin, Sun & Wang 2009).
-    Pcdl,
-    /// Point-based manifold harmonics (Liu et al. 2012).
-    Pbmht,
-}
-
-impl OperatorKind {
-    /// Whether the operator works on points (a mesh gives its vertices).
-    pub fn on_points(self) -> bool {
-        matches!(
-            self,
-            OperatorKind::Gl
-                | OperatorKind::Wgl
-                | OperatorKind::Mflo
-                | OperatorKind::Pcdl
-                | OperatorKind::Pbmht
-        )
-    }
-
-    /// Whether the operator can be built on a point cloud: the point-cloud kinds, and the
-    /// tufted Laplacian (whose cloud variant builds local triangulations first; on a mesh
-    /// it uses the mesh's faces).
-    pub fn accepts_clouds(self) -> bool {
-        self.on_points() || self == OperatorKind::Tufted
-    }
-}
+pub use crate::operator::OperatorKind;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
