@@ -827,3 +827,49 @@ fn lbo_assembly_time_50k() {
     assert_eq!(rep.vertices, 50_000);
     assert_finite_operator(&k.operator);
 }
+
+/// The display mesh (`mesh_check::operator_mesh`) of a badly wound sphere is the
+/// pipeline operator's own mesh: every face outward (signed volume > 0, no inconsistent
+/// edge), the operator's rows in order, and the curvature on it equal to the operator
+/// stage's k₁ bit for bit, positive ≈ 1/r as on a sphere (r = 1/√(4π) at unit area).
+/// The old display path (clean and scale, no orientation) gives the opposite sign on
+/// the inward-wound sphere: the disagreement this function removes.
+#[test]
+fn display_mesh_of_badly_wound_input_is_the_pipelines_oriented_mesh() {
+    use shapeprint::experiment::retrieval::operator::{OperatorParams, build};
+    let sphere = icosphere(3, 1.0).unwrap();
+    let inward = Mesh {
+        vertices: sphere.vertices.clone(),
+        faces: sphere.faces.iter().map(|&[a, b, c]| [a, c, b]).collect(),
+    };
+    let mut half_flipped = sphere.clone();
+    for f in half_flipped.faces.iter_mut().step_by(2) {
+        f.swap(1, 2);
+    }
+    assert!(check(&half_flipped).unwrap().inconsistent_orientation_edges > 0);
+    assert!(check(&inward).unwrap().signed_volume < 0.0);
+    let r = 1.0 / (4.0 * PI).sqrt();
+    for bad in [&inward, &half_flipped] {
+        let shown = mesh_check::operator_mesh(bad, NonManifoldPolicy::Keep, true).unwrap();
+        let report = check(&shown).unwrap();
+        assert_eq!(report.inconsistent_orientation_edges, 0);
+        assert!(report.signed_volume > 0.0, "{}", report.signed_volume);
+        assert!((surface_area(&shown).unwrap() - 1.0).abs() < 1e-12);
+        let op = build(bad, &OperatorParams::default()).unwrap();
+        assert_eq!(shown.vertices.len(), op.operator.mass.len());
+        let k1 = curvatures(&shown).unwrap().k1;
+        assert_eq!(k1, op.k1, "the displayed curvature is the pipeline's");
+        for &k in &k1 {
+            assert!((k * r - 1.0).abs() < 0.03, "k1 {k}, expected ≈ {}", 1.0 / r);
+        }
+    }
+    // Without the orientation step the inward sphere shows k₁ ≈ −1/r.
+    let old = normalize_to_unit_area(&clean(&inward, NonManifoldPolicy::Keep).unwrap().mesh)
+        .unwrap()
+        .0;
+    assert!(curvatures(&old).unwrap().k1.iter().all(|&k| k < 0.0));
+    // File scale: the same mesh, unscaled.
+    let kept = mesh_check::operator_mesh(&inward, NonManifoldPolicy::Keep, false).unwrap();
+    assert_eq!(kept.vertices, sphere.vertices);
+    assert!(check(&kept).unwrap().signed_volume > 0.0);
+}

@@ -58,16 +58,10 @@ pub fn run(a: ViewArgs) -> Result<ExitCode> {
     let (mesh, op, spectrum) =
         super::describe::mesh_spectrum(&a.shape, a.operator, !a.no_unit_area, a.k)?;
     let n = op.operator.mass.len();
-    // The operator's vertices: the cleaned mesh, scaled like the operator's.
-    let clean = mesh_check::clean(&mesh, NonManifoldPolicy::Keep)
-        .with_context(|| format!("{}: cleaning", a.shape.display()))?;
-    let shown = if a.no_unit_area {
-        clean.mesh
-    } else {
-        mesh_check::normalize_to_unit_area(&clean.mesh)
-            .with_context(|| format!("{}: scaling", a.shape.display()))?
-            .0
-    };
+    // The operator's own mesh (cleaned, oriented outward, scaled like it), with the
+    // operator stage's default non-manifold policy, as `mesh_operator` builds it.
+    let shown = mesh_check::operator_mesh(&mesh, NonManifoldPolicy::default(), !a.no_unit_area)
+        .with_context(|| format!("{}: the operator's mesh", a.shape.display()))?;
     if shown.vertices.len() != n {
         bail!(
             "internal: {} display vertices for an operator of {n} rows",

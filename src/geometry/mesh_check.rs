@@ -475,6 +475,37 @@ pub fn normalize_to_unit_area(mesh: &Mesh) -> Result<(Mesh, f64), MeshError> {
     ))
 }
 
+/// Why [`operator_mesh`] failed: which of its three steps, and the mesh error.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OperatorMeshError {
+    #[error("{0}")]
+    Clean(MeshError),
+    #[error("{0}")]
+    Orient(MeshError),
+    #[error("scaling to unit area: {0}")]
+    UnitArea(MeshError),
+}
+
+/// The mesh every mesh operator of the pipeline is built on, and the one to display
+/// with its per-vertex fields: [`clean`] by `non_manifold`, [`orient_outward`], then
+/// (if `unit_area`) [`normalize_to_unit_area`]. Its vertices are the operator's rows,
+/// in order, and its winding is outward, so curvature signs computed on it agree with
+/// the pipeline's.
+pub fn operator_mesh(
+    mesh: &Mesh,
+    non_manifold: NonManifoldPolicy,
+    unit_area: bool,
+) -> Result<Mesh, OperatorMeshError> {
+    let clean = clean(mesh, non_manifold).map_err(OperatorMeshError::Clean)?;
+    let (oriented, _, _) = orient_outward(&clean.mesh).map_err(OperatorMeshError::Orient)?;
+    if !unit_area {
+        return Ok(oriented);
+    }
+    normalize_to_unit_area(&oriented)
+        .map(|(m, _)| m)
+        .map_err(OperatorMeshError::UnitArea)
+}
+
 /// Make the winding of each connected component consistent (by a breadth-first
 /// walk over shared edges, flipping faces that disagree with the face they were
 /// reached from), then flip every closed component whose signed volume is negative

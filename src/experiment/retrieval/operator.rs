@@ -373,15 +373,8 @@ fn build_tufted_on_points(
 /// Build the operator of one mesh (pure).
 pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, String> {
     let lbo_opts = p.lbo_options();
-    let clean = mesh_check::clean(mesh, lbo_opts.non_manifold).map_err(|e| e.to_string())?;
-    let (oriented, _, _) = mesh_check::orient_outward(&clean.mesh).map_err(|e| e.to_string())?;
-    let mesh = if p.unit_area {
-        mesh_check::normalize_to_unit_area(&oriented)
-            .map_err(|e| format!("scaling to unit area: {e}"))?
-            .0
-    } else {
-        oriented
-    };
+    let mesh = mesh_check::operator_mesh(mesh, lbo_opts.non_manifold, p.unit_area)
+        .map_err(|e| e.to_string())?;
     let k1 = curvatures(&mesh).map_err(|e| format!("curvature: {e}"))?.k1;
     let (operator, area) = match p.kind {
         OperatorKind::Lbo => {
