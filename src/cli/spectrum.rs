@@ -15,8 +15,8 @@ use shapeprint::operator::tufted::tufted;
 use shapeprint::operator::tufted_cloud::{TuftedCloudParams, tufted_cloud};
 use shapeprint::operator::wgl::{WglParams, wgl};
 use shapeprint::operator::{LaplaceOperator, OperatorKind};
-use shapeprint::shape::{Shape, read_shape};
-use shapeprint::spectrum::{EigenInfo, EigenOptions, smallest_eigenpairs};
+use shapeprint::shape::{Mesh, Shape, read_shape};
+use shapeprint::spectrum::{EigenInfo, EigenOptions, Spectrum, smallest_eigenpairs};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -70,9 +70,26 @@ pub struct SpectrumArgs {
     pub vectors_out: Option<PathBuf>,
 }
 
-pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
-    let t0 = Instant::now();
-    let mut points_of_cloud: Vec<[f64; 3]> = Vec::new();
+/// The shape as the operator takes it: the operator (default: lbo on a mesh, mflo on a
+/// cloud), k, and the mesh (scaled to unit area unless --no-unit-area) or the cloud's
+/// points.
+struct Input {
+    operator: OperatorKind,
+    k: usize,
+    mesh: Option<Mesh>,
+    cloud: Vec<[f64; 3]>,
+}
+
+impl Input {
+    fn points(&self) -> &[[f64; 3]] {
+        match &self.mesh {
+            Some(m) => &m.vertices,
+            None => &self.cloud,
+        }
+    }
+}
+
+fn read_input(args: &SpectrumArgs) -> Result<Input> {
     let shape = read_shape(&args.shape)?;
     let is_cloud = matches!(shape, Shape::Cloud(_));
     let operator = args.operator.unwrap_or(if is_cloud {
@@ -81,8 +98,16 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         OperatorKind::Lbo
     });
     let k = args.k.unwrap_or(if is_cloud { 100 } else { 300 });
-    let mesh = match shape {
-        Shape::Mesh(m) => Some(m),
+    let (mesh, cloud) = match shape {
+        Shape::Mesh(m) if !args.no_unit_area => (
+            Some(
+                normalize_to_unit_area(&m)
+                    .with_context(|| format!("{}: scaling to unit area", args.shape.display()))?
+                    .0,
+            ),
+            Vec::new(),
+        ),
+        Shape::Mesh(m) => (Some(m), Vec::new()),
         Shape::Cloud(_) if !operator.accepts_clouds() => {
             bail!(
                 "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh (use tufted, gl, wgl, mflo, pcdl or pbmht)",
@@ -90,30 +115,34 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
                 operator
             )
         }
-        Shape::Cloud(c) => {
-            points_of_cloud = c.points;
-            None
+        Shape::Cloud(c) => (None, c.points),
+    };
+    Ok(Input {
+        operator,
+        k,
+        mesh,
+        cloud,
+    })
+}
+
+/// The operator of `input` and its one-line summary.
+fn build_operator(args: &SpectrumArgs, input: &Input) -> Result<(LaplaceOperator, String)> {
+    match &input.mesh {
+        Some(mesh) if !input.operator.on_points() => mesh_operator(args, input.operator, mesh),
+        _ if input.operator.accepts_clouds() => {
+            cloud_operator(args, input.operator, input.points())
         }
-    };
-    let mesh = match mesh {
-        Some(m) if !args.no_unit_area => Some(
-            normalize_to_unit_area(&m)
-                .with_context(|| format!("{}: scaling to unit area", args.shape.display()))?
-                .0,
-        ),
-        other => other,
-    };
-    let t_read = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    let points: &[[f64; 3]] = match &mesh {
-        Some(m) => &m.vertices,
-        None => &points_of_cloud,
-    };
+        _ => bail!("{}: a mesh operator needs a mesh", args.shape.display()),
+    }
+}
+
+/// A point-cloud operator (or the point-cloud tufted Laplacian) on `points`.
+fn cloud_operator(
+    args: &SpectrumArgs,
+    operator: OperatorKind,
+    points: &[[f64; 3]],
+) -> Result<(LaplaceOperator, String)> {
     let neighbours = args.neighbours;
-    let lbo_options = LboOptions {
-        intrinsic_delaunay: args.intrinsic_delaunay,
-        ..LboOptions::default()
-    };
     let cloud_summary = |name: &str, op: &LaplaceOperator| {
         format!(
             "{name}: {} points, k = {neighbours} neighbours, {} stored entries",
@@ -121,14 +150,14 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             op.stiffness.compute_nnz()
         )
     };
-    let (op, summary): (LaplaceOperator, String) = match (operator, &mesh) {
-        (OperatorKind::Gl, _) => {
+    Ok(match operator {
+        OperatorKind::Gl => {
             let op = gl(points, &GlParams { neighbours })
                 .with_context(|| format!("{}: building the GL", args.shape.display()))?;
             let s = cloud_summary("GL", &op);
             (op, s)
         }
-        (OperatorKind::Wgl, _) => {
+        OperatorKind::Wgl => {
             let op = wgl(
                 points,
                 &WglParams {
@@ -140,7 +169,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             let s = cloud_summary("WGL", &op);
             (op, s)
         }
-        (OperatorKind::Mflo, _) => {
+        OperatorKind::Mflo => {
             let op = mflo(
                 points,
                 &MfloParams {
@@ -152,7 +181,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             let s = cloud_summary("MFLO", &op);
             (op, s)
         }
-        (OperatorKind::Pcdl, _) => {
+        OperatorKind::Pcdl => {
             let op = pcdl(
                 points,
                 &PcdlParams {
@@ -164,7 +193,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             let s = cloud_summary("PCDL", &op);
             (op, s)
         }
-        (OperatorKind::Pbmht, _) => {
+        OperatorKind::Pbmht => {
             let op = pbmht(
                 points,
                 &PbmhtParams {
@@ -176,7 +205,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             let s = cloud_summary("PB-MHT", &op);
             (op, s)
         }
-        (OperatorKind::Tufted, None) => {
+        OperatorKind::Tufted => {
             let params = TuftedCloudParams {
                 n_neighbors: args.tufted_neighbours,
                 ..TuftedCloudParams::default()
@@ -196,8 +225,24 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             );
             (op, s)
         }
-        (_, None) => bail!("{}: a mesh operator needs a mesh", args.shape.display()),
-        (OperatorKind::Lbo, Some(mesh)) => {
+        OperatorKind::Lbo | OperatorKind::Klbo => {
+            bail!("{}: a mesh operator needs a mesh", args.shape.display())
+        }
+    })
+}
+
+/// A mesh operator (LBO, tufted, KLBO) on `mesh`.
+fn mesh_operator(
+    args: &SpectrumArgs,
+    operator: OperatorKind,
+    mesh: &Mesh,
+) -> Result<(LaplaceOperator, String)> {
+    let lbo_options = LboOptions {
+        intrinsic_delaunay: args.intrinsic_delaunay,
+        ..LboOptions::default()
+    };
+    Ok(match operator {
+        OperatorKind::Lbo => {
             let (op, r) = lbo(mesh, &lbo_options)
                 .with_context(|| format!("{}: building the LBO", args.shape.display()))?;
             let mut s = format!(
@@ -218,7 +263,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             }
             (op, s)
         }
-        (OperatorKind::Tufted, Some(mesh)) => {
+        OperatorKind::Tufted => {
             let (op, r) = tufted(mesh, &lbo_options).with_context(|| {
                 format!("{}: building the tufted Laplacian", args.shape.display())
             })?;
@@ -229,7 +274,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             );
             (op, s)
         }
-        (OperatorKind::Klbo, Some(mesh)) => {
+        OperatorKind::Klbo => {
             let k = klbo(
                 mesh,
                 &KlboOptions {
@@ -250,25 +295,13 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             );
             (k.operator, s)
         }
-    };
-    let t_op = t1.elapsed().as_secs_f64();
-    let n = op.mass.len();
-    if k == 0 || k > n {
-        bail!(
-            "--k {} is out of range: the operator of {} has {} rows (expected 1..={})",
-            k,
-            args.shape.display(),
-            n,
-            n
-        );
-    }
-    let options = EigenOptions {
-        seed: args.seed,
-        ..EigenOptions::default()
-    };
-    let (spectrum, info) = smallest_eigenpairs(&op.stiffness, &op.mass, k, &options)
-        .with_context(|| format!("{}: eigensolver", args.shape.display()))?;
+        _ => bail!("internal: --operator {operator} is not a mesh operator"),
+    })
+}
 
+/// The eigenvalues to --eigenvalues-out (or stdout), the vectors to --vectors-out.
+fn write_spectrum(args: &SpectrumArgs, spectrum: &Spectrum) -> Result<()> {
+    let k = spectrum.values.len();
     let mut text = String::with_capacity(k * 26);
     for v in &spectrum.values {
         let _ = writeln!(text, "{v:.17e}");
@@ -287,7 +320,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         }
     }
     if let Some(path) = &args.vectors_out {
-        let k = spectrum.values.len();
+        let n = spectrum.vectors.nrows();
         let mut row_major = Vec::with_capacity(n * k);
         for i in 0..n {
             for j in 0..k {
@@ -296,6 +329,34 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         }
         write_atomic(path, &npy_f64(n, k, &row_major))?;
     }
+    Ok(())
+}
+
+pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
+    let t0 = Instant::now();
+    let input = read_input(&args)?;
+    let k = input.k;
+    let t_read = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let (op, summary) = build_operator(&args, &input)?;
+    let t_op = t1.elapsed().as_secs_f64();
+    let n = op.mass.len();
+    if k == 0 || k > n {
+        bail!(
+            "--k {} is out of range: the operator of {} has {} rows (expected 1..={})",
+            k,
+            args.shape.display(),
+            n,
+            n
+        );
+    }
+    let options = EigenOptions {
+        seed: args.seed,
+        ..EigenOptions::default()
+    };
+    let (spectrum, info) = smallest_eigenpairs(&op.stiffness, &op.mass, k, &options)
+        .with_context(|| format!("{}: eigensolver", args.shape.display()))?;
+    write_spectrum(&args, &spectrum)?;
     eprintln!("{summary}");
     eprintln!("{}", solver_summary(&info));
     eprintln!(

@@ -383,6 +383,18 @@ impl DescriptorName {
         }
     }
 
+    /// The descriptor with its default options (as `{ kind = "<name>" }` in TOML).
+    pub fn with_defaults(self) -> DescriptorKind {
+        match self {
+            DescriptorName::Shapedna => DescriptorKind::ShapeDna(ShapeDnaParams::default()),
+            DescriptorName::Gps => DescriptorKind::Gps(GpsParams::default()),
+            DescriptorName::Hks => DescriptorKind::Hks(HksParams::default()),
+            DescriptorName::Sihks => DescriptorKind::SiHks(SiHksParams::default()),
+            DescriptorName::Wks => DescriptorKind::Wks(WksParams::default()),
+            DescriptorName::Iwks => DescriptorKind::Iwks(IwksParams::default()),
+        }
+    }
+
     /// Every name, comma-separated (for messages).
     pub fn names() -> String {
         DescriptorName::ALL.map(DescriptorName::name).join(", ")
@@ -439,6 +451,8 @@ mod name_tests {
             let kind: DescriptorKind =
                 serde_json::from_value(serde_json::json!({ "kind": d.name() })).unwrap();
             assert_eq!(kind.name(), d.name());
+            // The defaults are those of TOML's `{ kind = "<name>" }`.
+            assert_eq!(kind, d.with_defaults());
         }
         assert!("HKS".parse::<DescriptorName>().is_err());
     }

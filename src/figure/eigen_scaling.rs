@@ -189,11 +189,27 @@ pub struct EigenScalingResult {
 }
 
 impl EigenScalingResult {
+    /// The 1-based rank of each scaling's E2, ascending (ties: first listed first).
+    pub fn ranks(&self) -> Vec<usize> {
+        ranks(&self.scalings.iter().map(|s| s.e2).collect::<Vec<_>>())
+    }
+
     /// Index (into `scalings`) of the smallest E2.
     pub fn best(&self) -> Option<usize> {
         (0..self.scalings.len())
             .min_by(|&a, &b| self.scalings[a].e2.total_cmp(&self.scalings[b].e2))
     }
+}
+
+/// 1-based ranks by ascending value (ties: first listed first).
+pub fn ranks(v: &[f64]) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = vec![0; v.len()];
+    for (k, &i) in idx.iter().enumerate() {
+        r[i] = k + 1;
+    }
+    r
 }
 
 fn check_spectra(eigenvalues: &[Vec<f64>], skip_first: usize) -> Result<usize, FigureError> {
@@ -344,6 +360,12 @@ pub fn eigen_scaling(
 mod tests {
     use super::*;
     use crate::rng::Rng;
+
+    #[test]
+    fn ranks_ascending() {
+        assert_eq!(ranks(&[0.3, 0.1, 0.2]), vec![3, 1, 2]);
+        assert_eq!(ranks(&[1.0, 1.0]), vec![1, 2]);
+    }
 
     /// erf by its Maclaurin series (converges quickly for |x| < 3).
     fn erf(x: f64) -> f64 {

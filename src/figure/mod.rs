@@ -1,14 +1,18 @@
-//! Thesis figures that are analyses rather than retrieval scores (issue 9):
+//! Thesis figures that are analyses rather than retrieval scores:
 //!
 //! - [`eigen_scaling`]: Figure 3.3, the same-class eigenvalue differences under several
 //!   scalings with the normalised fitting error E2 of a normal distribution (eq. 3.2).
 //! - [`gmm_residuals`]: Figures 4.3/4.4, histograms of single descriptor columns fitted by
 //!   1-D Gaussian mixtures, and the residual R (eq. 4.13) against the number of components.
+//! - [`signatures`]: one shape's HKS, SI-HKS, WKS and IWKS from one spectrum, each through
+//!   [`gmm_residuals`] ([`signature_residuals`]), the thesis's figures and plateaus per
+//!   operator, and how R levels off ([`Plateau`]).
 //!
 //! Pure numerics: slices and faer matrices in, plain result structs out; no I/O.
 
 pub mod eigen_scaling;
 pub mod gmm_residuals;
+pub mod signatures;
 
 pub use eigen_scaling::{
     EigenScalingParams, EigenScalingResult, Scaling, ScalingResult, eigen_scaling,
@@ -18,7 +22,12 @@ pub use gmm_residuals::{
     FeatureFit, GmmResidualParams, GmmResidualResult, gmm_residuals, normal_mixture_density,
     normal_sample_floor, residual,
 };
+pub use signatures::{
+    FIGURE_DESCRIPTORS, PLATEAU_FROM, Plateau, SignatureOptions, ThesisGmmFigures, seed_offset,
+    signature_params, signature_residuals, thesis_gmm_figures, thesis_plateau,
+};
 
+use crate::descriptor::DescriptorError;
 use crate::dictionary::DictionaryError;
 
 /// Errors of the figure analyses; each names the shape / feature / parameter at fault.
@@ -61,6 +70,18 @@ pub enum FigureError {
     /// A feature index beyond the descriptor's columns.
     #[error("feature index {index} out of range: the descriptor has {columns} columns")]
     FeatureIndex { index: usize, columns: usize },
+    /// A signature's descriptor could not be computed.
+    #[error("{descriptor}: {source}")]
+    Descriptor {
+        descriptor: &'static str,
+        source: DescriptorError,
+    },
+    /// The analysis of a signature's descriptor failed.
+    #[error("{descriptor}: {source}")]
+    Signature {
+        descriptor: &'static str,
+        source: Box<FigureError>,
+    },
     /// The GMM fit of a feature failed.
     #[error("GMM fit of feature {feature} with {components} components: {source}")]
     Gmm {

@@ -8,6 +8,7 @@
 //! axis (`ScoreTable::param_names`, inserted after `method` in `scores.csv`).
 
 pub mod csv;
+pub mod figures;
 pub mod markdown;
 pub mod svg;
 pub mod timings;
