@@ -16,25 +16,14 @@ use std::process::ExitCode;
 /// Results do not depend on --jobs.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Experiment file (TOML).
-    pub file: PathBuf,
+    #[command(flatten)]
+    pub at: super::common::ExperimentPlace,
     /// Worker threads (default: the number of cores).
     #[arg(long, short = 'j', value_name = "N")]
     pub jobs: Option<usize>,
     /// Stop at the first failed item.
     #[arg(long)]
     pub fail_fast: bool,
-    /// Cache directory (default: SHAPEPRINT_CACHE, else ./cache). May be shared by
-    /// concurrent runs and by hosts on a shared file system.
-    #[arg(long, value_name = "DIR")]
-    pub cache: Option<PathBuf>,
-    /// Write the report files directly into DIR (default: reports/<experiment>/).
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// Folder relative dataset paths resolve against (default: SHAPEPRINT_DATA, else the
-    /// experiment file's folder).
-    #[arg(long, value_name = "DIR")]
-    pub data_root: Option<PathBuf>,
     /// Compute only shard I of N (0 <= I < N) of the per-item stages that need no
     /// dataset-level input, then exit without a report: for job arrays sharing one
     /// cache. A later plain run finds the shards' entries cached.
@@ -109,23 +98,15 @@ fn parse_shard(s: &str) -> Result<(usize, usize), String> {
 }
 
 pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
-    let Some(exp) = super::common::load(&a.file, a.data_root.clone()) else {
-        return Ok(ExitCode::from(1));
+    let exp = match a.at.load(a.at.data_root.clone()) {
+        Ok(exp) => exp,
+        Err(code) => return Ok(code),
     };
-    if !exp.missing.is_empty() {
-        for m in &exp.missing {
-            eprintln!("error: {m}");
-        }
-        return Ok(ExitCode::from(super::validate::EXIT_MISSING_DATASET));
-    }
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("reports").join(&exp.name));
+    let out = a.at.out_dir(&exp);
     let opts = shapeprint::experiment::RunOptions {
         jobs: a.jobs,
         fail_fast: a.fail_fast,
-        cache_dir: super::common::cache_dir(a.cache.clone()),
+        cache_dir: a.at.cache_dir(),
         out_dir: a.shard.is_none().then_some(out.clone()),
         shard: a.shard,
         progress: !a.quiet,
@@ -134,7 +115,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     };
     let t0 = std::time::Instant::now();
     let outcome = shapeprint::experiment::run(&exp, &opts)
-        .with_context(|| format!("running {}", a.file.display()))?;
+        .with_context(|| format!("running {}", a.at.file.display()))?;
     print_outcome(&outcome);
     if let (Some(path), Some((shard, tasks))) = (&a.task_report, a.shard) {
         let report = shapeprint::slurm::TaskReport {

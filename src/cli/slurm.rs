@@ -1,6 +1,8 @@
 //! `shapeprint slurm submit | status | finish`: run an experiment on a Slurm cluster,
 //! with the shared cache as the only state (see `shapeprint::slurm` for the design).
 
+// The options every slurm subcommand shares: those of `run`.
+use super::common::ExperimentPlace as Where;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use shapeprint::experiment::cache::Cache;
@@ -21,24 +23,6 @@ pub enum SlurmCommand {
     Status(StatusArgs),
     /// The final job's command: dataset-level stages and the report, after the array.
     Finish(FinishArgs),
-}
-
-/// Options every slurm subcommand shares.
-#[derive(Debug, Args)]
-pub struct Where {
-    /// Experiment file (TOML).
-    pub file: PathBuf,
-    /// Cache directory, on a file system every node sees (default: SHAPEPRINT_CACHE,
-    /// else ./cache).
-    #[arg(long, value_name = "DIR")]
-    pub cache: Option<PathBuf>,
-    /// Report folder (default: reports/<experiment>/). The batch scripts, the task logs
-    /// and reports go to its slurm/ subfolder.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// Folder relative dataset paths resolve against (as for `run`).
-    #[arg(long, value_name = "DIR")]
-    pub data_root: Option<PathBuf>,
 }
 
 /// Submit an experiment to Slurm.
@@ -129,21 +113,12 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 
 fn load(w: &Where) -> Result<std::result::Result<Loaded, ExitCode>> {
     let data_root = w.data_root.as_deref().map(absolute).transpose()?;
-    let Some(exp) = super::common::load(&w.file, data_root.clone()) else {
-        return Ok(Err(ExitCode::from(1)));
+    let exp = match w.load(data_root.clone()) {
+        Ok(exp) => exp,
+        Err(code) => return Ok(Err(code)),
     };
-    if !exp.missing.is_empty() {
-        for m in &exp.missing {
-            eprintln!("error: {m}");
-        }
-        return Ok(Err(ExitCode::from(super::validate::EXIT_MISSING_DATASET)));
-    }
-    let cache_dir = absolute(&super::common::cache_dir(w.cache.clone()))?;
-    let out = absolute(
-        &w.out
-            .clone()
-            .unwrap_or_else(|| PathBuf::from("reports").join(&exp.name)),
-    )?;
+    let cache_dir = absolute(&w.cache_dir())?;
+    let out = absolute(&w.out_dir(&exp))?;
     let file = absolute(&w.file)?;
     Ok(Ok(Loaded {
         exp,

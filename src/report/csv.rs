@@ -27,7 +27,8 @@ pub fn num(v: f64) -> String {
     }
 }
 
-fn line(cells: &[String]) -> String {
+/// One CSV line: the cells quoted as needed, comma-separated, newline-terminated.
+pub fn line(cells: &[String]) -> String {
     let mut s = cells.iter().map(|c| field(c)).collect::<Vec<_>>().join(",");
     s.push('\n');
     s

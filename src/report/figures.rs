@@ -9,7 +9,7 @@ use crate::figure::{
     thesis_plateau,
 };
 use crate::operator::OperatorKind;
-use crate::report::csv::{field, num};
+use crate::report::csv::{line, num};
 use crate::report::svg::{Axes, Series, line_grid};
 use std::fmt::Write as _;
 
@@ -86,16 +86,10 @@ pub fn eigen_scaling_files(
     for s in &r.scalings {
         let h = &s.histogram;
         for j in 0..h.bins() {
-            rows.push(vec![
-                s.scaling.name(),
-                j.to_string(),
-                num(h.lo + j as f64 * h.width()),
-                num(h.lo + (j + 1) as f64 * h.width()),
-                num(h.centre(j)),
-                h.counts[j].to_string(),
-                num(s.density[j]),
-                num(s.fitted[j]),
-            ]);
+            let mut row = vec![s.scaling.name()];
+            row.extend(bin_cells(h, j));
+            row.extend([num(s.density[j]), num(s.fitted[j])]);
+            rows.push(row);
         }
     }
     files.push((
@@ -123,10 +117,20 @@ fn lines_csv(header: &[&str], rows: &[Vec<String>]) -> Vec<u8> {
     let mut s = header.join(",");
     s.push('\n');
     for r in rows {
-        s.push_str(&r.iter().map(|c| field(c)).collect::<Vec<_>>().join(","));
-        s.push('\n');
+        s.push_str(&line(r));
     }
     s.into_bytes()
+}
+
+/// The cells bin, lo, hi, centre and count of histogram bin `j`.
+fn bin_cells(h: &Histogram, j: usize) -> [String; 5] {
+    [
+        j.to_string(),
+        num(h.lo + j as f64 * h.width()),
+        num(h.lo + (j + 1) as f64 * h.width()),
+        num(h.centre(j)),
+        h.counts[j].to_string(),
+    ]
 }
 
 /// A histogram as a step polyline (x, height) with heights `h`, x mapped by `fx`.
@@ -312,18 +316,15 @@ pub fn gmm_residual_files(
                     f.converged.to_string(),
                 ]);
                 for j in 0..h.bins() {
-                    curves.push(vec![
+                    let mut row = vec![
                         op_flag.to_string(),
                         name.to_string(),
                         f.feature.to_string(),
                         f.components.to_string(),
-                        j.to_string(),
-                        num(h.lo + j as f64 * h.width()),
-                        num(h.lo + (j + 1) as f64 * h.width()),
-                        num(h.centre(j)),
-                        h.counts[j].to_string(),
-                        num(f.expected[j]),
-                    ]);
+                    ];
+                    row.extend(bin_cells(h, j));
+                    row.push(num(f.expected[j]));
+                    curves.push(row);
                 }
             }
         }
