@@ -38,7 +38,7 @@ use shapeprint_numerics::dictionary::DictionaryError;
 use shapeprint_numerics::distance::DistanceError;
 use shapeprint_numerics::encoding::EncodingError;
 use shapeprint_numerics::geometry::knn::KnnError;
-use shapeprint_numerics::geometry::mesh_check::MeshError;
+use shapeprint_numerics::geometry::mesh_check::{MeshError, OperatorMeshError};
 use shapeprint_numerics::geometry::sampling::SamplingError;
 use shapeprint_numerics::operator::cloud::CloudOperatorError;
 use shapeprint_numerics::operator::lbo::OperatorError;
@@ -63,9 +63,7 @@ pub enum RetrievalError {
         source: SamplingError,
     },
     #[error(transparent)]
-    Mesh(#[from] MeshError),
-    #[error("scaling to unit area: {0}")]
-    UnitArea(#[source] MeshError),
+    OperatorMesh(#[from] OperatorMeshError),
     #[error("curvature: {0}")]
     Curvature(#[source] MeshError),
     #[error("curvature: {0}")]

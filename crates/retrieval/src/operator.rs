@@ -28,7 +28,7 @@ use shapeprint_numerics::geometry::cloud_curvature::{
     Orientation, Outward, cloud_curvatures_oriented,
 };
 use shapeprint_numerics::geometry::curvature::curvatures;
-use shapeprint_numerics::geometry::mesh_check::{self, NonManifoldPolicy};
+use shapeprint_numerics::geometry::mesh_check::{self, NonManifoldPolicy, OperatorMeshError};
 use shapeprint_numerics::geometry::star_sweep::NormalRule;
 use shapeprint_numerics::operator::LaplaceOperator;
 use shapeprint_numerics::operator::gl::{GlParams, gl};
@@ -44,48 +44,7 @@ use shapeprint_numerics::operator::tufted_cloud::{
 use shapeprint_numerics::operator::wgl::{WglParams, wgl};
 use shapeprint_numerics::shape::{Mesh, Shape};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum OperatorKind {
-    #[default]
-    Lbo,
-    Klbo,
-    /// Tufted Laplacian (Sharp & Crane 2020): intrinsic Delaunay on the tufted cover,
-    /// defined on non-manifold meshes; on a point cloud, that of the soup of its local
-    /// triangulations (robust-laplacian's `point_cloud_laplacian`).
-    Tufted,
-    /// Point-cloud graph Laplacian (thesis eq. 7.1–7.3).
-    Gl,
-    /// Heat-kernel weighted graph Laplacian (eq. 7.6).
-    Wgl,
-    /// Mesh-free Laplace operator (eq. 7.11–7.12).
-    Mflo,
-    /// PCDLaplace (Belkin, Sun & Wang 2009).
-    Pcdl,
-    /// Point-based manifold harmonics (Liu et al. 2012).
-    Pbmht,
-}
-
-impl OperatorKind {
-    /// Whether the operator works on points (a mesh gives its vertices).
-    pub fn on_points(self) -> bool {
-        matches!(
-            self,
-            OperatorKind::Gl
-                | OperatorKind::Wgl
-                | OperatorKind::Mflo
-                | OperatorKind::Pcdl
-                | OperatorKind::Pbmht
-        )
-    }
-
-    /// Whether the operator can be built on a point cloud: the point-cloud kinds, and the
-    /// tufted Laplacian (whose cloud variant builds local triangulations first; on a mesh
-    /// it uses the mesh's faces).
-    pub fn accepts_clouds(self) -> bool {
-        self.on_points() || self == OperatorKind::Tufted
-    }
-}
+pub use shapeprint_numerics::operator::OperatorKind;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -304,6 +263,19 @@ impl<'de> Deserialize<'de> for OperatorParams {
 }
 
 impl OperatorParams {
+    fn non_manifold_policy(&self) -> NonManifoldPolicy {
+        match self.non_manifold {
+            NonManifoldName::Keep => NonManifoldPolicy::Keep,
+            NonManifoldName::Refuse => NonManifoldPolicy::Refuse,
+        }
+    }
+
+    /// The mesh a mesh operator is built on (cleaned, oriented outward, scaled to unit
+    /// area if asked): also the one the report's viewer shows.
+    pub fn operator_mesh(&self, mesh: &Mesh) -> Result<Mesh, OperatorMeshError> {
+        mesh_check::operator_mesh(mesh, self.non_manifold_policy(), self.unit_area)
+    }
+
     fn lbo_options(&self) -> LboOptions {
         LboOptions {
             mass: match self.mass {
@@ -311,10 +283,7 @@ impl OperatorParams {
                 MassName::Barycentric => MassKind::Barycentric,
             },
             max_cotangent: self.max_cotangent,
-            non_manifold: match self.non_manifold {
-                NonManifoldName::Keep => NonManifoldPolicy::Keep,
-                NonManifoldName::Refuse => NonManifoldPolicy::Refuse,
-            },
+            non_manifold: self.non_manifold_policy(),
             intrinsic_delaunay: self.lbo.as_ref().is_some_and(|l| l.intrinsic_delaunay),
             mollify_factor: self
                 .lbo
@@ -425,15 +394,7 @@ fn build_tufted_on_points(
 /// Build the operator of one mesh (pure).
 pub fn build(mesh: &Mesh, p: &OperatorParams) -> Result<OperatorValue, RetrievalError> {
     let lbo_opts = p.lbo_options();
-    let clean = mesh_check::clean(mesh, lbo_opts.non_manifold)?;
-    let (oriented, _, _) = mesh_check::orient_outward(&clean.mesh)?;
-    let mesh = if p.unit_area {
-        mesh_check::normalize_to_unit_area(&oriented)
-            .map_err(RetrievalError::UnitArea)?
-            .0
-    } else {
-        oriented
-    };
+    let mesh = p.operator_mesh(mesh)?;
     let k1 = curvatures(&mesh).map_err(RetrievalError::Curvature)?.k1;
     let (operator, area) = match p.kind {
         OperatorKind::Lbo => {

@@ -171,7 +171,6 @@ fn item_display(
 ) -> (Option<Vec<u8>>, Option<DisplayShape>) {
     use super::operator::OperatorValue;
     use shapeprint_numerics::descriptor::shift::curvature_shift;
-    use shapeprint_numerics::geometry::mesh_check::{self, NonManifoldPolicy};
     use shapeprint_numerics::shape::Shape;
     use shapeprint_render::html::shapes::{ShapeFields, fields_of, thumbnail};
     let st = |name: &str| exp.pipeline.stage_index(name);
@@ -212,21 +211,10 @@ fn item_display(
         .and_then(|v| v.downcast_ref::<OperatorValue>());
     let (dv, df): (Vec<[f64; 3]>, Vec<[usize; 3]>) = match (shape, op_params) {
         (Shape::Mesh(m), Some(p)) if !p.kind.on_points() => {
-            let policy = match p.non_manifold {
-                super::operator::NonManifoldName::Keep => NonManifoldPolicy::Keep,
-                super::operator::NonManifoldName::Refuse => NonManifoldPolicy::Refuse,
-            };
-            match mesh_check::clean(m, policy) {
-                Ok(c) => {
-                    let mesh = if p.unit_area {
-                        mesh_check::normalize_to_unit_area(&c.mesh)
-                            .map(|x| x.0)
-                            .unwrap_or(c.mesh)
-                    } else {
-                        c.mesh
-                    };
-                    (mesh.vertices, mesh.faces)
-                }
+            // The operator's own mesh (cleaned, oriented outward, scaled), so the
+            // viewer's fields and curvature sign are the pipeline's.
+            match p.operator_mesh(m) {
+                Ok(mesh) => (mesh.vertices, mesh.faces),
                 Err(_) => (m.vertices.clone(), m.faces.clone()),
             }
         }
