@@ -56,9 +56,14 @@ fn base_command(browser: &Path, profile: &Path) -> Command {
     c
 }
 
+/// The page's URL with `hash`, plus `debug` (which shows the status line the tests read).
 fn url(page: &Path, hash: &str) -> String {
     let abs = std::fs::canonicalize(page).unwrap();
-    format!("file://{}{}", abs.display(), hash)
+    let hash = match hash.strip_prefix('#') {
+        Some(rest) if !rest.is_empty() => format!("#{rest}&debug"),
+        _ => "#debug".to_string(),
+    };
+    format!("file://{}{hash}", abs.display())
 }
 
 /// The DOM after the page's scripts ran.

@@ -265,8 +265,9 @@ pub fn build(p: &Page) -> String {
         h.push_str(&format!("<p class=\"desc\">{}</p>\n", esc(d)));
     }
     h.push_str(
-        "<p id=\"status\" class=\"status\">status: loading (if this stays, JavaScript is off \
-         or failed)</p>\n<nav>",
+        // The status line the browser tests read; shown only with `#debug` in the URL.
+        "<p id=\"status\" class=\"status\" hidden>status: loading (if this stays, JavaScript \
+         is off or failed)</p>\n<nav>",
     );
     let mut nav = Vec::new();
     if p.table.is_some() {

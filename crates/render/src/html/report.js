@@ -1,6 +1,7 @@
 // shapeprint report page: sortable score table, method (grid cell) selector, query
-// browser, viewer wiring, and the status line tests read (renderer, triangles drawn,
-// errors, requests blocked by the page's Content-Security-Policy, external resources).
+// browser, viewer wiring, and, with `#debug` in the URL, the status line tests read
+// (renderer, triangles drawn, errors, requests blocked by the page's
+// Content-Security-Policy, external resources).
 (function () {
   "use strict";
   var errors = window.SP_ERRORS || [];
@@ -10,6 +11,8 @@
   function el(tag, cls, text) { var e = document.createElement(tag); if (cls) e.className = cls; if (text != null) e.textContent = text; return e; }
   function fmt(x) { return x == null ? "–" : x.toFixed(4); }
   var hash = new URLSearchParams(location.hash.slice(1));
+  var debug = hash.has("debug");
+  if (debug) status.hidden = false;
   function intParam(k, d) { var v = hash.get(k); return v != null && v !== "" && isFinite(+v) ? +v : d; }
 
   function rect(id) {
@@ -19,6 +22,7 @@
     return [r.left, r.top, r.width, r.height].map(function (x) { return Math.round(x); }).join(",");
   }
   function setStatus(state) {
+    if (!debug) return;
     var ext = 0;
     try {
       ext = performance.getEntriesByType("resource").filter(function (e) { return !/^(data|blob):/.test(e.name); }).length;
