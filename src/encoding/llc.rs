@@ -8,7 +8,8 @@
 use super::{Encoding, EncodingError, Normalisation, check_input, codebook, invalid};
 use crate::dictionary::DictionaryModel;
 use crate::dictionary::linalg::{chunks, row_sq_norms, sq_dists_t};
-use faer::MatRef;
+use faer::linalg::solvers::Solve;
+use faer::{Mat, MatRef, Side};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -52,36 +53,13 @@ impl LlcParams {
     }
 }
 
-/// Solve the small dense system `a c = b` by Gaussian elimination with partial pivoting.
-fn solve_small(mut a: Vec<f64>, mut b: Vec<f64>, m: usize) -> Option<Vec<f64>> {
-    for col in 0..m {
-        let p = (col..m).max_by(|&i, &j| a[i * m + col].abs().total_cmp(&a[j * m + col].abs()))?;
-        if a[p * m + col] == 0.0 {
-            return None;
-        }
-        if p != col {
-            for j in 0..m {
-                a.swap(p * m + j, col * m + j);
-            }
-            b.swap(p, col);
-        }
-        for r in col + 1..m {
-            let f = a[r * m + col] / a[col * m + col];
-            for j in col..m {
-                a[r * m + j] -= f * a[col * m + j];
-            }
-            b[r] -= f * b[col];
-        }
-    }
-    let mut c = vec![0.0; m];
-    for r in (0..m).rev() {
-        let mut s = b[r];
-        for j in r + 1..m {
-            s -= a[r * m + j] * c[j];
-        }
-        c[r] = s / a[r * m + r];
-    }
-    Some(c)
+/// Solve `c w = 1` for the regularised local covariance (symmetric positive definite
+/// once β tr(C) is on its diagonal) by faer's Cholesky factorisation; `None` when the
+/// factorisation fails (C not positive definite, which only NaN input can cause).
+fn solve_ones_spd(c: &Mat<f64>) -> Option<Vec<f64>> {
+    let llt = c.llt(Side::Lower).ok()?;
+    let w = llt.solve(Mat::<f64>::ones(c.nrows(), 1));
+    Some((0..c.nrows()).map(|i| w[(i, 0)]).collect())
 }
 
 /// The LLC code of one descriptor: (codeword index, coefficient) for its M neighbours.
@@ -98,23 +76,23 @@ pub fn llc_code(
     idx.sort_by(|&a, &b| sq_dists[a].total_cmp(&sq_dists[b]).then(a.cmp(&b)));
     idx.truncate(m);
     let d = x.len();
-    let mut c = vec![0.0; m * m];
+    let mut c = Mat::<f64>::zeros(m, m);
     for (p, &a) in idx.iter().enumerate() {
         for (q, &b) in idx.iter().enumerate().skip(p) {
             let mut s = 0.0;
             for j in 0..d {
                 s += (centres[(a, j)] - x[j]) * (centres[(b, j)] - x[j]);
             }
-            c[p * m + q] = s;
-            c[q * m + p] = s;
+            c[(p, q)] = s;
+            c[(q, p)] = s;
         }
     }
-    let tr: f64 = (0..m).map(|p| c[p * m + p]).sum();
+    let tr: f64 = (0..m).map(|p| c[(p, p)]).sum();
     let reg = if tr > 0.0 { beta * tr } else { beta };
     for p in 0..m {
-        c[p * m + p] += reg;
+        c[(p, p)] += reg;
     }
-    let coef = solve_small(c, vec![1.0; m], m).unwrap_or_else(|| vec![1.0 / m as f64; m]);
+    let coef = solve_ones_spd(&c).unwrap_or_else(|| vec![1.0 / m as f64; m]);
     let sum: f64 = coef.iter().sum();
     let coef: Vec<f64> = if sum != 0.0 && sum.is_finite() {
         coef.iter().map(|v| v / sum).collect()

@@ -32,6 +32,8 @@
 
 use super::knn::{DEFAULT_K, KnnError, k_nearest, symmetrise};
 use super::tangent::{dot, pca_frame};
+use faer::Mat;
+use faer::linalg::solvers::Solve;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
@@ -50,41 +52,24 @@ pub struct CloudCurvatures {
     pub degenerate: Vec<usize>,
 }
 
-/// Solve the n × n system (row-major, n ≤ 8) by Gaussian elimination with partial
-/// pivoting; `None` if (numerically) singular.
-fn solve(mut a: Vec<f64>, mut b: Vec<f64>, n: usize) -> Option<Vec<f64>> {
-    let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+/// Solve the small square system `a x = b` by faer's partial-pivot LU; `None` if
+/// (numerically) singular: a pivot (a diagonal entry of U) of at most 1e-12 times the
+/// largest |entry| of `a`, or a non-finite solution.
+fn solve(a: &Mat<f64>, b: &[f64]) -> Option<Vec<f64>> {
+    let n = a.nrows();
+    let scale = (0..n)
+        .flat_map(|i| (0..n).map(move |j| (i, j)))
+        .fold(0.0f64, |m, (i, j)| m.max(a[(i, j)].abs()));
     if !(scale > 0.0) {
         return None;
     }
-    for col in 0..n {
-        let piv =
-            (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
-        if !(a[piv * n + col].abs() > 1e-12 * scale) {
-            return None;
-        }
-        if piv != col {
-            for k in 0..n {
-                a.swap(piv * n + k, col * n + k);
-            }
-            b.swap(piv, col);
-        }
-        for r in col + 1..n {
-            let f = a[r * n + col] / a[col * n + col];
-            for k in col..n {
-                a[r * n + k] -= f * a[col * n + k];
-            }
-            b[r] -= f * b[col];
-        }
+    let lu = a.partial_piv_lu();
+    let u = lu.U();
+    if !(0..n).all(|i| u[(i, i)].abs() > 1e-12 * scale) {
+        return None;
     }
-    let mut x = vec![0.0; n];
-    for r in (0..n).rev() {
-        let mut s = b[r];
-        for k in r + 1..n {
-            s -= a[r * n + k] * x[k];
-        }
-        x[r] = s / a[r * n + r];
-    }
+    let x = lu.solve(Mat::from_fn(n, 1, |i, _| b[i]));
+    let x: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
@@ -100,19 +85,19 @@ fn jet_curvatures(local: &[[f64; 3]]) -> Option<(f64, f64)> {
         return None;
     }
     // Normal equations of z/s = a' x'² + b' x'y' + c' y'² + d x' + e y' (x' = x/s).
-    let mut ata = vec![0.0; 25];
+    let mut ata = Mat::<f64>::zeros(5, 5);
     let mut atb = vec![0.0; 5];
     for q in local {
         let (x, y, z) = (q[0] / s, q[1] / s, q[2] / s);
         let row = [x * x, x * y, y * y, x, y];
         for i in 0..5 {
             for j in 0..5 {
-                ata[i * 5 + j] += row[i] * row[j];
+                ata[(i, j)] += row[i] * row[j];
             }
             atb[i] += row[i] * z;
         }
     }
-    let c = solve(ata, atb, 5)?;
+    let c = solve(&ata, &atb)?;
     let (a, b, cc) = (c[0] / s, c[1] / s, c[2] / s);
     let (d, e) = (c[3], c[4]);
     let w = (1.0 + d * d + e * e).sqrt();
