@@ -11,30 +11,12 @@ use shapeprint::geometry::builtin::{
     self, BuiltinParams, BuiltinShape, Creature, generate, generate_one,
 };
 use shapeprint::geometry::mesh_check;
+use shapeprint::geometry::vec3::{cross, dot, norm, sub};
 use shapeprint::shape::Mesh;
 use shapeprint::shape::classes::{Order, parse_cla};
 use shapeprint::shape::poses::parse_pose_labels;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::Path;
-
-type P = [f64; 3];
-
-fn sub(a: P, b: P) -> P {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn cross(a: P, b: P) -> P {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn dot(a: P, b: P) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn norm(a: P) -> f64 {
-    dot(a, a).sqrt()
-}
 
 fn area(m: &Mesh) -> f64 {
     m.faces

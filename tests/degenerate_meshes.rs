@@ -10,6 +10,7 @@
 use shapeprint::geometry::adversarial::{adversarial_set, bowl_with_peaks, sliver_at_edge};
 use shapeprint::geometry::mesh_check::normalize_to_unit_area;
 use shapeprint::geometry::primitives::icosphere;
+use shapeprint::geometry::vec3::{cross, distance, norm, sub};
 use shapeprint::operator::LaplaceOperator;
 use shapeprint::operator::klbo::{KlboOptions, klbo};
 use shapeprint::operator::lbo::{LboOptions, MassKind, lbo};
@@ -365,15 +366,9 @@ fn with_fin(mesh: &Mesh) -> Mesh {
         mesh.vertices[f[1]],
         mesh.vertices[f[2]],
     );
-    let u = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
-    let v = [r[0] - p[0], r[1] - p[1], r[2] - p[2]];
-    let nrm = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
-    let len = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
-    let edge = ((r[0] - q[0]).powi(2) + (r[1] - q[1]).powi(2) + (r[2] - q[2]).powi(2)).sqrt();
+    let nrm = cross(sub(q, p), sub(r, p));
+    let len = norm(nrm);
+    let edge = distance(r, q);
     let tip = [
         0.5 * (q[0] + r[0]) + edge * nrm[0] / len,
         0.5 * (q[1] + r[1]) + edge * nrm[1] / len,

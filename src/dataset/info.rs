@@ -10,6 +10,7 @@
 //! ill-conditioned there.
 
 use crate::geometry::mesh_check::{self, MeshReport};
+use crate::geometry::vec3::{cross, dot, norm, sub};
 use crate::shape::{Mesh, Shape};
 
 /// Faces with shape quality below this (and above 0) are counted as thin.
@@ -70,16 +71,9 @@ pub struct ShapeSummary {
 
 /// Shape quality 4√3·A/Σℓ² of a triangle (0 for a degenerate one).
 pub fn face_quality(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
-    let sub = |p: [f64; 3], q: [f64; 3]| [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-    let norm2 = |v: [f64; 3]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
     let (u, v, w) = (sub(b, a), sub(c, a), sub(c, b));
-    let cr = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
-    let area = 0.5 * norm2(cr).sqrt();
-    let sum = norm2(u) + norm2(v) + norm2(w);
+    let area = 0.5 * norm(cross(u, v));
+    let sum = dot(u, u) + dot(v, v) + dot(w, w);
     if sum > 0.0 {
         4.0 * 3f64.sqrt() * area / sum
     } else {

@@ -3,6 +3,7 @@
 //! and adversarial point clouds (duplicate and coincident points, co-circular grids,
 //! collinear parts, few distinct positions).
 
+use crate::geometry::vec3::distance as dist;
 use crate::shape::Mesh;
 
 /// Move corner `corner` of face `face` to `rel · |edge|` from the midpoint of its opposite
@@ -29,10 +30,6 @@ pub fn sliver_at_edge(mesh: &Mesh, face: usize, corner: usize, rel: f64) -> Mesh
         mid[2] + rel * len * to_a[2] / d,
     ];
     out
-}
-
-fn dist(p: [f64; 3], q: [f64; 3]) -> f64 {
-    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
 }
 
 /// An open height field over [−1, 1]² (`m` × `m` vertices, m ≥ 2, two triangles per cell): a bowl

@@ -31,7 +31,8 @@
 //! than k + 1 points) are returned as errors. No output is NaN.
 
 use super::knn::{DEFAULT_K, KnnError, k_nearest, symmetrise};
-use super::tangent::{dot, pca_frame};
+use super::tangent::pca_frame;
+use super::vec3::{dot, norm, sub};
 use faer::Mat;
 use faer::linalg::solvers::Solve;
 use rayon::prelude::*;
@@ -196,7 +197,7 @@ pub fn cloud_curvatures_oriented(
             Some((a, b)) => {
                 // κ is w.r.t. the PCA normal; the surface bends away from an outward
                 // normal on convex parts, which must come out positive.
-                let sign = if dot(&fits[i].0, &normals[i]) >= 0.0 {
+                let sign = if dot(fits[i].0, normals[i]) >= 0.0 {
                     -1.0
                 } else {
                     1.0
@@ -226,14 +227,14 @@ pub const DEFAULT_CURVATURE_K: usize = DEFAULT_K;
 /// are antiparallel, so Hoppe's term alone is ≈ 0 there and the propagation flips the
 /// orientation of the far side). Never negative.
 pub(crate) fn orientation_cost(pi: &[f64; 3], pj: &[f64; 3], ni: &[f64; 3], nj: &[f64; 3]) -> f64 {
-    let e = [pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]];
-    let len = dot(&e, &e).sqrt();
+    let e = sub(*pj, *pi);
+    let len = norm(e);
     let tangency = if len > 0.0 {
-        (dot(ni, &e).abs() + dot(nj, &e).abs()) / len
+        (dot(*ni, e).abs() + dot(*nj, e).abs()) / len
     } else {
         0.0
     };
-    (1.0 - dot(ni, nj).abs()).max(0.0) + tangency
+    (1.0 - dot(*ni, *nj).abs()).max(0.0) + tangency
 }
 
 /// Orient `normals` by MST propagation (module docs).
@@ -275,7 +276,7 @@ fn orient(
                         Orientation::Tangency => {
                             orientation_cost(&points[i], &points[j], &normals[i], &normals[j])
                         }
-                        Orientation::Hoppe => (1.0 - dot(&normals[i], &normals[j]).abs()).max(0.0),
+                        Orientation::Hoppe => (1.0 - dot(normals[i], normals[j]).abs()).max(0.0),
                     };
                     heap.push(Reverse((c.to_bits(), j, i)));
                 }
@@ -290,7 +291,7 @@ fn orient(
             }
             visited[j] = true;
             members.push(j);
-            if dot(&normals[j], &normals[parent]) < 0.0 {
+            if dot(normals[j], normals[parent]) < 0.0 {
                 normals[j] = [-normals[j][0], -normals[j][1], -normals[j][2]];
             }
             push(&mut heap, j, normals, &visited);
@@ -344,7 +345,7 @@ mod tests {
             assert!((c.k2[i] * r - 1.0).abs() < 0.03, "k2[{i}] = {}", c.k2[i]);
             // Outward normals.
             let d = [pts[i][0] - 1.0, pts[i][1] + 2.0, pts[i][2] - 0.5];
-            assert!(dot(&d, &c.normals[i]) / r > 0.99);
+            assert!(dot(d, c.normals[i]) / r > 0.99);
         }
     }
 
@@ -402,7 +403,7 @@ mod tests {
                 cloud_curvatures_oriented(&pts, k, Orientation::Hoppe, Outward::FarthestPoint)
                     .unwrap();
             let flipped = (0..pts.len())
-                .filter(|&i| dot(&hoppe.normals[i], &outward[i]) < 0.0)
+                .filter(|&i| dot(hoppe.normals[i], outward[i]) < 0.0)
                 .count();
             assert!(
                 flipped > pts.len() / 3,
@@ -410,7 +411,7 @@ mod tests {
             );
             let c = cloud_curvatures(&pts, k).unwrap();
             let wrong = (0..pts.len())
-                .filter(|&i| dot(&c.normals[i], &outward[i]) < 0.0)
+                .filter(|&i| dot(c.normals[i], outward[i]) < 0.0)
                 .count();
             assert!(wrong <= allowed, "r = {r}, k = {k}: {wrong} inward normals");
             let convex = c.k1.iter().filter(|&&k1| k1 > 0.0).count();

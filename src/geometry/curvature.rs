@@ -30,7 +30,8 @@
 //! flagged in `isolated`. No output is NaN or infinite for valid indices and finite
 //! coordinates.
 
-use crate::geometry::mesh_check::{MeshError, cross, dot, face_degeneracy, norm, sub, validate};
+use crate::geometry::mesh_check::{MeshError, face_degeneracy, validate};
+use crate::geometry::vec3::{add, cross, dot, norm, scale, sub, unit_or_zero};
 use crate::shape::Mesh;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -111,23 +112,6 @@ impl Curvatures {
     }
 }
 
-fn normalize(a: [f64; 3]) -> [f64; 3] {
-    let l = norm(a);
-    if l > 0.0 {
-        [a[0] / l, a[1] / l, a[2] / l]
-    } else {
-        [0.0; 3]
-    }
-}
-
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
 /// Mixed Voronoi corner areas of a non-degenerate triangle (Meyer et al. 2003).
 fn corner_areas(p: [[f64; 3]; 3]) -> [f64; 3] {
     let e = [sub(p[2], p[1]), sub(p[0], p[2]), sub(p[1], p[0])];
@@ -205,7 +189,7 @@ fn tangent_frame(n: [f64; 3]) -> ([f64; 3], [f64; 3]) {
     } else {
         [0.0, 0.0, 1.0]
     };
-    let u = normalize(cross(axis, n));
+    let u = unit_or_zero(cross(axis, n));
     let v = cross(n, u);
     (u, v)
 }
@@ -235,7 +219,7 @@ pub fn curvatures(mesh: &Mesh) -> Result<Curvatures, MeshError> {
         .map(|&fi| {
             let [a, b, c] = mesh.faces[fi];
             let p = [pos[a], pos[b], pos[c]];
-            let n = normalize(cross(sub(p[1], p[0]), sub(p[2], p[0])));
+            let n = unit_or_zero(cross(sub(p[1], p[0]), sub(p[2], p[0])));
             (n, corner_areas(p))
         })
         .collect();
@@ -255,7 +239,7 @@ pub fn curvatures(mesh: &Mesh) -> Result<Curvatures, MeshError> {
             *boundary_count.entry((a.min(b), a.max(b))).or_insert(0) += 1;
         }
     }
-    let normals: Vec<[f64; 3]> = normal_acc.into_iter().map(normalize).collect();
+    let normals: Vec<[f64; 3]> = normal_acc.into_iter().map(unit_or_zero).collect();
     let mut on_boundary = vec![false; nv];
     for (&(a, b), &c) in &boundary_count {
         if c == 1 {
@@ -271,7 +255,7 @@ pub fn curvatures(mesh: &Mesh) -> Result<Curvatures, MeshError> {
         .map(|(&fi, &(nf, areas))| {
             let f = mesh.faces[fi];
             let p = [pos[f[0]], pos[f[1]], pos[f[2]]];
-            let uf = normalize(sub(p[2], p[1]));
+            let uf = unit_or_zero(sub(p[2], p[1]));
             let vf = cross(nf, uf);
             let mut m = [[0.0; 3]; 3];
             let mut r = [0.0; 3];
@@ -343,7 +327,7 @@ pub fn curvatures(mesh: &Mesh) -> Result<Curvatures, MeshError> {
         k2[i] = mid - rad;
         let theta = 0.5 * (2.0 * b).atan2(a - c);
         let (up, vp) = frames[i];
-        let d1 = normalize(add(scale(up, theta.cos()), scale(vp, theta.sin())));
+        let d1 = unit_or_zero(add(scale(up, theta.cos()), scale(vp, theta.sin())));
         dir1[i] = d1;
         dir2[i] = cross(normals[i], d1);
     }

@@ -26,6 +26,7 @@
 //!   **dropped**, the remaining vertices renumbered in their original order, and
 //!   `kept_vertices[new] = old` returned (an identity map if nothing was dropped).
 
+use super::vec3::{cross, dot, norm, sub};
 use crate::shape::Mesh;
 use std::collections::HashMap;
 
@@ -147,27 +148,6 @@ pub struct CleanMesh {
     /// `kept_vertices[new] = old`: the input index of each remaining vertex.
     pub kept_vertices: Vec<usize>,
     pub report: CleanReport,
-}
-
-#[inline]
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-#[inline]
-pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-#[inline]
-pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-#[inline]
-pub(crate) fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
 }
 
 /// Twice the area of a triangle.

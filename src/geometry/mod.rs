@@ -10,3 +10,4 @@ pub mod primitives;
 pub mod sampling;
 pub mod star_sweep;
 pub mod tangent;
+pub mod vec3;

@@ -6,6 +6,7 @@
 //! are the independent truth of the operator and curvature tests and the inputs of
 //! benchmarks.
 
+use super::vec3::norm;
 use crate::rng::Rng;
 use crate::shape::Mesh;
 use std::collections::HashMap;
@@ -61,7 +62,7 @@ pub const MAX_ICOSPHERE_SUBDIVISIONS: usize = 9;
 pub const MAX_RESOLUTION: usize = 1 << 14;
 
 fn scale_to(p: [f64; 3], radius: f64) -> [f64; 3] {
-    let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    let n = norm(p);
     [p[0] * radius / n, p[1] * radius / n, p[2] * radius / n]
 }
 
@@ -318,15 +319,14 @@ pub fn torus(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::vec3::{cross, dot};
 
     fn signed_volume(m: &Mesh) -> f64 {
         m.faces
             .iter()
             .map(|&[a, b, c]| {
                 let (p, q, r) = (m.vertices[a], m.vertices[b], m.vertices[c]);
-                (p[0] * (q[1] * r[2] - q[2] * r[1]) - p[1] * (q[0] * r[2] - q[2] * r[0])
-                    + p[2] * (q[0] * r[1] - q[1] * r[0]))
-                    / 6.0
+                dot(p, cross(q, r)) / 6.0
             })
             .sum()
     }
@@ -338,8 +338,7 @@ mod tests {
             assert_eq!(m.vertices.len(), 10 * 4usize.pow(s as u32) + 2);
             assert_eq!(m.faces.len(), 20 * 4usize.pow(s as u32));
             for p in &m.vertices {
-                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-                assert!((r - 2.0).abs() < 1e-14);
+                assert!((norm(*p) - 2.0).abs() < 1e-14);
             }
             let v = signed_volume(&m);
             assert!(v > 0.0 && v < 4.0 / 3.0 * PI * 8.0, "volume {v}");

@@ -17,6 +17,7 @@
 //! Not from the thesis: the thesis samples with Corsini et al. 2012 (Meshlab); this
 //! is Yuksel's method as the issue specifies, with the paper's default parameters.
 
+use crate::geometry::mesh_check::double_area;
 use crate::rng::Rng;
 use crate::shape::{Mesh, PointCloud};
 use kiddo::SquaredEuclidean;
@@ -108,19 +109,8 @@ impl SamplingParams {
     }
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
 fn triangle_area(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
-    let u = sub(b, a);
-    let v = sub(c, a);
-    let x = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
-    0.5 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
+    0.5 * double_area(a, b, c)
 }
 
 /// `count` points uniformly distributed on the surface (area-weighted), in order.

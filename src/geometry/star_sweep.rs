@@ -54,29 +54,13 @@
 //! neighbourhood whose projection is collinear through the centre (a line of points), or
 //! whose farthest neighbour projects onto the centre, gives no triangle.
 
-use super::tangent::{dot, symmetric_eigen3};
+use super::tangent::symmetric_eigen3;
+use super::vec3::{cross, dot, normalize, sub};
 
 const PERTURB_THRESH: f64 = 1e-7;
 const ANGLE_COLLINEAR_THRESH: f64 = 1e-5;
 const OUTSIDE_EPS: f64 = 1e-4;
 const TIE_EPS: f64 = 1e-12;
-
-fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn normalize3(a: [f64; 3]) -> [f64; 3] {
-    let n = dot(&a, &a).sqrt();
-    [a[0] / n, a[1] / n, a[2] / n]
-}
 
 /// Which centroid the normal is fitted about (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -105,8 +89,8 @@ pub fn neighbour_normal(centre: &[f64; 3], neighbours: &[[f64; 3]], rule: Normal
     for x in &mut c {
         *x /= div;
     }
-    let rows: Vec<[f64; 3]> = neighbours.iter().map(|q| sub(q, &c)).collect();
-    normalize3(least_singular_vector(rows))
+    let rows: Vec<[f64; 3]> = neighbours.iter().map(|q| sub(*q, c)).collect();
+    normalize(least_singular_vector(rows))
 }
 
 /// The left singular vector of the smallest singular value of the 3 × k matrix whose
@@ -334,14 +318,14 @@ fn two_sided_jacobi(w: &mut [[f64; 3]; 3], u: &mut [[f64; 3]; 3]) {
 
 /// Orthonormal tangent basis (x, y) of a unit normal (module docs).
 pub fn tangent_basis(normal: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
-    let n = normalize3(*normal);
-    let t = if dot(&[1.0, 0.0, 0.0], &n).abs() > 0.9 {
+    let n = normalize(*normal);
+    let t = if dot([1.0, 0.0, 0.0], n).abs() > 0.9 {
         [0.0, 1.0, 0.0]
     } else {
         [1.0, 0.0, 0.0]
     };
-    let x = normalize3(cross(&t, &n));
-    let y = normalize3(cross(&n, &x));
+    let x = normalize(cross(t, n));
+    let y = normalize(cross(n, x));
     (x, y)
 }
 
@@ -356,14 +340,14 @@ pub fn project_neighbours(
     neighbours
         .iter()
         .map(|q| {
-            let d = sub(q, centre);
-            let h = dot(&normal, &d);
+            let d = sub(*q, *centre);
+            let h = dot(normal, d);
             let t = [
                 d[0] - normal[0] * h,
                 d[1] - normal[1] * h,
                 d[2] - normal[2] * h,
             ];
-            [dot(&x, &t), dot(&y, &t)]
+            [dot(x, t), dot(y, t)]
         })
         .collect()
 }
@@ -595,8 +579,8 @@ mod tests {
         assert!((n[2].abs() - 1.0).abs() < 1e-14, "{n:?}");
         let uv = project_neighbours(&centre, &nb, NormalRule::Centroid);
         for (q, p) in nb.iter().zip(&uv) {
-            let d = sub(q, &centre);
-            assert!((norm2d(*p) - dot(&d, &d).sqrt()).abs() < 1e-14);
+            let d = sub(*q, centre);
+            assert!((norm2d(*p) - dot(d, d).sqrt()).abs() < 1e-14);
         }
         // robust-laplacian's centroid leaves an offset of the neighbourhood's mean / 13 in
         // the vectors, which tilts the normal of this plane at z = 2 (numpy's SVD: 0.9996).

@@ -30,6 +30,8 @@
 //! 10⁸·R square (a hull triangle with a farther circumcentre has a relative area
 //! below ~10⁻⁸ and is missed).
 
+use super::vec3::{cross, dot, sub};
+
 /// A local orthonormal frame at a point: `u`, `v` span the tangent plane, `normal`
 /// is the direction of least variance of the neighbourhood.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,12 +48,8 @@ pub struct LocalFrame {
 impl LocalFrame {
     /// Coordinates of `q` in the frame: (u, v, height along the normal).
     pub fn local(&self, q: &[f64; 3]) -> [f64; 3] {
-        let d = [
-            q[0] - self.origin[0],
-            q[1] - self.origin[1],
-            q[2] - self.origin[2],
-        ];
-        [dot(&d, &self.u), dot(&d, &self.v), dot(&d, &self.normal)]
+        let d = sub(*q, self.origin);
+        [dot(d, self.u), dot(d, self.v), dot(d, self.normal)]
     }
 
     /// The projection of `q` onto the tangent plane, in (u, v) coordinates.
@@ -65,18 +63,6 @@ impl LocalFrame {
     pub fn is_degenerate(&self) -> bool {
         !(self.variances[1] > 1e-10 * self.variances[0]) || !(self.variances[0] > 0.0)
     }
-}
-
-pub(crate) fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 /// Eigen-decomposition of a symmetric 3 × 3 matrix by cyclic Jacobi rotations:
@@ -169,7 +155,7 @@ pub fn pca_frame(centre: &[f64; 3], neighbours: &[[f64; 3]]) -> LocalFrame {
     let (vals, vecs) = symmetric_eigen3(cov);
     let u = vecs[0];
     let v = vecs[1];
-    let normal = cross(&u, &v);
+    let normal = cross(u, v);
     LocalFrame {
         origin: *centre,
         u,

@@ -31,7 +31,7 @@
 //! by the ε of its input mesh (mean edge length over the input's edges, as
 //! robust-laplacian does).
 
-use crate::geometry::mesh_check::{cross, dot, norm, sub};
+use crate::geometry::vec3::{cross, dot, norm, sub};
 
 /// A triangulation by edge lengths (module docs).
 #[derive(Debug, Clone)]

@@ -30,9 +30,8 @@
 //! mass entry is > 0. Several connected components give a block-diagonal W: the
 //! multiplicity of λ = 0 equals `report.components`.
 
-use crate::geometry::mesh_check::{
-    self, CleanMesh, CleanReport, MeshError, NonManifoldPolicy, cross, dot, norm, sub,
-};
+use crate::geometry::mesh_check::{self, CleanMesh, CleanReport, MeshError, NonManifoldPolicy};
+use crate::geometry::vec3::{cross, dot, norm, sub};
 use crate::operator::LaplaceOperator;
 use crate::operator::intrinsic::{IntrinsicMesh, IntrinsicReport};
 use crate::shape::Mesh;

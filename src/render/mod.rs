@@ -64,19 +64,7 @@ pub fn colormap(t: f64) -> [u8; 3] {
 /// as rows): the geometry layer's Jacobi solver, shared with the tangent-plane frames.
 pub use crate::geometry::tangent::symmetric_eigen3;
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
+use crate::geometry::vec3::{cross, dot, sub};
 
 /// The fixed thumbnail view: centroid and an orthonormal right-handed frame whose rows
 /// are (screen x, screen y, depth towards the viewer).

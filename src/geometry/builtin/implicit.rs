@@ -9,6 +9,7 @@
 //! creases where bones meet.
 
 use super::skeleton::{Bone, capsule_distance};
+use crate::geometry::vec3::dot;
 
 /// The field of a posed skeleton.
 #[derive(Debug, Clone)]
@@ -70,7 +71,7 @@ impl Field {
         for _ in 0..steps {
             let f = self.eval(p);
             let g = self.gradient(p, eps);
-            let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+            let g2 = dot(g, g);
             if g2 < 1e-12 {
                 break;
             }

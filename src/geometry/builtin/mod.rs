@@ -519,7 +519,7 @@ fn polygonise_checked(field: &implicit::Field, params: &BuiltinParams) -> Result
 
 /// Smallest interior angle of any triangle, in degrees.
 fn smallest_angle_deg(m: &Mesh) -> f64 {
-    use mesh_check::{cross, dot, norm, sub};
+    use crate::geometry::vec3::{cross, dot, norm, sub};
     let mut smallest = f64::INFINITY;
     for f in &m.faces {
         for s in 0..3 {

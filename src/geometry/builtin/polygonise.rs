@@ -230,15 +230,14 @@ pub(crate) fn marching_tetrahedra(grid: &Grid) -> Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::vec3::{cross, dot};
 
     fn signed_volume(m: &Mesh) -> f64 {
         m.faces
             .iter()
             .map(|f| {
                 let [a, b, c] = [m.vertices[f[0]], m.vertices[f[1]], m.vertices[f[2]]];
-                (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-                    + a[2] * (b[0] * c[1] - b[1] * c[0]))
-                    / 6.0
+                dot(a, cross(b, c)) / 6.0
             })
             .sum()
     }

@@ -14,19 +14,11 @@
 //! pass visits faces in index order, so the result is deterministic.
 
 use super::implicit::Field;
-use crate::geometry::mesh_check::{cross, dot, norm, sub};
+use crate::geometry::vec3::{cross, dot, norm, sub, unit_or_zero};
 use crate::shape::Mesh;
 
 type P = [f64; 3];
 
-fn unit(a: P) -> P {
-    let n = norm(a);
-    if n > 0.0 {
-        [a[0] / n, a[1] / n, a[2] / n]
-    } else {
-        [0.0; 3]
-    }
-}
 fn normal(a: P, b: P, c: P) -> P {
     cross(sub(b, a), sub(c, a))
 }
@@ -124,7 +116,7 @@ impl<'a> Remesher<'a> {
             let old = normal(self.pos[t[0]], self.pos[t[1]], self.pos[t[2]]);
             let q = |v: usize| if v == a || v == b { mid } else { self.pos[v] };
             let new = normal(q(t[0]), q(t[1]), q(t[2]));
-            if dot(unit(old), unit(new)) < 0.5 || norm(new) < 1e-14 {
+            if dot(unit_or_zero(old), unit_or_zero(new)) < 0.5 || norm(new) < 1e-14 {
                 return false;
             }
         }
@@ -230,10 +222,10 @@ impl<'a> Remesher<'a> {
                 if self.neighbours(c).contains(&d) {
                     continue;
                 }
-                let n_old = unit(normal(pa, pb, pc));
-                let n_old2 = unit(normal(pb, pa, pd));
-                let n1 = unit(normal(pa, pd, pc));
-                let n2 = unit(normal(pd, pb, pc));
+                let n_old = unit_or_zero(normal(pa, pb, pc));
+                let n_old2 = unit_or_zero(normal(pb, pa, pd));
+                let n1 = unit_or_zero(normal(pa, pd, pc));
+                let n2 = unit_or_zero(normal(pd, pb, pc));
                 if dot(n_old, n_old2) < 0.8
                     || dot(n1, n2) < 0.8
                     || dot(n1, n_old) < 0.5
@@ -283,7 +275,7 @@ impl<'a> Remesher<'a> {
                 let t = self.faces[f];
                 let before = normal(old[t[0]], old[t[1]], old[t[2]]);
                 let after = normal(self.pos[t[0]], self.pos[t[1]], self.pos[t[2]]);
-                dot(unit(before), unit(after)) < 0.5
+                dot(unit_or_zero(before), unit_or_zero(after)) < 0.5
             });
             if bad {
                 self.pos[v] = old[v];

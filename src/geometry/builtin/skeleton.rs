@@ -7,6 +7,7 @@
 //! about the parent's position (axes given in rest-pose world coordinates).
 
 use super::Creature;
+use crate::geometry::vec3::{distance, dot, lerp, normalize, sub};
 use crate::rng::Rng;
 
 /// One rotational degree of freedom: a unit axis (rest-pose world coordinates) and the
@@ -72,11 +73,6 @@ enum Part {
 
 fn deg(x: f64) -> f64 {
     x.to_radians()
-}
-
-fn normalize(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
 }
 
 const X: [f64; 3] = [1.0, 0.0, 0.0];
@@ -574,10 +570,7 @@ impl Affine {
         ];
         let r = Affine { m, t: [0.0; 3] };
         let rc = r.apply(c);
-        Affine {
-            m,
-            t: [c[0] - rc[0], c[1] - rc[1], c[2] - rc[2]],
-        }
+        Affine { m, t: sub(c, rc) }
     }
 }
 
@@ -623,30 +616,14 @@ pub(crate) struct Contact {
     pub point: [f64; 3],
 }
 
-fn lerp(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
-    [
-        a[0] + t * (b[0] - a[0]),
-        a[1] + t * (b[1] - a[1]),
-        a[2] + t * (b[2] - a[2]),
-    ]
-}
-
-fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
 /// Signed distance of `p` to a tapered capsule, the closest point of its axis and the
 /// radius there (the same approximation as the implicit field's: exact for equal radii).
 pub(crate) fn capsule_distance(bone: &Bone, p: [f64; 3]) -> (f64, [f64; 3], f64) {
-    let ab = [
-        bone.b[0] - bone.a[0],
-        bone.b[1] - bone.a[1],
-        bone.b[2] - bone.a[2],
-    ];
-    let ap = [p[0] - bone.a[0], p[1] - bone.a[1], p[2] - bone.a[2]];
-    let l2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+    let ab = sub(bone.b, bone.a);
+    let ap = sub(p, bone.a);
+    let l2 = dot(ab, ab);
     let t = if l2 > 0.0 {
-        ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / l2).clamp(0.0, 1.0)
+        (dot(ap, ab) / l2).clamp(0.0, 1.0)
     } else {
         0.0
     };
@@ -822,22 +799,18 @@ pub(crate) fn worst_contact(
 mod tests {
     use super::*;
 
-    fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-    }
-
     #[test]
     fn rotation_about_point_is_rigid_and_fixes_the_axis() {
         let c = [1.0, 2.0, 3.0];
         let r = Affine::rotation_about(c, normalize([1.0, 1.0, 0.0]), 0.7);
         let on_axis = [2.0, 3.0, 3.0];
-        assert!(dist(r.apply(on_axis), on_axis) < 1e-12);
-        assert!(dist(r.apply(c), c) < 1e-12);
+        assert!(distance(r.apply(on_axis), on_axis) < 1e-12);
+        assert!(distance(r.apply(c), c) < 1e-12);
         let (p, q) = ([0.3, -1.0, 2.0], [4.0, 0.5, -1.0]);
-        assert!((dist(r.apply(p), r.apply(q)) - dist(p, q)).abs() < 1e-12);
+        assert!((distance(r.apply(p), r.apply(q)) - distance(p, q)).abs() < 1e-12);
         // Quarter turn about z through the origin maps x to y.
         let q = Affine::rotation_about([0.0; 3], Z, std::f64::consts::FRAC_PI_2);
-        assert!(dist(q.apply(X), Y) < 1e-12);
+        assert!(distance(q.apply(X), Y) < 1e-12);
     }
 
     #[test]
@@ -853,9 +826,9 @@ mod tests {
             assert_eq!(rest.len(), posed.len());
             let mut moved = 0.0f64;
             for (r, p) in rest.iter().zip(&posed) {
-                assert!((dist(r.a, r.b) - dist(p.a, p.b)).abs() < 1e-12);
+                assert!((distance(r.a, r.b) - distance(p.a, p.b)).abs() < 1e-12);
                 assert_eq!((r.ra, r.rb), (p.ra, p.rb));
-                moved = moved.max(dist(r.b, p.b));
+                moved = moved.max(distance(r.b, p.b));
             }
             assert!(moved > 0.02, "{kind:?}: pose moved nothing");
             // Rest bones connect: each bone starts where its parent's bone ends.
@@ -947,7 +920,7 @@ mod tests {
         let short = build(Creature::QuadrupedShort, &mut Rng::seed_from(1), 1.0);
         assert_eq!(long.nodes.len(), short.nodes.len());
         let len = |s: &Skeleton, n: usize| {
-            dist(s.nodes[n].rest, s.nodes[s.nodes[n].parent.unwrap()].rest)
+            distance(s.nodes[n].rest, s.nodes[s.nodes[n].parent.unwrap()].rest)
         };
         let mut ratios = Vec::new();
         for n in 1..long.nodes.len() {
