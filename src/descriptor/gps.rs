@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 
 use super::spectral;
 use super::{
-    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_zero_tolerance,
-    invalid,
+    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_count,
+    check_zero_tolerance, take_count, validated_spectrum,
 };
 use crate::spectrum::Spectrum;
 
@@ -41,9 +41,7 @@ impl Descriptor for GpsParams {
     }
 
     fn validate(&self) -> Result<(), DescriptorError> {
-        if self.count == Some(0) {
-            return Err(invalid("gps", "count", 0, "≥ 1 (or absent for all)"));
-        }
+        check_count("gps", self.count)?;
         check_zero_tolerance("gps", self.zero_tolerance)
     }
 
@@ -57,18 +55,9 @@ impl Descriptor for GpsParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        self.validate()?;
-        let p = spectral::prepare(spectrum, ctx.mass, self.zero_tolerance, "gps")?;
+        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
         let nonzero: Vec<usize> = (0..p.k()).filter(|&i| !p.is_zero[i]).collect();
-        let count = self.count.unwrap_or(nonzero.len());
-        if count > nonzero.len() {
-            return Err(DescriptorError::TooFewEigenpairs {
-                descriptor: "gps",
-                what: "non-zero eigenpairs",
-                needed: count,
-                available: nonzero.len(),
-            });
-        }
+        let count = take_count("gps", "non-zero eigenpairs", self.count, nonzero.len())?;
         let scale: Vec<f64> = nonzero[..count]
             .iter()
             .map(|&i| 1.0 / p.values[i].sqrt())

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::spectral::{self, Prepared};
 use super::{
     DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_zero_tolerance,
-    invalid,
+    invalid, validated_spectrum,
 };
 use crate::spectrum::Spectrum;
 
@@ -124,8 +124,7 @@ impl Descriptor for HksParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        self.validate()?;
-        let p = spectral::prepare(spectrum, ctx.mass, self.zero_tolerance, "hks")?;
+        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
         let times = self.times.times(&p, self.samples);
         let mut h = heat_matrix(&p, &times);
         if self.scaling == HksScaling::HeatTrace {

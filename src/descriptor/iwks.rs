@@ -12,9 +12,11 @@
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
-use super::spectral;
+use super::spectral::Prepared;
 use super::wks::{EnergyGrid, band_pass, validate_band_pass};
-use super::{DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError};
+use super::{
+    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, validated_spectrum,
+};
 use crate::spectrum::Spectrum;
 
 /// IWKS parameters. Defaults: thesis 4.2.1 for SHREC'10 (variance 5; the thesis uses 2.5
@@ -60,6 +62,30 @@ impl IwksParams {
     }
 }
 
+impl IwksParams {
+    /// The energy axis of `p`'s spectrum: [∛λ_f, ∛λ_max].
+    fn grid(&self, p: &Prepared<'_>) -> EnergyGrid {
+        EnergyGrid {
+            e_min: p.lambda_f.cbrt(),
+            e_max: p.lambda_max.cbrt(),
+            energies: self.energies,
+            variance: self.variance,
+            normalize: self.normalize,
+        }
+    }
+
+    /// The energies eⱼ (on the ∛λ axis) of the descriptor's columns for this spectrum.
+    pub fn energies(&self, spectrum: &Spectrum, mass: &[f64]) -> Result<Vec<f64>, DescriptorError> {
+        let p = validated_spectrum(
+            self,
+            spectrum,
+            &DescriptorContext { mass },
+            self.zero_tolerance,
+        )?;
+        Ok(self.grid(&p).samples())
+    }
+}
+
 impl Descriptor for IwksParams {
     fn name(&self) -> &'static str {
         "iwks"
@@ -78,8 +104,7 @@ impl Descriptor for IwksParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        self.validate()?;
-        let p = spectral::prepare(spectrum, ctx.mass, self.zero_tolerance, "iwks")?;
+        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
         let positions: Vec<Option<f64>> = p
             .values
             .iter()
@@ -92,17 +117,6 @@ impl Descriptor for IwksParams {
                 }
             })
             .collect();
-        band_pass(
-            "iwks",
-            &p,
-            &positions,
-            EnergyGrid {
-                e_min: p.lambda_f.cbrt(),
-                e_max: p.lambda_max.cbrt(),
-                energies: self.energies,
-                variance: self.variance,
-                normalize: self.normalize,
-            },
-        )
+        band_pass("iwks", &p, &positions, self.grid(&p))
     }
 }

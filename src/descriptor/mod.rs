@@ -339,3 +339,46 @@ pub(crate) fn check_zero_tolerance(
         ))
     }
 }
+
+/// Refuse an optional eigenpair count of `Some(0)` (`None` means all).
+pub(crate) fn check_count(
+    descriptor: &'static str,
+    count: Option<usize>,
+) -> Result<(), DescriptorError> {
+    if count == Some(0) {
+        return Err(invalid(descriptor, "count", 0, "≥ 1 (or absent for all)"));
+    }
+    Ok(())
+}
+
+/// The number of `what` a descriptor uses: `count`, or all `available` when `None`;
+/// an error if more are asked for than the spectrum has.
+pub(crate) fn take_count(
+    descriptor: &'static str,
+    what: &'static str,
+    count: Option<usize>,
+    available: usize,
+) -> Result<usize, DescriptorError> {
+    let needed = count.unwrap_or(available);
+    if needed > available {
+        return Err(DescriptorError::TooFewEigenpairs {
+            descriptor,
+            what,
+            needed,
+            available,
+        });
+    }
+    Ok(needed)
+}
+
+/// The start of every descriptor's `compute`: check the parameters of `d`, then
+/// validate the spectrum against the mass and classify its zero modes.
+pub(crate) fn validated_spectrum<'a, D: Descriptor + ?Sized>(
+    d: &D,
+    spectrum: &'a Spectrum,
+    ctx: &DescriptorContext,
+    zero_tolerance: f64,
+) -> Result<spectral::Prepared<'a>, DescriptorError> {
+    d.validate()?;
+    spectral::prepare(spectrum, ctx.mass, zero_tolerance, d.name())
+}

@@ -11,10 +11,9 @@
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
-use super::spectral;
 use super::{
-    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_zero_tolerance,
-    invalid,
+    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_count,
+    check_zero_tolerance, take_count, validated_spectrum,
 };
 use crate::spectrum::Spectrum;
 
@@ -59,9 +58,7 @@ impl Descriptor for ShapeDnaParams {
     }
 
     fn validate(&self) -> Result<(), DescriptorError> {
-        if self.count == Some(0) {
-            return Err(invalid("shapedna", "count", 0, "≥ 1 (or absent for all)"));
-        }
+        check_count("shapedna", self.count)?;
         check_zero_tolerance("shapedna", self.zero_tolerance)
     }
 
@@ -78,17 +75,8 @@ impl Descriptor for ShapeDnaParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        self.validate()?;
-        let p = spectral::prepare(spectrum, ctx.mass, self.zero_tolerance, "shapedna")?;
-        let count = self.count.unwrap_or(p.k());
-        if count > p.k() {
-            return Err(DescriptorError::TooFewEigenpairs {
-                descriptor: "shapedna",
-                what: "eigenvalues",
-                needed: count,
-                available: p.k(),
-            });
-        }
+        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
+        let count = take_count("shapedna", "eigenvalues", self.count, p.k())?;
         let mut values = p.values.clone();
         values.sort_by(f64::total_cmp);
         let factor = match self.normalization {

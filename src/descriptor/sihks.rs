@@ -20,7 +20,7 @@ use super::hks::{TimeGrid, heat_matrix};
 use super::spectral;
 use super::{
     DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_zero_tolerance,
-    invalid,
+    invalid, validated_spectrum,
 };
 use crate::spectrum::Spectrum;
 
@@ -79,8 +79,7 @@ impl Descriptor for SiHksParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        self.validate()?;
-        let p = spectral::prepare(spectrum, ctx.mass, self.zero_tolerance, "sihks")?;
+        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
         let times = self.times.times(&p, self.samples);
         let mut h = heat_matrix(&p, &times);
         let n = h.nrows();

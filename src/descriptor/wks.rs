@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::spectral::{self, Prepared};
 use super::{
     DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_zero_tolerance,
-    invalid,
+    invalid, validated_spectrum,
 };
 use crate::spectrum::Spectrum;
 
@@ -42,6 +42,18 @@ pub struct WksParams {
     pub energy_range: WksEnergyRange,
     /// |λ| ≤ zero_tolerance·λ_max is a zero mode (not from the thesis).
     pub zero_tolerance: f64,
+}
+
+impl WksEnergyRange {
+    /// The WKS energy axis [e_min, e_max] = [ln λ_f, ln λ_max] (or ln(λ_max)/1.02 for
+    /// [`WksEnergyRange::AubryCode`]), λ_f the smallest non-zero eigenvalue.
+    pub fn bounds(self, lambda_f: f64, lambda_max: f64) -> (f64, f64) {
+        let e_max = match self {
+            WksEnergyRange::Thesis => lambda_max.ln(),
+            WksEnergyRange::AubryCode => lambda_max.ln() / 1.02,
+        };
+        (lambda_f.ln(), e_max)
+    }
 }
 
 impl Default for WksParams {
@@ -82,6 +94,13 @@ pub(crate) struct EnergyGrid {
     pub normalize: bool,
 }
 
+impl EnergyGrid {
+    /// The energies of the output columns, `linspace(e_min, e_max, energies)`.
+    pub(crate) fn samples(&self) -> Vec<f64> {
+        spectral::linspace(self.e_min, self.e_max, self.energies)
+    }
+}
+
 /// The band-pass filter product shared by the WKS and IWKS.
 ///
 /// `positions[i]` is eigenpair i's position on the energy axis (ln λ or ∛λ), `None` for an
@@ -107,7 +126,7 @@ pub(crate) fn band_pass(
             high: e_max,
         });
     }
-    let e = spectral::linspace(e_min, e_max, energies);
+    let e = grid.samples();
     let sigma = variance * (e_max - e_min) / ((energies - 1) as f64);
     let two_s2 = 2.0 * sigma * sigma;
     let k = p.k();
@@ -145,6 +164,31 @@ pub(crate) fn band_pass(
     Ok(out)
 }
 
+impl WksParams {
+    /// The energy axis of `p`'s spectrum: [`WksEnergyRange::bounds`] with these parameters.
+    fn grid(&self, p: &Prepared<'_>) -> EnergyGrid {
+        let (e_min, e_max) = self.energy_range.bounds(p.lambda_f, p.lambda_max);
+        EnergyGrid {
+            e_min,
+            e_max,
+            energies: self.energies,
+            variance: self.variance,
+            normalize: self.normalize,
+        }
+    }
+
+    /// The energies eⱼ (on the ln λ axis) of the descriptor's columns for this spectrum.
+    pub fn energies(&self, spectrum: &Spectrum, mass: &[f64]) -> Result<Vec<f64>, DescriptorError> {
+        let p = validated_spectrum(
+            self,
+            spectrum,
+            &DescriptorContext { mass },
+            self.zero_tolerance,
+        )?;
+        Ok(self.grid(&p).samples())
+    }
+}
+
 impl Descriptor for WksParams {
     fn name(&self) -> &'static str {
         "wks"
@@ -163,8 +207,7 @@ impl Descriptor for WksParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        self.validate()?;
-        let p = spectral::prepare(spectrum, ctx.mass, self.zero_tolerance, "wks")?;
+        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
         // Zero modes: ln 0 = −∞, weight exactly 0 (eq. 2.17 in the limit; Aubry et al.'s code
         // clamps λ to 1e-6, which gives them a weight below 1e-300 at these energies).
         let positions: Vec<Option<f64>> = p
@@ -173,22 +216,6 @@ impl Descriptor for WksParams {
             .zip(&p.is_zero)
             .map(|(&l, &z)| if z { None } else { Some(l.ln()) })
             .collect();
-        let e_min = p.lambda_f.ln();
-        let e_max = match self.energy_range {
-            WksEnergyRange::Thesis => p.lambda_max.ln(),
-            WksEnergyRange::AubryCode => p.lambda_max.ln() / 1.02,
-        };
-        band_pass(
-            "wks",
-            &p,
-            &positions,
-            EnergyGrid {
-                e_min,
-                e_max,
-                energies: self.energies,
-                variance: self.variance,
-                normalize: self.normalize,
-            },
-        )
+        band_pass("wks", &p, &positions, self.grid(&p))
     }
 }

@@ -4,6 +4,7 @@
 //! or 32-bit indices; all little-endian, base64 in the page's JSON. Also the thumbnail
 //! (rendered from the full-resolution shape).
 
+use crate::geometry::vec3::{dot, sub};
 use crate::render::decimate::decimate;
 use crate::render::png::base64;
 use crate::render::{RenderOptions, principal_view, render};
@@ -50,12 +51,8 @@ impl DisplayShape {
         let local: Vec<[f64; 3]> = vertices
             .iter()
             .map(|p| {
-                let d = [
-                    p[0] - view.center[0],
-                    p[1] - view.center[1],
-                    p[2] - view.center[2],
-                ];
-                view.axes.map(|a| a[0] * d[0] + a[1] * d[1] + a[2] * d[2])
+                let d = sub(*p, view.center);
+                view.axes.map(|a| dot(a, d))
             })
             .collect();
         let d = decimate(&local, faces, max_vertices);
@@ -230,34 +227,14 @@ pub fn sample_labels(
                 Err(_) => Vec::new(),
             }
         }
-        DescriptorKind::Wks(p) => {
-            match crate::descriptor::spectral::prepare(spectrum, mass, p.zero_tolerance, "wks") {
-                Ok(prep) => {
-                    let e_max = match p.energy_range {
-                        crate::descriptor::WksEnergyRange::Thesis => prep.lambda_max.ln(),
-                        crate::descriptor::WksEnergyRange::AubryCode => prep.lambda_max.ln() / 1.02,
-                    };
-                    crate::descriptor::spectral::linspace(prep.lambda_f.ln(), e_max, p.energies)
-                        .iter()
-                        .map(|e| format!("e = ln λ = {e:.4}"))
-                        .collect()
-                }
-                Err(_) => Vec::new(),
-            }
-        }
-        DescriptorKind::Iwks(p) => {
-            match crate::descriptor::spectral::prepare(spectrum, mass, p.zero_tolerance, "iwks") {
-                Ok(prep) => crate::descriptor::spectral::linspace(
-                    prep.lambda_f.cbrt(),
-                    prep.lambda_max.cbrt(),
-                    p.energies,
-                )
-                .iter()
-                .map(|e| format!("e = ∛λ = {e:.4}"))
-                .collect(),
-                Err(_) => Vec::new(),
-            }
-        }
+        DescriptorKind::Wks(p) => match p.energies(spectrum, mass) {
+            Ok(e) => e.iter().map(|e| format!("e = ln λ = {e:.4}")).collect(),
+            Err(_) => Vec::new(),
+        },
+        DescriptorKind::Iwks(p) => match p.energies(spectrum, mass) {
+            Ok(e) => e.iter().map(|e| format!("e = ∛λ = {e:.4}")).collect(),
+            Err(_) => Vec::new(),
+        },
         _ => Vec::new(),
     }
 }
