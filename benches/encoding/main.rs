@@ -259,7 +259,7 @@ fn real_kmeans_dump(npydir: &Path, dump: &Path, seeds: &[u64]) {
         ..Default::default()
     };
     for &s in seeds {
-        let c0 = kmeans::dev_seeds(x.as_ref(), None, &p, s).unwrap();
+        let c0 = kmeans::kmeans_plus_plus(x.as_ref(), None, &p, s).unwrap();
         npy(&dump.join(format!("init_ours_s{s}.npy")), &c0);
     }
     let inits = npy_files(dump, "init_");
@@ -267,9 +267,12 @@ fn real_kmeans_dump(npydir: &Path, dump: &Path, seeds: &[u64]) {
         let stem = f.file_stem().unwrap().to_string_lossy();
         let name = &stem["init_".len()..];
         let c0 = read_npy(f);
-        for (path, hamerly) in [("hamerly", true), ("plain", false)] {
+        for (path, method) in [
+            ("hamerly", kmeans::LloydMethod::Hamerly),
+            ("plain", kmeans::LloydMethod::Full),
+        ] {
             let (m, shifts) =
-                kmeans::dev_lloyd_from(x.as_ref(), None, &p, c0.as_ref(), hamerly).unwrap();
+                kmeans::lloyd_from(x.as_ref(), None, &p, c0.as_ref(), method).unwrap();
             npy(
                 &dump.join(format!("ours_{path}_{name}_inertia.npy")),
                 &col(&m.info.inertia),

@@ -17,7 +17,7 @@
 
 use super::kmeans::{self, KMeansParams};
 use super::linalg::{chunks, col_rows, exp_kernel, weighted_mean_var};
-use super::{Dictionary, DictionaryError, check_data, invalid, mat_serde};
+use super::{Dictionary, DictionaryError, check_data, check_size_and_stopping, invalid, mat_serde};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use rayon::prelude::*;
@@ -106,18 +106,7 @@ pub struct GmmModel {
 impl GmmParams {
     /// Check every field; the error names it.
     pub fn validate(&self) -> Result<(), DictionaryError> {
-        if self.components == 0 {
-            return Err(invalid("components", "must be at least 1"));
-        }
-        if self.max_iter == 0 {
-            return Err(invalid("max_iter", "must be at least 1"));
-        }
-        if !(self.tol.is_finite() && self.tol >= 0.0) {
-            return Err(invalid(
-                "tol",
-                format!("must be finite and >= 0, got {}", self.tol),
-            ));
-        }
+        check_size_and_stopping("components", self.components, self.max_iter, self.tol)?;
         if !(self.variance_floor.is_finite() && self.variance_floor >= 0.0) {
             return Err(invalid(
                 "variance_floor",

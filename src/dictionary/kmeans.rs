@@ -9,7 +9,7 @@
 //! distinct point per empty cluster.
 
 use super::linalg::{CHUNK, chunks, col_rows, row_sq_norms, sq_dists_t, weighted_mean_var};
-use super::{Dictionary, DictionaryError, check_data, invalid, mat_serde};
+use super::{Dictionary, DictionaryError, check_data, check_size_and_stopping, invalid, mat_serde};
 use crate::rng::Rng;
 use faer::{Mat, MatRef};
 use rayon::prelude::*;
@@ -72,18 +72,7 @@ pub struct KMeansModel {
 impl KMeansParams {
     /// Check every field; the error names it.
     pub fn validate(&self) -> Result<(), DictionaryError> {
-        if self.k == 0 {
-            return Err(invalid("k", "must be at least 1"));
-        }
-        if self.max_iter == 0 {
-            return Err(invalid("max_iter", "must be at least 1"));
-        }
-        if !(self.tol.is_finite() && self.tol >= 0.0) {
-            return Err(invalid(
-                "tol",
-                format!("must be finite and >= 0, got {}", self.tol),
-            ));
-        }
+        check_size_and_stopping("k", self.k, self.max_iter, self.tol)?;
         if self.local_trials == Some(0) {
             return Err(invalid("local_trials", "must be at least 1"));
         }
@@ -167,10 +156,11 @@ fn prepare(
     Ok((w, total))
 }
 
-/// Development hook (`benches/encoding`'s `--real-kmeans-dump`), not a stable API: the
-/// k-means++ centres `fit` starts its Lloyd iterations from (explicit path).
-#[doc(hidden)]
-pub fn dev_seeds(
+/// The k-means++ seeding of [`fit`] alone: the k × D centres its Lloyd iterations start
+/// from for `seed`, with distances computed explicitly (for few wide rows `fit` takes them
+/// from a Gram matrix instead, which can differ in the last bits). With [`lloyd_from`],
+/// this splits `fit` in two, e.g. to compare either half with another implementation.
+pub fn kmeans_plus_plus(
     data: MatRef<'_, f64>,
     weights: Option<&[f64]>,
     params: &KMeansParams,
@@ -181,18 +171,26 @@ pub fn dev_seeds(
     Ok(plus_plus(data, &norms, &w, params, &mut Rng::seed_from(seed), None).1)
 }
 
-/// Development hook (`benches/encoding`'s `--real-kmeans-dump`), not a stable API: `fit`'s
-/// explicit Lloyd iterations from the given k × D centres, by Hamerly's bounds with
-/// incremental statistics (`hamerly`, what `fit` runs) or by a full assignment and
-/// statistics from scratch at every iteration; also returns every iteration's total
-/// squared centre shift.
-#[doc(hidden)]
-pub fn dev_lloyd_from(
+/// How [`lloyd_from`] runs its Lloyd iterations (both give the same fit up to rounding).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LloydMethod {
+    /// Hamerly's bounds with incrementally updated cluster statistics (what [`fit`] runs).
+    Hamerly,
+    /// A full assignment and the statistics from scratch at every iteration (the
+    /// reference the Hamerly path is tested against).
+    Full,
+}
+
+/// Lloyd iterations of [`fit`] (explicit distances) from the given k × D centres `init`
+/// instead of the k-means++ seeding: the fitted model and every iteration's total squared
+/// centre shift Σ_k ‖c_k^new − c_k^old‖² (the quantity the tolerance is tested on).
+/// An error if `init` is not `params.k` × D.
+pub fn lloyd_from(
     data: MatRef<'_, f64>,
     weights: Option<&[f64]>,
     params: &KMeansParams,
     init: MatRef<'_, f64>,
-    hamerly: bool,
+    method: LloydMethod,
 ) -> Result<(KMeansModel, Vec<f64>), DictionaryError> {
     let (w, total) = prepare(data, weights, params)?;
     if init.nrows() != params.k || init.ncols() != data.ncols() {
@@ -217,7 +215,7 @@ pub fn dev_lloyd_from(
         init.to_owned(),
         params,
         tol,
-        hamerly,
+        method == LloydMethod::Hamerly,
         Some(&mut shifts),
     );
     Ok((m, shifts))
@@ -1459,15 +1457,15 @@ mod tests {
             }
         }
         assert!(iterations > 3, "the test must iterate: {iterations}");
-        for hamerly in [true, false] {
-            let (m, shifts) = dev_lloyd_from(x.as_ref(), None, &p, init.as_ref(), hamerly).unwrap();
-            assert_eq!(m.info.iterations, iterations, "hamerly {hamerly}");
+        for method in [LloydMethod::Hamerly, LloydMethod::Full] {
+            let (m, shifts) = lloyd_from(x.as_ref(), None, &p, init.as_ref(), method).unwrap();
+            assert_eq!(m.info.iterations, iterations, "{method:?}");
             assert_eq!(shifts.len(), iterations);
             for q in 0..k {
                 for j in 0..d {
                     assert!(
                         (m.centres[(q, j)] - c[(q, j)]).abs() <= 1e-10,
-                        "hamerly {hamerly}: centre {q}, {j}"
+                        "{method:?}: centre {q}, {j}"
                     );
                 }
             }

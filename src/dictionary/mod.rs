@@ -183,6 +183,29 @@ pub(crate) fn invalid(field: &'static str, reason: impl Into<String>) -> Diction
     }
 }
 
+/// Validate a fit's model size (`field` names it: `k`, `components`) and the stopping
+/// rule shared by k-means and EM: at least one iteration, a finite tolerance ≥ 0.
+pub(crate) fn check_size_and_stopping(
+    field: &'static str,
+    size: usize,
+    max_iter: usize,
+    tol: f64,
+) -> Result<(), DictionaryError> {
+    if size == 0 {
+        return Err(invalid(field, "must be at least 1"));
+    }
+    if max_iter == 0 {
+        return Err(invalid("max_iter", "must be at least 1"));
+    }
+    if !(tol.is_finite() && tol >= 0.0) {
+        return Err(invalid(
+            "tol",
+            format!("must be finite and >= 0, got {tol}"),
+        ));
+    }
+    Ok(())
+}
+
 /// serde for `faer::Mat<f64>` as `{ rows, cols, data }` with `data` row-major.
 pub(crate) mod mat_serde {
     use faer::Mat;
