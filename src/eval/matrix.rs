@@ -50,17 +50,25 @@ pub enum Format {
     Auto,
 }
 
+/// A matrix format name that is none of `text`, `binary`, `npy`, `auto`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown format {given:?}: expected text, binary, npy or auto")]
+pub struct UnknownFormat {
+    /// The name given.
+    pub given: String,
+}
+
 impl std::str::FromStr for Format {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownFormat;
+    fn from_str(s: &str) -> Result<Self, UnknownFormat> {
         match s {
             "text" => Ok(Format::Text),
             "binary" => Ok(Format::Binary),
             "npy" => Ok(Format::Npy),
             "auto" => Ok(Format::Auto),
-            _ => Err(format!(
-                "unknown format {s:?}: expected text, binary, npy or auto"
-            )),
+            _ => Err(UnknownFormat {
+                given: s.to_string(),
+            }),
         }
     }
 }
@@ -551,6 +559,15 @@ pub fn to_text(m: &Dissimilarity) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn format_names_parse_and_an_unknown_one_is_named() {
+        assert_eq!("npy".parse::<Format>(), Ok(Format::Npy));
+        assert_eq!("auto".parse::<Format>(), Ok(Format::Auto));
+        let e = "csv".parse::<Format>().unwrap_err();
+        assert_eq!(e.given, "csv");
+        assert!(e.to_string().contains("\"csv\""), "{e}");
+    }
 
     fn p() -> &'static Path {
         Path::new("m.txt")

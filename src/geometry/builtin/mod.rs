@@ -17,7 +17,7 @@ pub(crate) mod polygonise;
 pub(crate) mod remesh;
 pub(crate) mod skeleton;
 
-use crate::geometry::mesh_check;
+use crate::geometry::mesh_check::{self, MeshError};
 use crate::rng::Rng;
 use crate::shape::Mesh;
 use crate::shape::classes::{Class, ClassFile};
@@ -285,6 +285,42 @@ pub enum BuiltinError {
     IndexOutOfRange { index: usize, count: usize },
     #[error("builtin shape {name}: {detail} (try another resolution, thickness or seed)")]
     Topology { name: String, detail: String },
+    #[error(
+        "builtin shape {name}: {defect} (grid phase {phase}) (try another resolution, thickness or seed)"
+    )]
+    Polygonisation {
+        name: String,
+        /// The first grid placement tried that failed (every placement failed).
+        phase: usize,
+        defect: TopologyDefect,
+    },
+}
+
+/// Why a polygonised creature is not a closed genus-0 surface with outward normals.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TopologyDefect {
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    #[error(
+        "not a clean closed manifold ({boundary_edges} boundary edges, {non_manifold_edges} \
+         non-manifold edges, {non_manifold_vertices} non-manifold vertices, \
+         {inconsistent_edges} inconsistently oriented edges, {degenerate_faces} degenerate \
+         faces, {unreferenced_vertices} unreferenced vertices)"
+    )]
+    NotCleanManifold {
+        boundary_edges: usize,
+        non_manifold_edges: usize,
+        non_manifold_vertices: usize,
+        inconsistent_edges: usize,
+        degenerate_faces: usize,
+        unreferenced_vertices: usize,
+    },
+    #[error("{components} connected components")]
+    Components { components: usize },
+    #[error("Euler characteristic {chi}, not 2 (genus {})", (2 - .chi) / 2)]
+    EulerCharacteristic { chi: i64 },
+    #[error("signed volume {signed_volume} is not positive (normals point inward)")]
+    InwardNormals { signed_volume: f64 },
 }
 
 /// Bit layout of the random stream index: class id (8 bits), pose attempt (8 bits),
@@ -480,9 +516,12 @@ pub fn generate_one(params: &BuiltinParams, index: usize) -> Result<BuiltinShape
     let skel = instance_skeleton(params, kind, label.instance);
     let bones = skeleton::pose_bones(&skel, &angles);
     let field = implicit::Field::new(bones, params.blend);
-    let mesh = polygonise_checked(&field, params).map_err(|detail| BuiltinError::Topology {
-        name: label.name.clone(),
-        detail,
+    let mesh = polygonise_checked(&field, params).map_err(|(phase, defect)| {
+        BuiltinError::Polygonisation {
+            name: label.name.clone(),
+            phase,
+            defect,
+        }
     })?;
     Ok(BuiltinShape { label, mesh })
 }
@@ -498,10 +537,14 @@ const MIN_ANGLE_DEG: f64 = 3.0;
 /// smallest angle is at least [`MIN_ANGLE_DEG`]. A narrow crease can alias into a
 /// handle on one placement of the grid (rare: about 1 shape in 500) or leave a sliver
 /// the clean-up cannot remove; another placement does not. Returns the first mesh that
-/// passes both, else the first that passes the topology check, else the first error.
-fn polygonise_checked(field: &implicit::Field, params: &BuiltinParams) -> Result<Mesh, String> {
+/// passes both, else the first that passes the topology check, else the first error and
+/// its grid phase.
+fn polygonise_checked(
+    field: &implicit::Field,
+    params: &BuiltinParams,
+) -> Result<Mesh, (usize, TopologyDefect)> {
     let mut first_ok: Option<Mesh> = None;
-    let mut first_err: Option<String> = None;
+    let mut first_err: Option<(usize, TopologyDefect)> = None;
     for phase in 0..GRID_PHASES {
         let mesh = polygonise_field(field, params, phase as f64 / GRID_PHASES as f64);
         match check_closed_genus_zero(&mesh) {
@@ -510,11 +553,15 @@ fn polygonise_checked(field: &implicit::Field, params: &BuiltinParams) -> Result
                 first_ok.get_or_insert(mesh);
             }
             Err(e) => {
-                first_err.get_or_insert(format!("{e} (grid phase {phase})"));
+                first_err.get_or_insert((phase, e));
             }
         }
     }
-    first_ok.ok_or_else(|| first_err.unwrap_or_default())
+    match (first_ok, first_err) {
+        (Some(mesh), _) => Ok(mesh),
+        (None, Some(e)) => Err(e),
+        (None, None) => unreachable!("GRID_PHASES > 0: some placement is tried"),
+    }
 }
 
 /// Smallest interior angle of any triangle, in degrees.
@@ -612,37 +659,34 @@ fn polygonise_field(field: &implicit::Field, params: &BuiltinParams, phase: f64)
 /// Closed, consistently oriented 2-manifold (edges and vertices) without degenerate
 /// faces, connected, of Euler characteristic 2 (genus 0), with positive signed volume
 /// (normals outward): the checks of [`mesh_check::check`].
-fn check_closed_genus_zero(m: &Mesh) -> Result<(), String> {
-    let r = mesh_check::check(m).map_err(|e| e.to_string())?;
+fn check_closed_genus_zero(m: &Mesh) -> Result<(), TopologyDefect> {
+    let r = mesh_check::check(m)?;
     if !r.is_clean_closed_manifold() {
-        return Err(format!(
-            "not a clean closed manifold ({} boundary edges, {} non-manifold edges, {} \
-             non-manifold vertices, {} inconsistently oriented edges, {} degenerate faces, \
-             {} unreferenced vertices)",
-            r.boundary_edges,
-            r.non_manifold_edges.len(),
-            r.non_manifold_vertices.len(),
-            r.inconsistent_orientation_edges,
-            r.repeated_index_faces.len() + r.zero_area_faces.len() + r.duplicate_faces.len(),
-            r.unreferenced_vertices.len()
-        ));
+        return Err(TopologyDefect::NotCleanManifold {
+            boundary_edges: r.boundary_edges,
+            non_manifold_edges: r.non_manifold_edges.len(),
+            non_manifold_vertices: r.non_manifold_vertices.len(),
+            inconsistent_edges: r.inconsistent_orientation_edges,
+            degenerate_faces: r.repeated_index_faces.len()
+                + r.zero_area_faces.len()
+                + r.duplicate_faces.len(),
+            unreferenced_vertices: r.unreferenced_vertices.len(),
+        });
     }
     if r.components != 1 {
-        return Err(format!("{} connected components", r.components));
+        return Err(TopologyDefect::Components {
+            components: r.components,
+        });
     }
     // Closed 2-manifold: every edge in exactly two faces, so E = 3F/2.
     let chi = r.n_vertices as i64 - (3 * r.n_faces / 2) as i64 + r.n_faces as i64;
     if chi != 2 {
-        return Err(format!(
-            "Euler characteristic {chi}, not 2 (genus {})",
-            (2 - chi) / 2
-        ));
+        return Err(TopologyDefect::EulerCharacteristic { chi });
     }
     if r.signed_volume <= 0.0 {
-        return Err(format!(
-            "signed volume {} is not positive (normals point inward)",
-            r.signed_volume
-        ));
+        return Err(TopologyDefect::InwardNormals {
+            signed_volume: r.signed_volume,
+        });
     }
     Ok(())
 }
@@ -745,10 +789,9 @@ mod tests {
             .extend(tet.vertices.iter().map(|p| [p[0] + 5.0, p[1], p[2]]));
         two.faces
             .extend(tet.faces.iter().map(|f| [f[0] + 4, f[1] + 4, f[2] + 4]));
-        assert!(
-            check_closed_genus_zero(&two)
-                .unwrap_err()
-                .contains("2 connected")
+        assert_eq!(
+            check_closed_genus_zero(&two),
+            Err(TopologyDefect::Components { components: 2 })
         );
         let mut flipped = tet.clone();
         flipped.faces[0] = [0, 1, 2];
@@ -757,11 +800,12 @@ mod tests {
         for f in &mut inward.faces {
             f.swap(1, 2);
         }
+        let e = check_closed_genus_zero(&inward).unwrap_err();
         assert!(
-            check_closed_genus_zero(&inward)
-                .unwrap_err()
-                .contains("inward")
+            matches!(e, TopologyDefect::InwardNormals { signed_volume } if signed_volume < 0.0),
+            "{e:?}"
         );
+        assert!(e.to_string().contains("inward"), "{e}");
     }
 
     #[test]
@@ -862,8 +906,7 @@ mod tests {
             if genus_zero {
                 assert_eq!(r, Ok(()));
             } else {
-                let e = r.unwrap_err();
-                assert!(e.contains("Euler characteristic 0"), "{e}");
+                assert_eq!(r, Err(TopologyDefect::EulerCharacteristic { chi: 0 }));
             }
         }
     }
@@ -892,6 +935,11 @@ mod tests {
             }
         }
         let e = check_closed_genus_zero(&t).unwrap_err();
-        assert!(e.contains("Euler characteristic 0"), "{e}");
+        assert_eq!(e, TopologyDefect::EulerCharacteristic { chi: 0 });
+        assert!(
+            e.to_string()
+                .contains("Euler characteristic 0, not 2 (genus 1)"),
+            "{e}"
+        );
     }
 }
