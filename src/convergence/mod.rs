@@ -38,8 +38,9 @@
 //! Every operator uses k = 15 neighbours (thesis §7.4.3) and its default parameters;
 //! the spectra come from the shared sparse eigensolver (5 eigenpairs).
 
-use crate::geometry::primitives::{PrimitiveError, icosphere};
+use crate::geometry::primitives::{PrimitiveError, icosphere, unit_square};
 use crate::geometry::sampling::{SamplingError, SamplingParams, poisson_disk_sample};
+use crate::geometry::vec3::normalize;
 use crate::operator::LaplaceOperator;
 use crate::operator::cloud::CloudOperatorError;
 use crate::operator::gl::{GlParams, gl};
@@ -188,28 +189,11 @@ impl Experiment {
     /// icosahedron is deterministic and `n` must be one of its vertex counts).
     pub fn points(self, n: usize, seed: u64) -> Result<Vec<[f64; 3]>, ConvergenceError> {
         match self {
-            Experiment::Rectangle => {
-                let square = Mesh {
-                    vertices: vec![
-                        [0.0, 0.0, 0.0],
-                        [1.0, 0.0, 0.0],
-                        [1.0, 1.0, 0.0],
-                        [0.0, 1.0, 0.0],
-                    ],
-                    faces: vec![[0, 1, 2], [0, 2, 3]],
-                };
-                Ok(sample(&square, n, seed)?)
-            }
+            Experiment::Rectangle => Ok(sample(&unit_square(), n, seed)?),
             Experiment::Sphere => {
                 // Sample a fine icosphere, then project radially onto the sphere.
                 let mesh = icosphere(5, 1.0)?;
-                Ok(sample(&mesh, n, seed)?
-                    .into_iter()
-                    .map(|p| {
-                        let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-                        [p[0] / r, p[1] / r, p[2] / r]
-                    })
-                    .collect())
+                Ok(sample(&mesh, n, seed)?.into_iter().map(normalize).collect())
             }
             Experiment::Icosahedron | Experiment::ProjectedIcosahedron => {
                 let s = (0..=6)

@@ -14,7 +14,10 @@
 //! dissimilarities by `scores_to_dissimilarities`. EMR is exactly MR on the affinity
 //! W = Z Zᵀ (self-loops included), which is what the tests compare.
 
-use super::{Distance, DistanceError, check_signatures, invalid, scores_to_dissimilarities};
+use super::{
+    Distance, DistanceError, check_ranking_graph, check_signatures, invalid,
+    scores_to_dissimilarities,
+};
 use crate::dictionary::kmeans::{self, KMeansParams};
 use crate::dictionary::linalg::{row_sq_norms, sq_dists_t};
 use faer::linalg::matmul::matmul;
@@ -63,15 +66,7 @@ impl EmrParams {
         if self.anchors == Some(0) {
             return Err(invalid("anchors", "must be at least 1"));
         }
-        if self.neighbours == 0 {
-            return Err(invalid("neighbours", "must be at least 1"));
-        }
-        if !(self.alpha > 0.0 && self.alpha < 1.0) {
-            return Err(invalid(
-                "alpha",
-                format!("must be in (0, 1), got {}", self.alpha),
-            ));
-        }
+        check_ranking_graph(self.neighbours, self.alpha)?;
         if self.anchor_max_iter == 0 {
             return Err(invalid("anchor_max_iter", "must be at least 1"));
         }

@@ -14,20 +14,9 @@ pub struct EuclideanParams {}
 
 /// Squared Euclidean distances between the rows of `x` (N × N).
 pub fn squared_distances(x: MatRef<'_, f64>) -> Mat<f64> {
-    let (n, d) = (x.nrows(), x.ncols());
-    let mean: Vec<f64> = (0..d)
-        .map(|j| x.col(j).iter().sum::<f64>() / n as f64)
-        .collect();
-    let xc = Mat::from_fn(n, d, |i, j| x[(i, j)] - mean[j]);
-    let mut g = Mat::<f64>::zeros(n, n);
-    matmul(
-        g.as_mut(),
-        Accum::Replace,
-        xc.as_ref(),
-        xc.transpose(),
-        1.0,
-        Par::rayon(0),
-    );
+    let n = x.nrows();
+    let (_, xc) = centre_rows(x);
+    let g = product(xc.as_ref(), xc.transpose());
     let diag: Vec<f64> = (0..n).map(|i| g[(i, i)]).collect();
     let mut out = Mat::<f64>::zeros(n, n);
     for j in 0..n {
@@ -37,6 +26,23 @@ pub fn squared_distances(x: MatRef<'_, f64>) -> Mat<f64> {
             out[(j, i)] = v;
         }
     }
+    out
+}
+
+/// The mean row of `x` and the rows of `x` minus it.
+pub(crate) fn centre_rows(x: MatRef<'_, f64>) -> (Vec<f64>, Mat<f64>) {
+    let (n, d) = (x.nrows(), x.ncols());
+    let mean: Vec<f64> = (0..d)
+        .map(|j| x.col(j).iter().sum::<f64>() / n as f64)
+        .collect();
+    let xc = Mat::from_fn(n, d, |i, j| x[(i, j)] - mean[j]);
+    (mean, xc)
+}
+
+/// The product a·b (faer's GEMM, in parallel).
+pub(crate) fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    matmul(out.as_mut(), Accum::Replace, a, b, 1.0, Par::rayon(0));
     out
 }
 

@@ -6,7 +6,10 @@
 //! ranks every shape for query i. Dissimilarities: `scores_to_dissimilarities`.
 
 use super::euclidean::squared_distances;
-use super::{Distance, DistanceError, check_signatures, invalid, scores_to_dissimilarities};
+use super::{
+    Distance, DistanceError, check_ranking_graph, check_signatures, invalid,
+    scores_to_dissimilarities,
+};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef, Side};
 use serde::{Deserialize, Serialize};
@@ -37,15 +40,7 @@ impl Default for MrParams {
 
 impl MrParams {
     pub fn validate(&self) -> Result<(), DistanceError> {
-        if self.neighbours == 0 {
-            return Err(invalid("neighbours", "must be at least 1"));
-        }
-        if !(self.alpha > 0.0 && self.alpha < 1.0) {
-            return Err(invalid(
-                "alpha",
-                format!("must be in (0, 1), got {}", self.alpha),
-            ));
-        }
+        check_ranking_graph(self.neighbours, self.alpha)?;
         if let Some(s) = self.sigma
             && !(s.is_finite() && s > 0.0)
         {

@@ -145,3 +145,15 @@ pub(crate) fn invalid(field: &'static str, reason: impl Into<String>) -> Distanc
         reason: reason.into(),
     }
 }
+
+/// The ranking-graph parameters EMR and manifold ranking share: at least one neighbour,
+/// α in (0, 1).
+pub(crate) fn check_ranking_graph(neighbours: usize, alpha: f64) -> Result<(), DistanceError> {
+    if neighbours == 0 {
+        return Err(invalid("neighbours", "must be at least 1"));
+    }
+    if !(alpha > 0.0 && alpha < 1.0) {
+        return Err(invalid("alpha", format!("must be in (0, 1), got {alpha}")));
+    }
+    Ok(())
+}

@@ -8,7 +8,7 @@
 //! directions carry no variance, so the distances equal those of a d-dimensional
 //! projection padded with zeros.
 
-use super::euclidean::distances;
+use super::euclidean::{centre_rows, distances, product};
 use super::{Distance, DistanceError, check_signatures, invalid};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par, Side};
@@ -52,48 +52,18 @@ pub struct Pca {
 /// PCA of the rows of `x`, keeping at most `dims` components (see the module docs).
 pub fn pca(x: MatRef<'_, f64>, dims: usize) -> Result<Pca, DistanceError> {
     let (n, d) = (x.nrows(), x.ncols());
-    let mean: Vec<f64> = (0..d)
-        .map(|j| x.col(j).iter().sum::<f64>() / n as f64)
-        .collect();
-    let xc = Mat::from_fn(n, d, |i, j| x[(i, j)] - mean[j]);
+    let (mean, xc) = centre_rows(x);
     let denom = (n.max(2) - 1) as f64;
     let (evals, axes): (Vec<f64>, Mat<f64>) = if n <= d {
-        let mut g = Mat::<f64>::zeros(n, n);
-        matmul(
-            g.as_mut(),
-            Accum::Replace,
-            xc.as_ref(),
-            xc.transpose(),
-            1.0,
-            Par::rayon(0),
-        );
-        let evd = g
+        let evd = product(xc.as_ref(), xc.transpose())
             .self_adjoint_eigen(Side::Lower)
             .map_err(|_| DistanceError::Numerical("PCA eigendecomposition"))?;
         let s: Vec<f64> = evd.S().column_vector().iter().copied().collect();
         let u = evd.U();
         // axes v = Xcᵀ u / ‖Xcᵀ u‖ (= Xcᵀ u / √λ)
-        let mut v = Mat::<f64>::zeros(d, n);
-        matmul(
-            v.as_mut(),
-            Accum::Replace,
-            xc.transpose(),
-            u,
-            1.0,
-            Par::rayon(0),
-        );
-        (s, v)
+        (s, product(xc.transpose(), u))
     } else {
-        let mut c = Mat::<f64>::zeros(d, d);
-        matmul(
-            c.as_mut(),
-            Accum::Replace,
-            xc.transpose(),
-            xc.as_ref(),
-            1.0,
-            Par::rayon(0),
-        );
-        let evd = c
+        let evd = product(xc.transpose(), xc.as_ref())
             .self_adjoint_eigen(Side::Lower)
             .map_err(|_| DistanceError::Numerical("PCA eigendecomposition"))?;
         let s: Vec<f64> = evd.S().column_vector().iter().copied().collect();

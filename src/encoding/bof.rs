@@ -4,11 +4,9 @@
 //! log-sum-exp, so far descriptors do not underflow to 0/0), and the shape's BoF is the
 //! area integral Γ = Σ_i θ(x_i) a_i (a_i the weights; 1/T each with `weights = None`).
 
-use super::{Encoding, EncodingError, Normalisation, check_input, codebook, invalid};
+use super::{Encoding, EncodingError, Normalisation, check_input, codebook, invalid, pool_chunks};
 use crate::dictionary::DictionaryModel;
-use crate::dictionary::linalg::{chunks, row_sq_norms, sq_dists_t};
 use faer::MatRef;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// BoF parameters. `sigma = None` (default) takes σ = 2 × the median codeword radius (RMS
@@ -74,36 +72,25 @@ impl Encoding for BofParams {
         let sigma = self.sigma_for(model);
         let cb = codebook(model);
         let k = cb.centres.nrows();
-        let cn = row_sq_norms(cb.centres.as_ref());
-        let xn = row_sq_norms(x);
         let inv = 1.0 / (2.0 * sigma * sigma);
-        let parts: Vec<Vec<f64>> = chunks(x.nrows())
-            .into_par_iter()
-            .map(|(s, e)| {
-                let d = sq_dists_t(cb.centres.as_ref(), &cn, x.subrows(s, e - s), &xn[s..e]);
-                let mut h = vec![0.0; k];
-                let mut t = vec![0.0; k];
-                for i in 0..e - s {
-                    let col = d.col(i);
-                    let mn = (0..k).map(|a| col[a]).fold(f64::INFINITY, f64::min);
-                    let mut sum = 0.0;
-                    for a in 0..k {
-                        t[a] = (-(col[a] - mn) * inv).exp();
-                        sum += t[a];
-                    }
-                    for a in 0..k {
-                        h[a] += w[s + i] * t[a] / sum;
-                    }
+        let per_chunk = |s: usize, d: MatRef<'_, f64>| {
+            let mut h = vec![0.0; k];
+            let mut t = vec![0.0; k];
+            for i in 0..d.ncols() {
+                let col = d.col(i);
+                let mn = (0..k).map(|a| col[a]).fold(f64::INFINITY, f64::min);
+                let mut sum = 0.0;
+                for a in 0..k {
+                    t[a] = (-(col[a] - mn) * inv).exp();
+                    sum += t[a];
                 }
-                h
-            })
-            .collect();
-        let mut h = vec![0.0; k];
-        for p in parts {
-            for (a, b) in h.iter_mut().zip(p) {
-                *a += b;
+                for a in 0..k {
+                    h[a] += w[s + i] * t[a] / sum;
+                }
             }
-        }
+            h
+        };
+        let mut h = pool_chunks(cb.centres.as_ref(), x, per_chunk, |a, b| a + b);
         self.normalise.apply(&mut h);
         Ok(h)
     }

@@ -5,12 +5,10 @@
 //! descriptors (eq. 2.28, zeros included), then L2 normalisation as Wang et al. do.
 //! Weights do not enter max pooling.
 
-use super::{Encoding, EncodingError, Normalisation, check_input, codebook, invalid};
+use super::{Encoding, EncodingError, Normalisation, check_input, codebook, invalid, pool_chunks};
 use crate::dictionary::DictionaryModel;
-use crate::dictionary::linalg::{chunks, row_sq_norms, sq_dists_t};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef, Side};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// LLC parameters; not from the thesis: `neighbours = 5` (Wang et al. 2010's M),
@@ -116,31 +114,19 @@ impl Encoding for LlcParams {
         check_input(model, x, weights)?;
         let cb = codebook(model);
         let k = cb.centres.nrows();
-        let cn = row_sq_norms(cb.centres.as_ref());
-        let xn = row_sq_norms(x);
-        let parts: Vec<Vec<f64>> = chunks(x.nrows())
-            .into_par_iter()
-            .map(|(s, e)| {
-                let dist = sq_dists_t(cb.centres.as_ref(), &cn, x.subrows(s, e - s), &xn[s..e]);
-                let mut pooled = vec![0.0f64; k]; // max with the implicit zeros
-                for i in 0..e - s {
-                    let row: Vec<f64> = (0..x.ncols()).map(|j| x[(s + i, j)]).collect();
-                    let dcol: Vec<f64> = (0..k).map(|a| dist[(a, i)]).collect();
-                    for (a, v) in
-                        llc_code(&row, cb.centres.as_ref(), &dcol, self.neighbours, self.beta)
-                    {
-                        pooled[a] = pooled[a].max(v);
-                    }
+        let per_chunk = |s: usize, dist: MatRef<'_, f64>| {
+            let mut pooled = vec![0.0f64; k]; // max with the implicit zeros
+            for i in 0..dist.ncols() {
+                let row: Vec<f64> = (0..x.ncols()).map(|j| x[(s + i, j)]).collect();
+                let dcol: Vec<f64> = (0..k).map(|a| dist[(a, i)]).collect();
+                for (a, v) in llc_code(&row, cb.centres.as_ref(), &dcol, self.neighbours, self.beta)
+                {
+                    pooled[a] = pooled[a].max(v);
                 }
-                pooled
-            })
-            .collect();
-        let mut out = vec![0.0f64; k];
-        for p in parts {
-            for (a, b) in out.iter_mut().zip(p) {
-                *a = a.max(b);
             }
-        }
+            pooled
+        };
+        let mut out = pool_chunks(cb.centres.as_ref(), x, per_chunk, f64::max);
         self.normalise.apply(&mut out);
         Ok(out)
     }

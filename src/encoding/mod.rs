@@ -22,9 +22,10 @@ pub use normalise::{Normalisation, l2_normalise, power_normalise};
 pub use super_vector::{SuperVectorParams, SvScaling};
 pub use vq::VqParams;
 
-use crate::dictionary::linalg::first_non_finite;
+use crate::dictionary::linalg::{chunks, first_non_finite, row_sq_norms, sq_dists_t};
 use crate::dictionary::{DictionaryModel, GmmModel, KMeansModel};
 use faer::{Mat, MatRef};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Errors of the encodings.
@@ -143,6 +144,35 @@ impl Encoding for EncodingParams {
 pub(crate) struct Codebook {
     pub centres: Mat<f64>,
     pub radii: Vec<f64>,
+}
+
+/// The chunked pooling loop of the codeword-histogram codes (BoF, VQ, LLC): the rows of
+/// `x` in chunks, in parallel; `per_chunk(start, d)` gets the k × rows squared distances
+/// `d` of rows `start..` to the rows of `centres` and returns its k-vector; the chunks'
+/// vectors are then folded entry-wise by `combine`, in chunk order, from zeros (the
+/// result does not depend on the number of threads).
+pub(crate) fn pool_chunks(
+    centres: MatRef<'_, f64>,
+    x: MatRef<'_, f64>,
+    per_chunk: impl Fn(usize, MatRef<'_, f64>) -> Vec<f64> + Sync,
+    combine: fn(f64, f64) -> f64,
+) -> Vec<f64> {
+    let cn = row_sq_norms(centres);
+    let xn = row_sq_norms(x);
+    let parts: Vec<Vec<f64>> = chunks(x.nrows())
+        .into_par_iter()
+        .map(|(s, e)| {
+            let d = sq_dists_t(centres, &cn, x.subrows(s, e - s), &xn[s..e]);
+            per_chunk(s, d.as_ref())
+        })
+        .collect();
+    let mut out = vec![0.0f64; centres.nrows()];
+    for p in parts {
+        for (a, b) in out.iter_mut().zip(p) {
+            *a = combine(*a, b);
+        }
+    }
+    out
 }
 
 pub(crate) fn codebook(model: &DictionaryModel) -> Codebook {

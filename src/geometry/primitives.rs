@@ -66,6 +66,20 @@ fn scale_to(p: [f64; 3], radius: f64) -> [f64; 3] {
     [p[0] * radius / n, p[1] * radius / n, p[2] * radius / n]
 }
 
+/// The unit square [0, 1]² in the z = 0 plane as two triangles (0, 1, 2), (0, 2, 3),
+/// normals along +z.
+pub fn unit_square() -> Mesh {
+    Mesh {
+        vertices: vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ],
+        faces: vec![[0, 1, 2], [0, 2, 3]],
+    }
+}
+
 /// Icosphere: the regular icosahedron, each triangle split into four
 /// `subdivisions` times, every vertex projected onto the sphere of `radius`
 /// centred at the origin. `10·4^s + 2` vertices, `20·4^s` faces, closed, outward

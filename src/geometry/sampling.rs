@@ -345,17 +345,7 @@ mod tests {
     use super::*;
     use crate::geometry::primitives::icosphere;
 
-    fn square() -> Mesh {
-        Mesh {
-            vertices: vec![
-                [0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0],
-                [1.0, 1.0, 0.0],
-                [0.0, 1.0, 0.0],
-            ],
-            faces: vec![[0, 1, 2], [0, 2, 3]],
-        }
-    }
+    use crate::geometry::primitives::unit_square as square;
 
     fn min_distance(p: &[[f64; 3]]) -> f64 {
         let mut best = f64::INFINITY;

@@ -529,10 +529,7 @@ impl Exporter for HtmlExporter<'_> {
             notes: r.notes.iter().chain(&self.notes).cloned().collect(),
             initial_field: None,
         };
-        vec![OutputFile {
-            name: "index.html".into(),
-            bytes: build(&page).into_bytes(),
-        }]
+        vec![OutputFile::text("index.html", build(&page))]
     }
 }
 

@@ -151,10 +151,7 @@ pub(crate) mod test_support {
         cloud
             .points
             .iter()
-            .map(|p| {
-                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-                [p[0] / r, p[1] / r, p[2] / r]
-            })
+            .map(|&p| crate::geometry::vec3::normalize(p))
             .collect()
     }
 
@@ -202,7 +199,6 @@ mod tests {
     use crate::operator::gl::gl;
     use crate::operator::mflo::mflo;
     use crate::operator::wgl::wgl;
-    use crate::shape::Mesh;
 
     #[test]
     fn assemble_writes_d_minus_w_exactly() {
@@ -255,15 +251,7 @@ mod tests {
     #[test]
     fn unit_square_neumann_ratios() {
         // Neumann Laplacian of [0,1]²: λ = π²(m² + n²), so λ1..6 / λ1 = 1, 1, 2, 4, 4, 5.
-        let square = Mesh {
-            vertices: vec![
-                [0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0],
-                [1.0, 1.0, 0.0],
-                [0.0, 1.0, 0.0],
-            ],
-            faces: vec![[0, 1, 2], [0, 2, 3]],
-        };
+        let square = crate::geometry::primitives::unit_square();
         let params = SamplingParams {
             points: 1200,
             seed: 1,

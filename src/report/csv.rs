@@ -65,12 +65,7 @@ pub fn score_table(t: &ScoreTable, with_ci: bool) -> String {
 impl Exporter for CsvExporter {
     fn export(&self, r: &ScoreReport) -> Vec<OutputFile> {
         let mut files = Vec::new();
-        let mut add = |name: &str, s: String| {
-            files.push(OutputFile {
-                name: name.to_string(),
-                bytes: s.into_bytes(),
-            })
-        };
+        let mut add = |name: &str, s: String| files.push(OutputFile::text(name, s));
         add("scores.csv", score_table(&r.psb, true));
         add("scores-all-queries.csv", score_table(&r.all, true));
         add("scores-class-macro.csv", score_table(&r.class_macro, false));

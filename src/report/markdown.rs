@@ -68,10 +68,7 @@ pub fn score_table(t: &ScoreTable, with_ci: bool) -> String {
 
 impl Exporter for MarkdownExporter {
     fn export(&self, r: &ScoreReport) -> Vec<OutputFile> {
-        vec![OutputFile {
-            name: "summary.md".to_string(),
-            bytes: summary(r).into_bytes(),
-        }]
+        vec![OutputFile::text("summary.md", summary(r))]
     }
 }
 

@@ -143,6 +143,16 @@ pub struct OutputFile {
     pub bytes: Vec<u8>,
 }
 
+impl OutputFile {
+    /// A text file.
+    pub fn text(name: &str, text: String) -> OutputFile {
+        OutputFile {
+            name: name.to_string(),
+            bytes: text.into_bytes(),
+        }
+    }
+}
+
 /// Turns a report into files of one format.
 pub trait Exporter {
     fn export(&self, report: &ScoreReport) -> Vec<OutputFile>;

@@ -318,12 +318,7 @@ fn max_or(values: impl Iterator<Item = f64>, floor: f64) -> f64 {
 impl Exporter for SvgExporter {
     fn export(&self, r: &ScoreReport) -> Vec<OutputFile> {
         let mut files = Vec::new();
-        let mut add = |name: &str, s: String| {
-            files.push(OutputFile {
-                name: name.to_string(),
-                bytes: s.into_bytes(),
-            })
-        };
+        let mut add = |name: &str, s: String| files.push(OutputFile::text(name, s));
         let pr_axes = |title: String| Axes {
             title,
             x_label: "Recall".into(),

@@ -179,6 +179,21 @@ pub(crate) fn parse_f64(t: &[u8]) -> Option<f64> {
     std::str::from_utf8(t).ok()?.parse().ok()
 }
 
+/// Coordinate `c` of vertex `v` from token `t`: a syntax error if it is not a number,
+/// [`ShapeError::NonFinite`] (at the token) if it is NaN or infinite.
+pub(crate) fn coordinate(t: &Tok<'_>, c: usize, v: usize) -> Result<f64, ShapeError> {
+    let x = parse_f64(t.text)
+        .ok_or_else(|| syntax(t, format!("a number (coordinate {c} of vertex {v})")))?;
+    if !x.is_finite() {
+        return Err(ShapeError::NonFinite {
+            at: t.at(),
+            vertex: v,
+            value: x,
+        });
+    }
+    Ok(x)
+}
+
 /// A syntax error at token `t`.
 pub(crate) fn syntax(t: &Tok<'_>, expected: impl Into<String>) -> ShapeError {
     ShapeError::Syntax {

@@ -15,7 +15,7 @@
 //! files (tests/shape_io.rs, `obj_agrees_with_tobj`).
 
 use super::error::{Location, ShapeError};
-use super::lex::{Lexer, parse_f64, parse_i64, syntax};
+use super::lex::{Lexer, coordinate, parse_i64, syntax};
 use super::{Mesh, PointCloud, Shape};
 
 /// A positive index referring to a vertex not yet defined when its face was read, checked
@@ -47,17 +47,7 @@ pub fn read_obj_from_bytes(bytes: &[u8]) -> Result<Shape, ShapeError> {
                         expected: format!("3 coordinates for vertex {v}"),
                         found: format!("{c} value(s)"),
                     })?;
-                    let x = parse_f64(t.text).ok_or_else(|| {
-                        syntax(&t, format!("a number (coordinate {c} of vertex {v})"))
-                    })?;
-                    if !x.is_finite() {
-                        return Err(ShapeError::NonFinite {
-                            at: t.at(),
-                            vertex: v,
-                            value: x,
-                        });
-                    }
-                    *slot = x;
+                    *slot = coordinate(&t, c, v)?;
                 }
                 vertices.push(p);
             }

@@ -13,7 +13,7 @@
 use std::io::{self, Write};
 
 use super::error::{Location, ShapeError};
-use super::lex::{Lexer, Tok, parse_f64, parse_u64, syntax};
+use super::lex::{Lexer, Tok, coordinate, parse_u64, syntax};
 use super::{Mesh, PointCloud, Shape};
 
 /// Read an OFF file held in memory.
@@ -98,16 +98,7 @@ pub fn read_off_from_bytes(bytes: &[u8]) -> Result<Shape, ShapeError> {
                         found: format!("{c} value(s)"),
                     })?
             };
-            let x = parse_f64(t.text)
-                .ok_or_else(|| syntax(&t, format!("a number (coordinate {c} of vertex {v})")))?;
-            if !x.is_finite() {
-                return Err(ShapeError::NonFinite {
-                    at: t.at(),
-                    vertex: v,
-                    value: x,
-                });
-            }
-            *slot = x;
+            *slot = coordinate(&t, c, v)?;
         }
         vertices.push(p);
         lx.skip_rest_of_line();

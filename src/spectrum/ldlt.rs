@@ -471,6 +471,29 @@ mod tests {
         }
     }
 
+    /// A fixed n × p right-hand side b (original row order, row-major), and the solution
+    /// of the factored system for it, permuted into the factor's order and back.
+    fn solve_test_rows(
+        sys: &ShiftedSystem<'_>,
+        f: &ShiftedFactor,
+        p: usize,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let n = sys.perm_fwd.len();
+        let b: Vec<f64> = (0..n * p).map(|t| ((t * 7919) % 13) as f64 - 6.0).collect();
+        let mut x = vec![0.0; n * p];
+        for i in 0..n {
+            let o = sys.perm_fwd[i];
+            x[i * p..(i + 1) * p].copy_from_slice(&b[o * p..(o + 1) * p]);
+        }
+        sys.solve_rows(f, &mut x, p);
+        let mut sol = vec![0.0; n * p];
+        for i in 0..n {
+            let o = sys.perm_fwd[i];
+            sol[o * p..(o + 1) * p].copy_from_slice(&x[i * p..(i + 1) * p]);
+        }
+        (b, sol)
+    }
+
     #[test]
     fn multi_rhs_solve_matches_the_matrix() {
         let n = 30;
@@ -481,18 +504,7 @@ mod tests {
         let f = sys.factor(sigma, 1e-6).unwrap();
         let p = 3;
         // Right-hand sides in original coordinates, then permute: x_perm[i] = b[fwd[i]].
-        let b: Vec<f64> = (0..n * p).map(|t| ((t * 7919) % 13) as f64 - 6.0).collect();
-        let mut x = vec![0.0; n * p];
-        for i in 0..n {
-            let o = sys.perm_fwd[i];
-            x[i * p..(i + 1) * p].copy_from_slice(&b[o * p..(o + 1) * p]);
-        }
-        sys.solve_rows(&f, &mut x, p);
-        let mut sol = vec![0.0; n * p];
-        for i in 0..n {
-            let o = sys.perm_fwd[i];
-            sol[o * p..(o + 1) * p].copy_from_slice(&x[i * p..(i + 1) * p]);
-        }
+        let (b, sol) = solve_test_rows(&sys, &f, p);
         // Check (W − σM) sol = b.
         for c in 0..p {
             for i in 0..n {
@@ -552,18 +564,7 @@ mod tests {
         let f = sys.factor(sigma, 1e-6).unwrap();
         assert!(f.inertia > 10);
         for p in [8usize, 3] {
-            let b: Vec<f64> = (0..n * p).map(|t| ((t * 7919) % 13) as f64 - 6.0).collect();
-            let mut x = vec![0.0; n * p];
-            for i in 0..n {
-                let o = sys.perm_fwd[i];
-                x[i * p..(i + 1) * p].copy_from_slice(&b[o * p..(o + 1) * p]);
-            }
-            sys.solve_rows(&f, &mut x, p);
-            let mut sol = vec![0.0; n * p];
-            for i in 0..n {
-                let o = sys.perm_fwd[i];
-                sol[o * p..(o + 1) * p].copy_from_slice(&x[i * p..(i + 1) * p]);
-            }
+            let (b, sol) = solve_test_rows(&sys, &f, p);
             let sym = w.symbolic();
             let mut worst = 0.0f64;
             for c in 0..p {

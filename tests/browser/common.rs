@@ -251,21 +251,11 @@ impl Huffman {
     }
 }
 
-const LBASE: [u16; 29] = [
-    3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131,
-    163, 195, 227, 258,
-];
-const LEXT: [u8; 29] = [
-    0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0,
-];
-const DBASE: [u16; 30] = [
-    1, 2, 3, 4, 5, 7, 9, 13, 17, 25, 33, 49, 65, 97, 129, 193, 257, 385, 513, 769, 1025, 1537,
-    2049, 3073, 4097, 6145, 8193, 12289, 16385, 24577,
-];
-const DEXT: [u8; 30] = [
-    0, 0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13,
-    13,
-];
+// RFC 1951's length/distance tables: the library's (they are the standard's data, not
+// logic under test; the decoder below is independent of the encoder).
+use shapeprint::render::png::{
+    DIST_BASE as DBASE, DIST_EXTRA as DEXT, LEN_BASE as LBASE, LEN_EXTRA as LEXT,
+};
 
 /// Inflate a raw deflate stream (RFC 1951: stored, fixed and dynamic blocks).
 pub fn inflate(d: &[u8]) -> Vec<u8> {
