@@ -13,10 +13,8 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 use super::spectral::Prepared;
-use super::wks::{EnergyGrid, band_pass, validate_band_pass};
-use super::{
-    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, validated_spectrum,
-};
+use super::wks::{BandPass, EnergyGrid, band_compute, band_energies, validate_band_pass};
+use super::{DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError};
 use crate::spectrum::Spectrum;
 
 /// IWKS parameters. Defaults: thesis 4.2.1 for SHREC'10 (variance 5; the thesis uses 2.5
@@ -62,8 +60,12 @@ impl IwksParams {
     }
 }
 
-impl IwksParams {
-    /// The energy axis of `p`'s spectrum: [∛λ_f, ∛λ_max].
+impl BandPass for IwksParams {
+    fn zero_tolerance(&self) -> f64 {
+        self.zero_tolerance
+    }
+
+    /// [∛λ_f, ∛λ_max].
     fn grid(&self, p: &Prepared<'_>) -> EnergyGrid {
         EnergyGrid {
             e_min: p.lambda_f.cbrt(),
@@ -74,15 +76,20 @@ impl IwksParams {
         }
     }
 
+    /// ∛λ (∛0 = 0 for zero modes, dropped only if `include_zero_modes` is false).
+    fn position(&self, lambda: f64, is_zero: bool) -> Option<f64> {
+        if is_zero && !self.include_zero_modes {
+            None
+        } else {
+            Some(lambda.cbrt())
+        }
+    }
+}
+
+impl IwksParams {
     /// The energies eⱼ (on the ∛λ axis) of the descriptor's columns for this spectrum.
     pub fn energies(&self, spectrum: &Spectrum, mass: &[f64]) -> Result<Vec<f64>, DescriptorError> {
-        let p = validated_spectrum(
-            self,
-            spectrum,
-            &DescriptorContext { mass },
-            self.zero_tolerance,
-        )?;
-        Ok(self.grid(&p).samples())
+        band_energies(self, spectrum, mass)
     }
 }
 
@@ -104,19 +111,6 @@ impl Descriptor for IwksParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
-        let positions: Vec<Option<f64>> = p
-            .values
-            .iter()
-            .zip(&p.is_zero)
-            .map(|(&l, &z)| {
-                if z && !self.include_zero_modes {
-                    None
-                } else {
-                    Some(l.cbrt())
-                }
-            })
-            .collect();
-        band_pass("iwks", &p, &positions, self.grid(&p))
+        band_compute(self, spectrum, ctx)
     }
 }

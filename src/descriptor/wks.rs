@@ -164,8 +164,49 @@ pub(crate) fn band_pass(
     Ok(out)
 }
 
-impl WksParams {
-    /// The energy axis of `p`'s spectrum: [`WksEnergyRange::bounds`] with these parameters.
+/// A band-pass descriptor (WKS, IWKS): its energy grid and where each eigenpair sits on
+/// the energy axis; [`band_compute`] and [`band_energies`] do the rest.
+pub(crate) trait BandPass: Descriptor {
+    fn zero_tolerance(&self) -> f64;
+    /// The energy grid for `p`'s spectrum.
+    fn grid(&self, p: &Prepared<'_>) -> EnergyGrid;
+    /// An eigenpair's position on the energy axis (`lambda` its eigenvalue, `is_zero`
+    /// whether it is a zero mode); `None` gives it weight 0.
+    fn position(&self, lambda: f64, is_zero: bool) -> Option<f64>;
+}
+
+/// `Descriptor::compute` of a band-pass descriptor: [`band_pass`] on its grid.
+pub(crate) fn band_compute<D: BandPass>(
+    d: &D,
+    spectrum: &Spectrum,
+    ctx: &DescriptorContext,
+) -> Result<Mat<f64>, DescriptorError> {
+    let p = validated_spectrum(d, spectrum, ctx, d.zero_tolerance())?;
+    let positions: Vec<Option<f64>> = p
+        .values
+        .iter()
+        .zip(&p.is_zero)
+        .map(|(&l, &z)| d.position(l, z))
+        .collect();
+    band_pass(d.name(), &p, &positions, d.grid(&p))
+}
+
+/// The energies of a band-pass descriptor's columns for this spectrum.
+pub(crate) fn band_energies<D: BandPass>(
+    d: &D,
+    spectrum: &Spectrum,
+    mass: &[f64],
+) -> Result<Vec<f64>, DescriptorError> {
+    let p = validated_spectrum(d, spectrum, &DescriptorContext { mass }, d.zero_tolerance())?;
+    Ok(d.grid(&p).samples())
+}
+
+impl BandPass for WksParams {
+    fn zero_tolerance(&self) -> f64 {
+        self.zero_tolerance
+    }
+
+    /// [`WksEnergyRange::bounds`] with these parameters.
     fn grid(&self, p: &Prepared<'_>) -> EnergyGrid {
         let (e_min, e_max) = self.energy_range.bounds(p.lambda_f, p.lambda_max);
         EnergyGrid {
@@ -177,15 +218,18 @@ impl WksParams {
         }
     }
 
+    /// ln λ. Zero modes: ln 0 = −∞, weight exactly 0 (eq. 2.17 in the limit; Aubry et
+    /// al.'s code clamps λ to 1e-6, which gives them a weight below 1e-300 at these
+    /// energies).
+    fn position(&self, lambda: f64, is_zero: bool) -> Option<f64> {
+        if is_zero { None } else { Some(lambda.ln()) }
+    }
+}
+
+impl WksParams {
     /// The energies eⱼ (on the ln λ axis) of the descriptor's columns for this spectrum.
     pub fn energies(&self, spectrum: &Spectrum, mass: &[f64]) -> Result<Vec<f64>, DescriptorError> {
-        let p = validated_spectrum(
-            self,
-            spectrum,
-            &DescriptorContext { mass },
-            self.zero_tolerance,
-        )?;
-        Ok(self.grid(&p).samples())
+        band_energies(self, spectrum, mass)
     }
 }
 
@@ -207,15 +251,6 @@ impl Descriptor for WksParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
-        // Zero modes: ln 0 = −∞, weight exactly 0 (eq. 2.17 in the limit; Aubry et al.'s code
-        // clamps λ to 1e-6, which gives them a weight below 1e-300 at these energies).
-        let positions: Vec<Option<f64>> = p
-            .values
-            .iter()
-            .zip(&p.is_zero)
-            .map(|(&l, &z)| if z { None } else { Some(l.ln()) })
-            .collect();
-        band_pass("wks", &p, &positions, self.grid(&p))
+        band_compute(self, spectrum, ctx)
     }
 }
