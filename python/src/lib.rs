@@ -122,12 +122,13 @@ fn csc_matrix(
     Ok(SparseColMat::new(sym, val.to_vec()))
 }
 
-/// Build the operator of a mesh (faces given) or a point cloud.
+/// Build the operator of a mesh (faces given) or a point cloud; what the library refuses
+/// comes back as `ValueError` with its message.
 fn operator_of(
     points: Vec<[f64; 3]>,
     faces: Option<Vec<[usize; 3]>>,
     params: &OperatorParams,
-) -> Result<OperatorValue, String> {
+) -> PyResult<OperatorValue> {
     match faces {
         Some(faces) => {
             let n = points.len();
@@ -137,21 +138,22 @@ fn operator_of(
                     faces,
                 },
                 params,
-            )?;
+            )
+            .map_err(value_err)?;
             if v.operator.mass.len() != n {
-                return Err(format!(
+                return Err(value_err(format!(
                     "the mesh has {} vertices that no face uses (or that its clean-up removed): the operator has {} rows, not {n}; remove them first",
                     n - v.operator.mass.len(),
                     v.operator.mass.len()
-                ));
+                )));
             }
             Ok(v)
         }
-        None if params.kind.on_points() => build_on_points(&points, params),
-        None => Err(format!(
+        None if params.kind.on_points() => build_on_points(&points, params).map_err(value_err),
+        None => Err(value_err(format!(
             "kind {:?} needs a triangle mesh: give F, or use a point-cloud operator (gl, wgl, mflo, pcdl, pbmht)",
             params.kind
-        )),
+        ))),
     }
 }
 
@@ -177,9 +179,7 @@ fn _laplacian<'py>(
     let params: OperatorParams = from_json("operator options", params_json)?;
     let pts = points_of(&points)?;
     let f = faces.map(|f| faces_of(&f, pts.len())).transpose()?;
-    let v = py
-        .detach(|| operator_of(pts, f, &params))
-        .map_err(value_err)?;
+    let v = py.detach(|| operator_of(pts, f, &params))?;
     let (ptr, idx, val) = csc_parts(&v.operator.stiffness);
     Ok((
         v.operator.mass.len(),
@@ -250,14 +250,13 @@ fn _spectrum<'py>(
     let pts = points_of(&points)?;
     let f = faces.map(|f| faces_of(&f, pts.len())).transpose()?;
     let (v, s, info) = py
-        .detach(|| -> Result<_, String> {
+        .detach(|| -> PyResult<_> {
             let v = operator_of(pts, f, &params)?;
             let (s, info) =
                 smallest_eigenpairs(&v.operator.stiffness, &v.operator.mass, k, &options)
-                    .map_err(|e| e.to_string())?;
+                    .map_err(value_err)?;
             Ok((v, s, info))
-        })
-        .map_err(value_err)?;
+        })?;
     let (vals, vecs, info) = spectrum_out(py, s, to_json(&info)?)?;
     Ok((
         vals,
