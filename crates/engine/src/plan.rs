@@ -37,7 +37,7 @@ pub enum PlanError {
         dataset: String,
         builtin: String,
         #[source]
-        reason: shapeprint_numerics::dataset::builtin::MaterializeError,
+        reason: Box<shapeprint_numerics::dataset::builtin::MaterializeError>,
     },
 }
 
@@ -96,7 +96,7 @@ pub fn dataset_files(
                 PlanError::Builtin {
                     dataset: spec.name.clone(),
                     builtin: b.clone(),
-                    reason,
+                    reason: Box::new(reason),
                 }
             })?;
         spec.folder = Some(m.folder);

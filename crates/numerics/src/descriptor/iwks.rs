@@ -12,8 +12,8 @@
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
-use super::spectral;
-use super::wks::{EnergyGrid, band_pass, validate_band_pass};
+use super::spectral::Prepared;
+use super::wks::{BandPass, EnergyGrid, band_compute, band_energies, validate_band_pass};
 use super::{DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError};
 use crate::spectrum::Spectrum;
 
@@ -60,6 +60,39 @@ impl IwksParams {
     }
 }
 
+impl BandPass for IwksParams {
+    fn zero_tolerance(&self) -> f64 {
+        self.zero_tolerance
+    }
+
+    /// [∛λ_f, ∛λ_max].
+    fn grid(&self, p: &Prepared<'_>) -> EnergyGrid {
+        EnergyGrid {
+            e_min: p.lambda_f.cbrt(),
+            e_max: p.lambda_max.cbrt(),
+            energies: self.energies,
+            variance: self.variance,
+            normalize: self.normalize,
+        }
+    }
+
+    /// ∛λ (∛0 = 0 for zero modes, dropped only if `include_zero_modes` is false).
+    fn position(&self, lambda: f64, is_zero: bool) -> Option<f64> {
+        if is_zero && !self.include_zero_modes {
+            None
+        } else {
+            Some(lambda.cbrt())
+        }
+    }
+}
+
+impl IwksParams {
+    /// The energies eⱼ (on the ∛λ axis) of the descriptor's columns for this spectrum.
+    pub fn energies(&self, spectrum: &Spectrum, mass: &[f64]) -> Result<Vec<f64>, DescriptorError> {
+        band_energies(self, spectrum, mass)
+    }
+}
+
 impl Descriptor for IwksParams {
     fn name(&self) -> &'static str {
         "iwks"
@@ -78,31 +111,6 @@ impl Descriptor for IwksParams {
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        self.validate()?;
-        let p = spectral::prepare(spectrum, ctx.mass, self.zero_tolerance, "iwks")?;
-        let positions: Vec<Option<f64>> = p
-            .values
-            .iter()
-            .zip(&p.is_zero)
-            .map(|(&l, &z)| {
-                if z && !self.include_zero_modes {
-                    None
-                } else {
-                    Some(l.cbrt())
-                }
-            })
-            .collect();
-        band_pass(
-            "iwks",
-            &p,
-            &positions,
-            EnergyGrid {
-                e_min: p.lambda_f.cbrt(),
-                e_max: p.lambda_max.cbrt(),
-                energies: self.energies,
-                variance: self.variance,
-                normalize: self.normalize,
-            },
-        )
+        band_compute(self, spectrum, ctx)
     }
 }

@@ -31,7 +31,10 @@
 //! than k + 1 points) are returned as errors. No output is NaN.
 
 use super::knn::{DEFAULT_K, KnnError, k_nearest, symmetrise};
-use super::tangent::{dot, pca_frame};
+use super::tangent::pca_frame;
+use super::vec3::{dot, norm, sub};
+use faer::Mat;
+use faer::linalg::solvers::Solve;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
@@ -50,41 +53,24 @@ pub struct CloudCurvatures {
     pub degenerate: Vec<usize>,
 }
 
-/// Solve the n × n system (row-major, n ≤ 8) by Gaussian elimination with partial
-/// pivoting; `None` if (numerically) singular.
-fn solve(mut a: Vec<f64>, mut b: Vec<f64>, n: usize) -> Option<Vec<f64>> {
-    let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+/// Solve the small square system `a x = b` by faer's partial-pivot LU; `None` if
+/// (numerically) singular: a pivot (a diagonal entry of U) of at most 1e-12 times the
+/// largest |entry| of `a`, or a non-finite solution.
+fn solve(a: &Mat<f64>, b: &[f64]) -> Option<Vec<f64>> {
+    let n = a.nrows();
+    let scale = (0..n)
+        .flat_map(|i| (0..n).map(move |j| (i, j)))
+        .fold(0.0f64, |m, (i, j)| m.max(a[(i, j)].abs()));
     if !(scale > 0.0) {
         return None;
     }
-    for col in 0..n {
-        let piv =
-            (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))?;
-        if !(a[piv * n + col].abs() > 1e-12 * scale) {
-            return None;
-        }
-        if piv != col {
-            for k in 0..n {
-                a.swap(piv * n + k, col * n + k);
-            }
-            b.swap(piv, col);
-        }
-        for r in col + 1..n {
-            let f = a[r * n + col] / a[col * n + col];
-            for k in col..n {
-                a[r * n + k] -= f * a[col * n + k];
-            }
-            b[r] -= f * b[col];
-        }
+    let lu = a.partial_piv_lu();
+    let u = lu.U();
+    if !(0..n).all(|i| u[(i, i)].abs() > 1e-12 * scale) {
+        return None;
     }
-    let mut x = vec![0.0; n];
-    for r in (0..n).rev() {
-        let mut s = b[r];
-        for k in r + 1..n {
-            s -= a[r * n + k] * x[k];
-        }
-        x[r] = s / a[r * n + r];
-    }
+    let x = lu.solve(Mat::from_fn(n, 1, |i, _| b[i]));
+    let x: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
@@ -100,19 +86,19 @@ fn jet_curvatures(local: &[[f64; 3]]) -> Option<(f64, f64)> {
         return None;
     }
     // Normal equations of z/s = a' x'² + b' x'y' + c' y'² + d x' + e y' (x' = x/s).
-    let mut ata = vec![0.0; 25];
+    let mut ata = Mat::<f64>::zeros(5, 5);
     let mut atb = vec![0.0; 5];
     for q in local {
         let (x, y, z) = (q[0] / s, q[1] / s, q[2] / s);
         let row = [x * x, x * y, y * y, x, y];
         for i in 0..5 {
             for j in 0..5 {
-                ata[i * 5 + j] += row[i] * row[j];
+                ata[(i, j)] += row[i] * row[j];
             }
             atb[i] += row[i] * z;
         }
     }
-    let c = solve(ata, atb, 5)?;
+    let c = solve(&ata, &atb)?;
     let (a, b, cc) = (c[0] / s, c[1] / s, c[2] / s);
     let (d, e) = (c[3], c[4]);
     let w = (1.0 + d * d + e * e).sqrt();
@@ -211,7 +197,7 @@ pub fn cloud_curvatures_oriented(
             Some((a, b)) => {
                 // κ is w.r.t. the PCA normal; the surface bends away from an outward
                 // normal on convex parts, which must come out positive.
-                let sign = if dot(&fits[i].0, &normals[i]) >= 0.0 {
+                let sign = if dot(fits[i].0, normals[i]) >= 0.0 {
                     -1.0
                 } else {
                     1.0
@@ -241,14 +227,14 @@ pub const DEFAULT_CURVATURE_K: usize = DEFAULT_K;
 /// are antiparallel, so Hoppe's term alone is ≈ 0 there and the propagation flips the
 /// orientation of the far side). Never negative.
 pub(crate) fn orientation_cost(pi: &[f64; 3], pj: &[f64; 3], ni: &[f64; 3], nj: &[f64; 3]) -> f64 {
-    let e = [pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]];
-    let len = dot(&e, &e).sqrt();
+    let e = sub(*pj, *pi);
+    let len = norm(e);
     let tangency = if len > 0.0 {
-        (dot(ni, &e).abs() + dot(nj, &e).abs()) / len
+        (dot(*ni, e).abs() + dot(*nj, e).abs()) / len
     } else {
         0.0
     };
-    (1.0 - dot(ni, nj).abs()).max(0.0) + tangency
+    (1.0 - dot(*ni, *nj).abs()).max(0.0) + tangency
 }
 
 /// Orient `normals` by MST propagation (module docs).
@@ -290,7 +276,7 @@ fn orient(
                         Orientation::Tangency => {
                             orientation_cost(&points[i], &points[j], &normals[i], &normals[j])
                         }
-                        Orientation::Hoppe => (1.0 - dot(&normals[i], &normals[j]).abs()).max(0.0),
+                        Orientation::Hoppe => (1.0 - dot(normals[i], normals[j]).abs()).max(0.0),
                     };
                     heap.push(Reverse((c.to_bits(), j, i)));
                 }
@@ -305,7 +291,7 @@ fn orient(
             }
             visited[j] = true;
             members.push(j);
-            if dot(&normals[j], &normals[parent]) < 0.0 {
+            if dot(normals[j], normals[parent]) < 0.0 {
                 normals[j] = [-normals[j][0], -normals[j][1], -normals[j][2]];
             }
             push(&mut heap, j, normals, &visited);
@@ -359,7 +345,7 @@ mod tests {
             assert!((c.k2[i] * r - 1.0).abs() < 0.03, "k2[{i}] = {}", c.k2[i]);
             // Outward normals.
             let d = [pts[i][0] - 1.0, pts[i][1] + 2.0, pts[i][2] - 0.5];
-            assert!(dot(&d, &c.normals[i]) / r > 0.99);
+            assert!(dot(d, c.normals[i]) / r > 0.99);
         }
     }
 
@@ -417,7 +403,7 @@ mod tests {
                 cloud_curvatures_oriented(&pts, k, Orientation::Hoppe, Outward::FarthestPoint)
                     .unwrap();
             let flipped = (0..pts.len())
-                .filter(|&i| dot(&hoppe.normals[i], &outward[i]) < 0.0)
+                .filter(|&i| dot(hoppe.normals[i], outward[i]) < 0.0)
                 .count();
             assert!(
                 flipped > pts.len() / 3,
@@ -425,7 +411,7 @@ mod tests {
             );
             let c = cloud_curvatures(&pts, k).unwrap();
             let wrong = (0..pts.len())
-                .filter(|&i| dot(&c.normals[i], &outward[i]) < 0.0)
+                .filter(|&i| dot(c.normals[i], outward[i]) < 0.0)
                 .count();
             assert!(wrong <= allowed, "r = {r}, k = {k}: {wrong} inward normals");
             let convex = c.k1.iter().filter(|&&k1| k1 > 0.0).count();

@@ -8,6 +8,7 @@ use crate::render::decimate::decimate;
 use crate::render::png::base64;
 use crate::render::{RenderOptions, principal_view, render};
 use serde_json::json;
+use shapeprint_numerics::geometry::vec3::{dot, sub};
 
 /// A per-vertex scalar field on the original shape's vertices.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,12 +51,8 @@ impl DisplayShape {
         let local: Vec<[f64; 3]> = vertices
             .iter()
             .map(|p| {
-                let d = [
-                    p[0] - view.center[0],
-                    p[1] - view.center[1],
-                    p[2] - view.center[2],
-                ];
-                view.axes.map(|a| a[0] * d[0] + a[1] * d[1] + a[2] * d[2])
+                let d = sub(*p, view.center);
+                view.axes.map(|a| dot(a, d))
             })
             .collect();
         let d = decimate(&local, faces, max_vertices);
@@ -235,52 +232,14 @@ pub fn sample_labels(
                 Err(_) => Vec::new(),
             }
         }
-        DescriptorKind::Wks(p) => {
-            match shapeprint_numerics::descriptor::spectral::prepare(
-                spectrum,
-                mass,
-                p.zero_tolerance,
-                "wks",
-            ) {
-                Ok(prep) => {
-                    let e_max = match p.energy_range {
-                        shapeprint_numerics::descriptor::WksEnergyRange::Thesis => {
-                            prep.lambda_max.ln()
-                        }
-                        shapeprint_numerics::descriptor::WksEnergyRange::AubryCode => {
-                            prep.lambda_max.ln() / 1.02
-                        }
-                    };
-                    shapeprint_numerics::descriptor::spectral::linspace(
-                        prep.lambda_f.ln(),
-                        e_max,
-                        p.energies,
-                    )
-                    .iter()
-                    .map(|e| format!("e = ln λ = {e:.4}"))
-                    .collect()
-                }
-                Err(_) => Vec::new(),
-            }
-        }
-        DescriptorKind::Iwks(p) => {
-            match shapeprint_numerics::descriptor::spectral::prepare(
-                spectrum,
-                mass,
-                p.zero_tolerance,
-                "iwks",
-            ) {
-                Ok(prep) => shapeprint_numerics::descriptor::spectral::linspace(
-                    prep.lambda_f.cbrt(),
-                    prep.lambda_max.cbrt(),
-                    p.energies,
-                )
-                .iter()
-                .map(|e| format!("e = ∛λ = {e:.4}"))
-                .collect(),
-                Err(_) => Vec::new(),
-            }
-        }
+        DescriptorKind::Wks(p) => match p.energies(spectrum, mass) {
+            Ok(e) => e.iter().map(|e| format!("e = ln λ = {e:.4}")).collect(),
+            Err(_) => Vec::new(),
+        },
+        DescriptorKind::Iwks(p) => match p.energies(spectrum, mass) {
+            Ok(e) => e.iter().map(|e| format!("e = ∛λ = {e:.4}")).collect(),
+            Err(_) => Vec::new(),
+        },
         _ => Vec::new(),
     }
 }
