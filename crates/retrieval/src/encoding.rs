@@ -72,7 +72,9 @@ pub struct EncodingStage;
 
 impl Stage for EncodingStage {
     const NAME: &'static str = "encoding";
-    const ALGORITHM_VERSION: u32 = 1;
+    /// 2: LLC's regularised system is solved by faer's Cholesky (the last bits of its
+    /// codes differ from the hand elimination's).
+    const ALGORITHM_VERSION: u32 = 2;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "encoding";
     const CLAIM: Claim = Claim::Rest;

@@ -459,7 +459,9 @@ impl Stage for Operator {
     /// scaled together (PSD) instead of each clamped (indefinite W on slivers).
     /// 3: the tufted cover glues the faces around an edge as geometry-central does (can
     /// change the tufted Laplacian where three or more faces share an edge).
-    const ALGORITHM_VERSION: u32 = 3;
+    /// 4: the point clouds' k₁ comes from faer's LU solve of the 2-jet normal equations
+    /// (the last bits of k₁ differ from the hand elimination's).
+    const ALGORITHM_VERSION: u32 = 4;
     const SCOPE: Scope = Scope::Item;
     const SECTION: &'static str = "operator";
     const CLAIM: Claim = Claim::Rest;
