@@ -12,11 +12,6 @@ use shapeprint::experiment::retrieval::operator::{
 };
 use shapeprint::experiment::retrieval::tagged;
 use shapeprint::io_util::write_atomic;
-use shapeprint::operator::gl::GlParams;
-use shapeprint::operator::mflo::MfloParams;
-use shapeprint::operator::pbmht::PbmhtParams;
-use shapeprint::operator::pcdl::PcdlParams;
-use shapeprint::operator::wgl::WglParams;
 use shapeprint::shape::{Shape, read_shape};
 use shapeprint::spectrum::{EigenOptions, Spectrum, smallest_eigenpairs};
 use std::fmt::Write as _;
@@ -141,44 +136,6 @@ pub fn mesh_operator(
     Ok((mesh, op))
 }
 
-/// The pipeline's operator parameters for a point-cloud `kind` with `neighbours`
-/// (the operator's other parameters at their defaults).
-pub fn cloud_operator_params(kind: OperatorKind, neighbours: usize) -> OperatorParams {
-    let mut p = OperatorParams {
-        kind,
-        ..OperatorParams::default()
-    };
-    match kind {
-        OperatorKind::Gl => p.gl = Some(GlParams { neighbours }),
-        OperatorKind::Wgl => {
-            p.wgl = Some(WglParams {
-                neighbours,
-                ..WglParams::default()
-            })
-        }
-        OperatorKind::Mflo => {
-            p.mflo = Some(MfloParams {
-                neighbours,
-                ..MfloParams::default()
-            })
-        }
-        OperatorKind::Pcdl => {
-            p.pcdl = Some(PcdlParams {
-                neighbours,
-                ..PcdlParams::default()
-            })
-        }
-        OperatorKind::Pbmht => {
-            p.pbmht = Some(PbmhtParams {
-                neighbours,
-                ..PbmhtParams::default()
-            })
-        }
-        OperatorKind::Lbo | OperatorKind::Klbo | OperatorKind::Tufted => {}
-    }
-    p
-}
-
 /// A point-cloud operator built on `points` as the pipeline's operator stage builds it
 /// (k₁ from the local quadric fit), and its `k` smallest eigenpairs (default solver
 /// options); errors name `shape` and `label`.
@@ -228,7 +185,7 @@ fn describe_spectrum(a: &DescribeArgs) -> Result<(OperatorValue, Spectrum)> {
         Shape::Mesh(m) => &m.vertices[..],
         Shape::Cloud(c) => &c.points[..],
     };
-    let params = cloud_operator_params(kind, a.neighbours);
+    let params = OperatorParams::cloud(kind, a.neighbours)?;
     cloud_spectrum(
         &a.shape,
         points,

@@ -837,68 +837,76 @@ fn execute(
     }
 }
 
-/// A node's value outside a run (the report's viewer): read from the cache, or, for a
-/// stage that is not stored, computed from its inputs read the same way. None when an
-/// entry is missing or a computation fails (the viewer then leaves the field out).
-/// `memo` keeps what was read or computed, for a caller that asks for several values of
-/// one shape (its descriptors share one spectrum).
-pub fn value_of(
-    exp: &Experiment,
-    plan: &Plan,
-    cache: &Cache,
-    id: usize,
-    memo: &Mutex<HashMap<usize, Value>>,
-) -> Option<Value> {
-    if let Some(v) = memo.lock().ok().and_then(|m| m.get(&id).cloned()) {
-        return Some(v);
-    }
-    let n = &plan.nodes[id];
-    let st = &exp.pipeline.stages[n.stage];
-    let value = match cache.get(st.name(), st.version(), &n.key) {
-        Lookup::Hit(bytes) => st.decode(&bytes).ok()?,
-        _ if exp.stores(n.stage) => return None,
-        _ => derive(exp, plan, cache, id, memo)?,
-    };
-    if let Ok(mut m) = memo.lock() {
-        m.insert(id, value.clone());
-    }
-    Some(value)
+/// Nodes' values outside a run (the report's viewer): read from the cache, or, for a
+/// stage that is not stored, computed from its inputs read the same way. Keeps what it
+/// read or computed, for a caller that asks for several values of one shape (its
+/// descriptors share one spectrum).
+pub struct CachedValues<'a> {
+    exp: &'a Experiment,
+    plan: &'a Plan,
+    cache: &'a Cache,
+    memo: Mutex<HashMap<usize, Value>>,
 }
 
-/// A derived node's value computed from its inputs ([`value_of`]).
-fn derive(
-    exp: &Experiment,
-    plan: &Plan,
-    cache: &Cache,
-    id: usize,
-    memo: &Mutex<HashMap<usize, Value>>,
-) -> Option<Value> {
-    let n = &plan.nodes[id];
-    let fetch = |i: usize| {
-        value_of(exp, plan, cache, i, memo).ok_or_else(|| InputError::Failed {
-            key: plan.nodes[i].key.hex(),
-        })
-    };
-    let mut inputs = Vec::with_capacity(n.inputs.len());
-    for inp in &n.inputs {
-        inputs.push(match inp {
-            NodeInput::One(i) => Input::One(value_of(exp, plan, cache, *i, memo)?),
-            NodeInput::All(v) => Input::All(Items {
-                nodes: v.clone(),
-                fetch: &fetch,
-            }),
-        });
+impl<'a> CachedValues<'a> {
+    pub fn new(exp: &'a Experiment, plan: &'a Plan, cache: &'a Cache) -> Self {
+        CachedValues {
+            exp,
+            plan,
+            cache,
+            memo: Mutex::new(HashMap::new()),
+        }
     }
-    let ds = &plan.datasets[n.dataset];
-    let ctx = Ctx {
-        dataset: ds,
-        item: n.item.map(|i| &ds.items[i]),
-        seed: n.seed,
-        precision: exp.cache.precision,
-        inputs: &inputs,
-    };
-    let st = &exp.pipeline.stages[n.stage];
-    st.compute(&exp.cells[n.cell].params[n.stage].0, &ctx).ok()
+
+    /// The value of node `id`; None when an entry is missing or a computation fails
+    /// (the viewer then leaves the field out).
+    pub fn get(&self, id: usize) -> Option<Value> {
+        if let Some(v) = self.memo.lock().ok().and_then(|m| m.get(&id).cloned()) {
+            return Some(v);
+        }
+        let n = &self.plan.nodes[id];
+        let st = &self.exp.pipeline.stages[n.stage];
+        let value = match self.cache.get(st.name(), st.version(), &n.key) {
+            Lookup::Hit(bytes) => st.decode(&bytes).ok()?,
+            _ if self.exp.stores(n.stage) => return None,
+            _ => self.derive(id)?,
+        };
+        if let Ok(mut m) = self.memo.lock() {
+            m.insert(id, value.clone());
+        }
+        Some(value)
+    }
+
+    /// A derived node's value computed from its inputs.
+    fn derive(&self, id: usize) -> Option<Value> {
+        let (exp, plan) = (self.exp, self.plan);
+        let n = &plan.nodes[id];
+        let fetch = |i: usize| {
+            self.get(i).ok_or_else(|| InputError::Failed {
+                key: plan.nodes[i].key.hex(),
+            })
+        };
+        let mut inputs = Vec::with_capacity(n.inputs.len());
+        for inp in &n.inputs {
+            inputs.push(match inp {
+                NodeInput::One(i) => Input::One(self.get(*i)?),
+                NodeInput::All(v) => Input::All(Items {
+                    nodes: v.clone(),
+                    fetch: &fetch,
+                }),
+            });
+        }
+        let ds = &plan.datasets[n.dataset];
+        let ctx = Ctx {
+            dataset: ds,
+            item: n.item.map(|i| &ds.items[i]),
+            seed: n.seed,
+            precision: exp.cache.precision,
+            inputs: &inputs,
+        };
+        let st = &exp.pipeline.stages[n.stage];
+        st.compute(&exp.cells[n.cell].params[n.stage].0, &ctx).ok()
+    }
 }
 
 /// Plan only: every node with its status, for `plan` / `plan --explain`.

@@ -263,6 +263,17 @@ impl<'de> Deserialize<'de> for OperatorParams {
 }
 
 impl OperatorParams {
+    /// A point-cloud operator of `kind` with `neighbours` neighbours and every other
+    /// option at its default: what `kind = "<kind>"` with `<kind> = { neighbours = N }`
+    /// reads in an experiment file.
+    pub fn cloud(kind: OperatorKind, neighbours: usize) -> Result<Self, serde_json::Error> {
+        let mut section = serde_json::json!({ "kind": kind.name() });
+        if kind.on_points() {
+            section[kind.name()] = serde_json::json!({ "neighbours": neighbours });
+        }
+        serde_json::from_value(section)
+    }
+
     fn non_manifold_policy(&self) -> NonManifoldPolicy {
         match self.non_manifold {
             NonManifoldName::Keep => NonManifoldPolicy::Keep,

@@ -184,8 +184,8 @@ fn item_display(
     };
     let node = |ci: usize, s: usize| plan.cell_nodes[ci][s].get(item).copied();
     // This shape's values, read or computed once (its descriptors share one spectrum).
-    let memo = std::sync::Mutex::new(std::collections::HashMap::new());
-    let cached_value = |id: usize| shapeprint_engine::exec::value_of(exp, plan, cache, id, &memo);
+    let values = shapeprint_engine::exec::CachedValues::new(exp, plan, cache);
+    let cached_value = |id: usize| values.get(id);
     let value = |ci: usize, s: usize| node(ci, s).and_then(cached_value);
     let Some(shape_v) = value(c0, load_s) else {
         return (None, None);
