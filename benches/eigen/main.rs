@@ -60,7 +60,7 @@ fn problem(size: usize) -> (SparseColMat<usize, f64>, Vec<f64>) {
     let nv = ((size as f64 / 2.0).sqrt()).round() as usize;
     let nu = size.div_ceil(nv);
     let (vertices, faces) = torus(nu, nv);
-    // The production operator: cotangent W and mixed Voronoi mass (src/operator/lbo.rs).
+    // The production operator: cotangent W and mixed Voronoi mass (crates/numerics/src/operator/lbo.rs).
     let (op, _) = lbo(&Mesh { vertices, faces }, &LboOptions::default()).expect("LBO of the torus");
     (op.stiffness, op.mass)
 }

@@ -54,7 +54,7 @@ TABLES = [
                    "An earlier version of this table showed 11.7 s and 1.63 s in the MFLO column: besides a "
                    "loaded host, the eigensolver's search for an upper bound on λ_k stalled whenever the whole "
                    "spectrum lay far below Weyl's estimate (unit-mass clouds in large coordinates) and fell back "
-                   "to computing all 3,000 eigenpairs (40 s idle for one cloud, T11; 7 of the 1,000 spectra of the five-operator PC-SHREC'10 run); fixed on 19 Dec (src/spectrum/"
+                   "to computing all 3,000 eigenpairs (40 s idle for one cloud, T11; 7 of the 1,000 spectra of the five-operator PC-SHREC'10 run); fixed on 19 Dec (crates/numerics/src/spectrum/"
                    "slicing.rs, test `bound_search_descends_when_every_eigenvalue_is_below_weyl`). The idle "
                    "benchmark of MFLO + 100 eigenpairs against robust-laplacian + SciPy is `cargo bench --bench "
                    "cloud` (docs/point-clouds.md).",
