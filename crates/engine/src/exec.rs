@@ -622,182 +622,21 @@ fn execute(
     pool: &rayon::ThreadPool,
     opts: &RunOptions,
 ) -> Pass {
-    let nn = plan.nodes.len();
-    let stages = &exp.pipeline.stages;
+    let needs = Needs::of(exp, plan, cache, opts);
+    let runner = Runner::new(exp, plan, cache, opts, &needs);
     let finals = exp.pipeline.finals();
-    let in_shard = |id: usize| -> bool {
-        let n = &plan.nodes[id];
-        match opts.shard {
-            None => true,
-            Some((i, k)) => {
-                stages[n.stage].scope() == Scope::Item
-                    && n.item_only
-                    && n.item.is_some_and(|it| it % k == i)
-            }
-        }
-    };
-    let mut want = vec![false; nn];
-    let mut load = vec![false; nn];
-    for (id, n) in plan.nodes.iter().enumerate() {
-        if opts.shard.is_some() {
-            // A shard computes what it stores; derived values are its consumers' affair.
-            want[id] = in_shard(id) && exp.stores(n.stage);
-        } else if finals.contains(&n.stage) {
-            want[id] = true;
-            load[id] = true;
-        }
-    }
-    // A derived node is never present: it is computed (by its consumers) when needed.
-    let present: Vec<bool> = plan
-        .nodes
-        .iter()
-        .map(|n| exp.stores(n.stage) && cache.contains(stages[n.stage].name(), &n.key))
-        .collect();
-    let mut computing = vec![false; nn];
-    for id in (0..nn).rev() {
-        if (want[id] || load[id]) && !present[id] {
-            computing[id] = true;
-            for inp in &plan.nodes[id].inputs {
-                match inp {
-                    NodeInput::One(i) => load[*i] = true,
-                    NodeInput::All(v) => v.iter().for_each(|i| load[*i] = true),
-                }
-            }
-        }
-    }
-    let mut consumers = vec![0usize; nn];
-    for (id, n) in plan.nodes.iter().enumerate() {
-        if computing[id] {
-            for inp in &n.inputs {
-                match inp {
-                    NodeInput::One(i) => consumers[*i] += 1,
-                    NodeInput::All(v) => v.iter().for_each(|i| consumers[*i] += 1),
-                }
-            }
-        }
-    }
-    let keep: Vec<bool> = plan
-        .nodes
-        .iter()
-        .map(|n| finals.contains(&n.stage))
-        .collect();
-    let runner = Runner {
-        exp,
-        plan,
-        cache,
-        memo: Mutex::new(HashMap::new()),
-        done_bad: Mutex::new(HashMap::new()),
-        remaining: consumers.into_iter().map(AtomicUsize::new).collect(),
-        published: (0..nn).map(|_| AtomicBool::new(false)).collect(),
-        keep,
-        computing,
-        counters: (0..stages.len())
-            .map(|_| Counters {
-                computed: AtomicUsize::new(0),
-                cached: AtomicUsize::new(0),
-                failed: AtomicUsize::new(0),
-                skipped: AtomicUsize::new(0),
-            })
-            .collect(),
-        failures: Mutex::new(Vec::new()),
-        corrupt: Mutex::new(Vec::new()),
-        abort: AtomicBool::new(false),
-        fail_fast: opts.fail_fast,
-        origin: opts.origin.clone(),
-        host: host_name(),
-        excuses: opts.excuses.clone(),
-        progress: opts.progress,
-        bar: Mutex::new(None),
-    };
-    // Last stage consuming each stage (to free values).
-    let mut last_consumer = vec![0usize; stages.len()];
-    for (s, st) in stages.iter().enumerate() {
-        for n in st.inputs() {
-            if let Some(i) = exp.pipeline.stage_index(n) {
-                last_consumer[i] = last_consumer[i].max(s);
-            }
-        }
-    }
+    let last_consumer = last_consumers(exp);
     let mut stats = Vec::new();
     let mut held_back = false;
-    for (s, st) in stages.iter().enumerate() {
+    for (s, st) in exp.pipeline.stages.iter().enumerate() {
         // The dataset-level stages need every shape: none runs after a per-shape failure.
         if opts.shard.is_none() && st.scope() != Scope::Item && runner.item_failed() {
             held_back = true;
             break;
         }
-        let ids: Vec<usize> = plan.by_stage[s]
-            .iter()
-            .copied()
-            .filter(|&id| in_shard(id))
-            .collect();
-        if opts.shard.is_some() && ids.is_empty() {
+        let Some(line) = run_stage(&runner, pool, opts, &needs.load, s) else {
             continue;
-        }
-        let stored = exp.stores(s);
-        let work: Vec<usize> = ids
-            .iter()
-            .copied()
-            // Cached inputs are read by their consumers when needed, not ahead; derived
-            // values are computed by their consumers.
-            .filter(|&id| (runner.computing[id] && stored) || load[id] && runner.keep[id])
-            .collect();
-        let idle = ids.len() - work.len();
-        let t0 = Instant::now();
-        let pb = progress_bar(opts.progress, ids.len(), st.name());
-        if let Ok(mut b) = runner.bar.lock() {
-            *b = Some(pb.clone());
-        }
-        pb.set_position(idle as u64);
-        let c = &runner.counters[s];
-        let update = |pb: &indicatif::ProgressBar| {
-            pb.set_message(format!(
-                "cached {} computed {}",
-                c.cached.load(Ordering::Relaxed) + idle,
-                c.computed.load(Ordering::Relaxed)
-            ));
         };
-        update(&pb);
-        pool.install(|| {
-            use rayon::prelude::*;
-            work.par_iter().for_each(|&id| {
-                // Nodes already obtained as inputs of a recomputation are not recounted.
-                let _ = runner.obtain(id);
-                pb.inc(1);
-                update(&pb);
-            });
-        });
-        pb.finish_and_clear();
-        if let Ok(mut b) = runner.bar.lock() {
-            *b = None;
-        }
-        let secs = t0.elapsed().as_secs_f64();
-        let computed = c.computed.load(Ordering::Relaxed);
-        let failed = c.failed.load(Ordering::Relaxed);
-        let skipped = c.skipped.load(Ordering::Relaxed);
-        let cached = ids.len().saturating_sub(computed + failed + skipped);
-        let line = StageStats {
-            stage: st.name().to_string(),
-            computed,
-            cached,
-            failed,
-            skipped,
-            total: ids.len(),
-            seconds: secs,
-            stored,
-        };
-        if opts.progress && !stored {
-            eprintln!(
-                "{:>12}: {} total, not stored: computed by the stages that read it",
-                line.stage, line.total
-            );
-        } else if opts.progress {
-            let msg = format!(
-                "{:>12}: {} total, {} cached, {} computed, {} failed, {} skipped, {:.2} s",
-                line.stage, line.total, line.cached, line.computed, line.failed, line.skipped, secs
-            );
-            eprintln!("{msg}");
-        }
         stats.push(line);
         // Free values no later stage reads (finals stay for the report).
         if let Ok(mut m) = runner.memo.lock() {
@@ -810,30 +649,283 @@ fn execute(
             break;
         }
     }
-    // A stage's entries can also be computed later, as inputs of a downstream node whose
-    // cached entry turned out corrupt: take the final counters.
-    for line in &mut stats {
-        if let Some(s) = exp.pipeline.stage_index(&line.stage) {
-            let c = &runner.counters[s];
-            line.computed = c.computed.load(Ordering::Relaxed);
-            line.failed = c.failed.load(Ordering::Relaxed);
-            line.skipped = c.skipped.load(Ordering::Relaxed);
-            line.cached = line
-                .total
-                .saturating_sub(line.computed + line.failed + line.skipped);
+    runner.final_counters(&mut stats);
+    runner.into_pass(stats, held_back)
+}
+
+/// Whether node `id` belongs to this run's shard (every node when unsharded): a shard
+/// takes the per-item nodes of its items.
+fn in_shard(exp: &Experiment, plan: &Plan, shard: Option<(usize, usize)>, id: usize) -> bool {
+    let n = &plan.nodes[id];
+    match shard {
+        None => true,
+        Some((i, k)) => {
+            exp.pipeline.stages[n.stage].scope() == Scope::Item
+                && n.item_only
+                && n.item.is_some_and(|it| it % k == i)
         }
     }
-    let aborted = runner.abort.load(Ordering::Relaxed);
-    let mut failures = runner.failures.into_inner().unwrap_or_default();
-    failures.sort_by_key(|(id, _)| *id);
-    let failures: Vec<Failure> = failures.into_iter().map(|(_, f)| f).collect();
-    Pass {
-        stats,
-        failures,
-        corrupt: runner.corrupt.into_inner().unwrap_or_default(),
-        aborted,
-        memo: runner.memo.into_inner().unwrap_or_default(),
-        held_back,
+}
+
+/// Calls `f` on every node a node's inputs name.
+fn for_each_input(inputs: &[NodeInput], mut f: impl FnMut(usize)) {
+    for inp in inputs {
+        match inp {
+            NodeInput::One(i) => f(*i),
+            NodeInput::All(v) => v.iter().for_each(|i| f(*i)),
+        }
+    }
+}
+
+/// What one pass computes and what it loads, per node.
+struct Needs {
+    /// The value is needed in memory (a final, or an input of a computation).
+    load: Vec<bool>,
+    /// The value is absent from the cache and needed: it is computed.
+    computing: Vec<bool>,
+    /// How many computing nodes read the value.
+    consumers: Vec<usize>,
+}
+
+impl Needs {
+    /// From what the run wants (the finals, or a shard's stored nodes) and what the
+    /// cache holds: the computations, the values they read, and their reader counts.
+    fn of(exp: &Experiment, plan: &Plan, cache: &Cache, opts: &RunOptions) -> Needs {
+        let nn = plan.nodes.len();
+        let stages = &exp.pipeline.stages;
+        let finals = exp.pipeline.finals();
+        let mut want = vec![false; nn];
+        let mut load = vec![false; nn];
+        for (id, n) in plan.nodes.iter().enumerate() {
+            if opts.shard.is_some() {
+                // A shard computes what it stores; derived values are its consumers' affair.
+                want[id] = in_shard(exp, plan, opts.shard, id) && exp.stores(n.stage);
+            } else if finals.contains(&n.stage) {
+                want[id] = true;
+                load[id] = true;
+            }
+        }
+        // A derived node is never present: it is computed (by its consumers) when needed.
+        let present: Vec<bool> = plan
+            .nodes
+            .iter()
+            .map(|n| exp.stores(n.stage) && cache.contains(stages[n.stage].name(), &n.key))
+            .collect();
+        let mut computing = vec![false; nn];
+        for id in (0..nn).rev() {
+            if (want[id] || load[id]) && !present[id] {
+                computing[id] = true;
+                for_each_input(&plan.nodes[id].inputs, |i| load[i] = true);
+            }
+        }
+        let mut consumers = vec![0usize; nn];
+        for (id, n) in plan.nodes.iter().enumerate() {
+            if computing[id] {
+                for_each_input(&n.inputs, |i| consumers[i] += 1);
+            }
+        }
+        Needs {
+            load,
+            computing,
+            consumers,
+        }
+    }
+}
+
+/// The last stage reading each stage's values (after it, they can be freed).
+fn last_consumers(exp: &Experiment) -> Vec<usize> {
+    let stages = &exp.pipeline.stages;
+    let mut last_consumer = vec![0usize; stages.len()];
+    for (s, st) in stages.iter().enumerate() {
+        for n in st.inputs() {
+            if let Some(i) = exp.pipeline.stage_index(n) {
+                last_consumer[i] = last_consumer[i].max(s);
+            }
+        }
+    }
+    last_consumer
+}
+
+/// Runs stage `s` over its nodes of this pass, in parallel, with a progress bar; its
+/// counters. None when a shard holds no node of the stage.
+fn run_stage(
+    runner: &Runner<'_>,
+    pool: &rayon::ThreadPool,
+    opts: &RunOptions,
+    load: &[bool],
+    s: usize,
+) -> Option<StageStats> {
+    let (exp, plan) = (runner.exp, runner.plan);
+    let st = &exp.pipeline.stages[s];
+    let ids: Vec<usize> = plan.by_stage[s]
+        .iter()
+        .copied()
+        .filter(|&id| in_shard(exp, plan, opts.shard, id))
+        .collect();
+    if opts.shard.is_some() && ids.is_empty() {
+        return None;
+    }
+    let stored = exp.stores(s);
+    let work: Vec<usize> = ids
+        .iter()
+        .copied()
+        // Cached inputs are read by their consumers when needed, not ahead; derived
+        // values are computed by their consumers.
+        .filter(|&id| (runner.computing[id] && stored) || load[id] && runner.keep[id])
+        .collect();
+    let idle = ids.len() - work.len();
+    let t0 = Instant::now();
+    let pb = progress_bar(opts.progress, ids.len(), st.name());
+    if let Ok(mut b) = runner.bar.lock() {
+        *b = Some(pb.clone());
+    }
+    pb.set_position(idle as u64);
+    let c = &runner.counters[s];
+    let update = |pb: &indicatif::ProgressBar| {
+        pb.set_message(format!(
+            "cached {} computed {}",
+            c.cached.load(Ordering::Relaxed) + idle,
+            c.computed.load(Ordering::Relaxed)
+        ));
+    };
+    update(&pb);
+    pool.install(|| {
+        use rayon::prelude::*;
+        work.par_iter().for_each(|&id| {
+            // Nodes already obtained as inputs of a recomputation are not recounted.
+            let _ = runner.obtain(id);
+            pb.inc(1);
+            update(&pb);
+        });
+    });
+    pb.finish_and_clear();
+    if let Ok(mut b) = runner.bar.lock() {
+        *b = None;
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    let computed = c.computed.load(Ordering::Relaxed);
+    let failed = c.failed.load(Ordering::Relaxed);
+    let skipped = c.skipped.load(Ordering::Relaxed);
+    let cached = ids.len().saturating_sub(computed + failed + skipped);
+    let line = StageStats {
+        stage: st.name().to_string(),
+        computed,
+        cached,
+        failed,
+        skipped,
+        total: ids.len(),
+        seconds: secs,
+        stored,
+    };
+    if opts.progress {
+        print_stage_line(&line);
+    }
+    Some(line)
+}
+
+/// The stage's summary line on stderr.
+fn print_stage_line(line: &StageStats) {
+    if !line.stored {
+        eprintln!(
+            "{:>12}: {} total, not stored: computed by the stages that read it",
+            line.stage, line.total
+        );
+    } else {
+        let msg = format!(
+            "{:>12}: {} total, {} cached, {} computed, {} failed, {} skipped, {:.2} s",
+            line.stage,
+            line.total,
+            line.cached,
+            line.computed,
+            line.failed,
+            line.skipped,
+            line.seconds
+        );
+        eprintln!("{msg}");
+    }
+}
+
+impl<'a> Runner<'a> {
+    /// A runner for one pass: what it computes and how many readers each value has.
+    fn new(
+        exp: &'a Experiment,
+        plan: &'a Plan,
+        cache: &'a Cache,
+        opts: &RunOptions,
+        needs: &Needs,
+    ) -> Runner<'a> {
+        let finals = exp.pipeline.finals();
+        let keep: Vec<bool> = plan
+            .nodes
+            .iter()
+            .map(|n| finals.contains(&n.stage))
+            .collect();
+        Runner {
+            exp,
+            plan,
+            cache,
+            memo: Mutex::new(HashMap::new()),
+            done_bad: Mutex::new(HashMap::new()),
+            remaining: needs
+                .consumers
+                .iter()
+                .map(|&c| AtomicUsize::new(c))
+                .collect(),
+            published: (0..plan.nodes.len())
+                .map(|_| AtomicBool::new(false))
+                .collect(),
+            keep,
+            computing: needs.computing.clone(),
+            counters: (0..exp.pipeline.stages.len())
+                .map(|_| Counters {
+                    computed: AtomicUsize::new(0),
+                    cached: AtomicUsize::new(0),
+                    failed: AtomicUsize::new(0),
+                    skipped: AtomicUsize::new(0),
+                })
+                .collect(),
+            failures: Mutex::new(Vec::new()),
+            corrupt: Mutex::new(Vec::new()),
+            abort: AtomicBool::new(false),
+            fail_fast: opts.fail_fast,
+            origin: opts.origin.clone(),
+            host: host_name(),
+            excuses: opts.excuses.clone(),
+            progress: opts.progress,
+            bar: Mutex::new(None),
+        }
+    }
+
+    /// A stage's entries can also be computed later, as inputs of a downstream node
+    /// whose cached entry turned out corrupt: the counters at the end of the pass.
+    fn final_counters(&self, stats: &mut [StageStats]) {
+        for line in stats {
+            if let Some(s) = self.exp.pipeline.stage_index(&line.stage) {
+                let c = &self.counters[s];
+                line.computed = c.computed.load(Ordering::Relaxed);
+                line.failed = c.failed.load(Ordering::Relaxed);
+                line.skipped = c.skipped.load(Ordering::Relaxed);
+                line.cached = line
+                    .total
+                    .saturating_sub(line.computed + line.failed + line.skipped);
+            }
+        }
+    }
+
+    /// The pass's outcome: counters, failures in node order, corrupt entries, values.
+    fn into_pass(self, stats: Vec<StageStats>, held_back: bool) -> Pass {
+        let aborted = self.abort.load(Ordering::Relaxed);
+        let mut failures = self.failures.into_inner().unwrap_or_default();
+        failures.sort_by_key(|(id, _)| *id);
+        let failures: Vec<Failure> = failures.into_iter().map(|(_, f)| f).collect();
+        Pass {
+            stats,
+            failures,
+            corrupt: self.corrupt.into_inner().unwrap_or_default(),
+            aborted,
+            memo: self.memo.into_inner().unwrap_or_default(),
+            held_back,
+        }
     }
 }
 
