@@ -3,7 +3,7 @@
 //! computed from parameters and source-file bytes only, without computing anything.
 
 use super::cache::{Cache, Corruption, Key, KeyBuilder, Lookup};
-use super::schema::{DatasetSpec, Experiment};
+use super::schema::{Cell, DatasetSpec, Experiment};
 use super::stage::{
     DATASET, DatasetInfo, ExcludedItem, ItemSource, PRECISION, Precision, SOURCE, Scope,
 };
@@ -263,174 +263,288 @@ pub fn build_excluding(
     let datasets: Vec<DatasetInfo> = (0..exp.datasets.len())
         .map(|i| dataset_info(exp, i, cache_dir, excluded.get(i).map_or(&[], |v| v)))
         .collect::<Result<_, _>>()?;
-    let stages = &exp.pipeline.stages;
-    let ns = stages.len();
-    // Input stage indices per stage, and transitive properties.
-    let input_idx: Vec<Vec<Option<usize>>> = stages
-        .iter()
-        .map(|s| {
-            s.inputs()
-                .iter()
-                .map(|n| exp.pipeline.stage_index(n))
-                .collect()
-        })
-        .collect();
-    let mut sections: Vec<Vec<&str>> = vec![Vec::new(); ns];
-    let mut seeded = vec![false; ns];
-    let mut item_only = vec![false; ns];
-    for s in 0..ns {
-        let mut secs = vec![stages[s].section()];
-        for peek in stages[s].peeks() {
-            if let Some(sec) = peek.split('.').next()
-                && !secs.contains(&sec)
-            {
-                secs.push(sec);
-            }
-        }
-        let mut seed = stages[s].uses_seed();
-        let mut only = stages[s].scope() == Scope::Item;
-        for i in input_idx[s].iter().flatten() {
-            for x in &sections[*i] {
-                if !secs.contains(x) {
-                    secs.push(*x);
-                }
-            }
-            seed |= seeded[*i];
-            only &= item_only[*i];
-        }
-        sections[s] = secs;
-        seeded[s] = seed;
-        item_only[s] = only;
-    }
-
-    let mut nodes: Vec<Node> = Vec::new();
-    let mut by_key: HashMap<Key, usize> = HashMap::new();
-    let mut by_stage: Vec<Vec<usize>> = vec![Vec::new(); ns];
+    let traits = StageTraits::of(exp);
+    let mut graph = Graph {
+        nodes: Vec::new(),
+        by_key: HashMap::new(),
+        by_stage: vec![Vec::new(); exp.pipeline.stages.len()],
+    };
     let mut cell_nodes = Vec::with_capacity(exp.cells.len());
     for (ci, cell) in exp.cells.iter().enumerate() {
-        let ds = &datasets[cell.dataset];
-        let nitems = ds.items.len();
-        // Per stage: node ids (one per item, or one).
-        let mut ids: Vec<Vec<usize>> = vec![Vec::new(); ns];
+        let c = CellCtx {
+            exp,
+            traits: &traits,
+            ds: &datasets[cell.dataset],
+            cell,
+            index: ci,
+        };
+        cell_nodes.push(graph.add_cell(&c));
+    }
+    Ok(Plan {
+        datasets,
+        nodes: graph.nodes,
+        by_stage: graph.by_stage,
+        cell_nodes,
+    })
+}
+
+/// Per stage: its input stages and what reaches it through them.
+struct StageTraits {
+    /// Per input name: its stage index (None for `SOURCE` and `DATASET`).
+    input_idx: Vec<Vec<Option<usize>>>,
+    /// The sections whose values reach the stage: its own, those it peeks at, its inputs'.
+    sections: Vec<Vec<&'static str>>,
+    /// Whether a seed reaches the stage.
+    seeded: Vec<bool>,
+    /// Whether the stage and every transitive input are per item.
+    item_only: Vec<bool>,
+}
+
+impl StageTraits {
+    /// Input stage indices per stage, and the transitive properties, in pipeline order.
+    fn of(exp: &Experiment) -> StageTraits {
+        let stages = &exp.pipeline.stages;
+        let ns = stages.len();
+        let input_idx: Vec<Vec<Option<usize>>> = stages
+            .iter()
+            .map(|s| {
+                s.inputs()
+                    .iter()
+                    .map(|n| exp.pipeline.stage_index(n))
+                    .collect()
+            })
+            .collect();
+        let mut sections: Vec<Vec<&'static str>> = vec![Vec::new(); ns];
+        let mut seeded = vec![false; ns];
+        let mut item_only = vec![false; ns];
         for s in 0..ns {
-            let st = &stages[s];
-            let params_bytes = serde_json::to_vec(&cell.params[s].1).unwrap_or_default();
-            let axis_part: String = cell
-                .axis_values
-                .iter()
-                .filter(|(a, _)| {
-                    (a == "experiment.seed" && seeded[s])
-                        || a.split('.')
-                            .next()
-                            .is_some_and(|sec| sections[s].contains(&sec))
-                })
-                .map(|(a, v)| format!("{a}={v};"))
-                .collect();
-            let per_item = st.scope() == Scope::Item;
-            let count = if per_item { nitems } else { 1 };
+            let mut secs = vec![stages[s].section()];
+            for peek in stages[s].peeks() {
+                if let Some(sec) = peek.split('.').next()
+                    && !secs.contains(&sec)
+                {
+                    secs.push(sec);
+                }
+            }
+            let mut seed = stages[s].uses_seed();
+            let mut only = stages[s].scope() == Scope::Item;
+            for i in input_idx[s].iter().flatten() {
+                for x in &sections[*i] {
+                    if !secs.contains(x) {
+                        secs.push(*x);
+                    }
+                }
+                seed |= seeded[*i];
+                only &= item_only[*i];
+            }
+            sections[s] = secs;
+            seeded[s] = seed;
+            item_only[s] = only;
+        }
+        StageTraits {
+            input_idx,
+            sections,
+            seeded,
+            item_only,
+        }
+    }
+}
+
+/// The graph being built: its nodes, deduplicated by key.
+struct Graph {
+    nodes: Vec<Node>,
+    by_key: HashMap<Key, usize>,
+    by_stage: Vec<Vec<usize>>,
+}
+
+/// One cell while its nodes are added.
+struct CellCtx<'a> {
+    exp: &'a Experiment,
+    traits: &'a StageTraits,
+    ds: &'a DatasetInfo,
+    cell: &'a Cell,
+    index: usize,
+}
+
+/// A node's key with its inputs, before it is known to be new.
+struct Draft {
+    key: Key,
+    inputs: Vec<NodeInput>,
+    input_keys: Vec<(String, String)>,
+}
+
+impl Graph {
+    /// Adds the nodes of one cell; per stage, its node ids (one per item, or one).
+    fn add_cell(&mut self, c: &CellCtx<'_>) -> Vec<Vec<usize>> {
+        let stages = &c.exp.pipeline.stages;
+        let mut ids: Vec<Vec<usize>> = vec![Vec::new(); stages.len()];
+        for s in 0..stages.len() {
+            let params_bytes = serde_json::to_vec(&c.cell.params[s].1).unwrap_or_default();
+            let axis_part = axis_part(c, s);
+            let count = if stages[s].scope() == Scope::Item {
+                c.ds.items.len()
+            } else {
+                1
+            };
             for it in 0..count {
-                let mut kb = KeyBuilder::new("node");
-                kb.bytes(st.name().as_bytes())
-                    .u64(st.version() as u64)
-                    .bytes(&params_bytes);
-                if st.uses_seed() {
-                    kb.u64(cell.seed);
-                }
-                let mut inputs = Vec::new();
-                let mut input_keys = Vec::new();
-                // Only single precision enters the key: f64 values keep the keys they
-                // had before storage precision was a setting.
-                if st.uses_precision() && exp.cache.precision != Precision::F64 {
-                    let p = exp.cache.precision.name();
-                    kb.bytes(PRECISION.as_bytes()).bytes(p.as_bytes());
-                    input_keys.push((PRECISION.to_string(), p.to_string()));
-                }
-                for (n, idx) in st.inputs().iter().zip(&input_idx[s]) {
-                    match (*n, idx) {
-                        (SOURCE, _) => {
-                            let k = if per_item {
-                                ds.items[it].content_key.clone()
-                            } else {
-                                ds.key.clone()
-                            };
-                            kb.bytes(k.as_bytes());
-                            input_keys.push((n.to_string(), k));
-                        }
-                        (DATASET, _) => {
-                            kb.bytes(ds.key.as_bytes());
-                            input_keys.push((n.to_string(), ds.key.clone()));
-                        }
-                        (_, Some(i)) => {
-                            let src = &ids[*i];
-                            let inp = if stages[*i].scope() == Scope::Item && per_item {
-                                NodeInput::One(src[it])
-                            } else if stages[*i].scope() == Scope::Item {
-                                NodeInput::All(src.clone())
-                            } else {
-                                NodeInput::One(src[0])
-                            };
-                            let k = match &inp {
-                                NodeInput::One(id) => nodes[*id].key,
-                                NodeInput::All(v) => {
-                                    let mut h = KeyBuilder::new("all");
-                                    for id in v {
-                                        h.bytes(&nodes[*id].key.0);
-                                    }
-                                    h.finish()
-                                }
-                            };
-                            kb.bytes(&k.0);
-                            input_keys.push((n.to_string(), k.hex()));
-                            inputs.push(inp);
-                        }
-                        (_, None) => {}
-                    }
-                }
-                let key = kb.finish();
-                let id = match by_key.get(&key) {
+                let draft = self.draft(c, s, &params_bytes, &ids, it);
+                let id = match self.by_key.get(&draft.key) {
                     Some(&id) => id,
-                    None => {
-                        let item_name = if per_item {
-                            ds.items[it].name.as_str()
-                        } else {
-                            "*"
-                        };
-                        let id = nodes.len();
-                        nodes.push(Node {
-                            stage: s,
-                            key,
-                            dataset: cell.dataset,
-                            item: per_item.then_some(it),
-                            cell: ci,
-                            seed: cell.seed,
-                            inputs,
-                            input_keys,
-                            identity: format!(
-                                "{}\u{0}{}\u{0}{}\u{0}{}\u{0}{}",
-                                exp.name,
-                                ds.name,
-                                st.name(),
-                                item_name,
-                                axis_part
-                            ),
-                            item_only: item_only[s],
-                        });
-                        by_key.insert(key, id);
-                        by_stage[s].push(id);
-                        id
-                    }
+                    None => self.insert(c, s, it, draft, &axis_part),
                 };
                 ids[s].push(id);
             }
         }
-        cell_nodes.push(ids);
+        ids
     }
-    Ok(Plan {
-        datasets,
-        nodes,
-        by_stage,
-        cell_nodes,
-    })
+
+    /// The key of stage `s`'s node for item `it`: stage, version, parameters, seed,
+    /// precision and every input's key; with the input nodes.
+    fn draft(
+        &self,
+        c: &CellCtx<'_>,
+        s: usize,
+        params_bytes: &[u8],
+        ids: &[Vec<usize>],
+        it: usize,
+    ) -> Draft {
+        let (exp, ds) = (c.exp, c.ds);
+        let st = &exp.pipeline.stages[s];
+        let per_item = st.scope() == Scope::Item;
+        let mut kb = KeyBuilder::new("node");
+        kb.bytes(st.name().as_bytes())
+            .u64(st.version() as u64)
+            .bytes(params_bytes);
+        if st.uses_seed() {
+            kb.u64(c.cell.seed);
+        }
+        let mut inputs = Vec::new();
+        let mut input_keys = Vec::new();
+        // Only single precision enters the key: f64 values keep the keys they
+        // had before storage precision was a setting.
+        if st.uses_precision() && exp.cache.precision != Precision::F64 {
+            let p = exp.cache.precision.name();
+            kb.bytes(PRECISION.as_bytes()).bytes(p.as_bytes());
+            input_keys.push((PRECISION.to_string(), p.to_string()));
+        }
+        for (n, idx) in st.inputs().iter().zip(&c.traits.input_idx[s]) {
+            match (*n, idx) {
+                (SOURCE, _) => {
+                    let k = if per_item {
+                        ds.items[it].content_key.clone()
+                    } else {
+                        ds.key.clone()
+                    };
+                    kb.bytes(k.as_bytes());
+                    input_keys.push((n.to_string(), k));
+                }
+                (DATASET, _) => {
+                    kb.bytes(ds.key.as_bytes());
+                    input_keys.push((n.to_string(), ds.key.clone()));
+                }
+                (_, Some(i)) => {
+                    let from_items = exp.pipeline.stages[*i].scope() == Scope::Item;
+                    let (inp, k) = self.input(&ids[*i], from_items, per_item, it);
+                    kb.bytes(&k.0);
+                    input_keys.push((n.to_string(), k.hex()));
+                    inputs.push(inp);
+                }
+                (_, None) => {}
+            }
+        }
+        Draft {
+            key: kb.finish(),
+            inputs,
+            input_keys,
+        }
+    }
+
+    /// The input a node reads from a stage's nodes `src` (the item's own, all items',
+    /// or the single one) and its key.
+    fn input(
+        &self,
+        src: &[usize],
+        from_items: bool,
+        per_item: bool,
+        it: usize,
+    ) -> (NodeInput, Key) {
+        let inp = if from_items && per_item {
+            NodeInput::One(src[it])
+        } else if from_items {
+            NodeInput::All(src.to_vec())
+        } else {
+            NodeInput::One(src[0])
+        };
+        let k = match &inp {
+            NodeInput::One(id) => self.nodes[*id].key,
+            NodeInput::All(v) => {
+                let mut h = KeyBuilder::new("all");
+                for id in v {
+                    h.bytes(&self.nodes[*id].key.0);
+                }
+                h.finish()
+            }
+        };
+        (inp, k)
+    }
+
+    /// Adds a new node of stage `s` (item `it`) and returns its id.
+    fn insert(
+        &mut self,
+        c: &CellCtx<'_>,
+        s: usize,
+        it: usize,
+        draft: Draft,
+        axis_part: &str,
+    ) -> usize {
+        let st = &c.exp.pipeline.stages[s];
+        let per_item = st.scope() == Scope::Item;
+        let item_name = if per_item {
+            c.ds.items[it].name.as_str()
+        } else {
+            "*"
+        };
+        let id = self.nodes.len();
+        self.nodes.push(Node {
+            stage: s,
+            key: draft.key,
+            dataset: c.cell.dataset,
+            item: per_item.then_some(it),
+            cell: c.index,
+            seed: c.cell.seed,
+            inputs: draft.inputs,
+            input_keys: draft.input_keys,
+            identity: format!(
+                "{}\u{0}{}\u{0}{}\u{0}{}\u{0}{}",
+                c.exp.name,
+                c.ds.name,
+                st.name(),
+                item_name,
+                axis_part
+            ),
+            item_only: c.traits.item_only[s],
+        });
+        self.by_key.insert(draft.key, id);
+        self.by_stage[s].push(id);
+        id
+    }
+}
+
+/// The cell's values on the axes that reach stage `s` (its sections, the seed if
+/// seeded): the part of a node's identity that names its place in the grid.
+fn axis_part(c: &CellCtx<'_>, s: usize) -> String {
+    let t = c.traits;
+    c.cell
+        .axis_values
+        .iter()
+        .filter(|(a, _)| {
+            (a == "experiment.seed" && t.seeded[s])
+                || a.split('.')
+                    .next()
+                    .is_some_and(|sec| t.sections[s].contains(&sec))
+        })
+        .map(|(a, v)| format!("{a}={v};"))
+        .collect()
 }
 
 /// Why a node must be computed.
