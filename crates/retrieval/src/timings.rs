@@ -163,9 +163,47 @@ fn mean_of<'a>(
     ((n > 0).then(|| sum / n as f64), untimed)
 }
 
+/// A source column: stage, `<stage>.kind`, per item.
+type ColKey = (String, Option<String>, bool);
+
+/// Recorded seconds per (stage, key): the first time recorded for the entry.
+type Seconds<'m> = HashMap<(&'m str, &'m str), Option<f64>>;
+
 /// The timing table of a manifest.
 pub fn timing_table(m: &Manifest) -> TimingTable {
-    // Stage order: the manifest's `stages`, then any other stage of the cells.
+    let order = stage_order(m);
+    let (seconds, hosts) = entry_seconds(m);
+    let mut g = Gathered::default();
+    for c in &m.cells {
+        g.add_cell(m, c);
+    }
+    // Stable: kinds keep their order of first appearance within a stage.
+    g.cols
+        .sort_by_key(|(s, _, _)| order.iter().position(|x| x == s).unwrap_or(usize::MAX));
+    let (columns, col_src) = g.columns();
+    let rows = (0..g.row_ids.len())
+        .map(|r| g.row(r, &columns, &col_src, &seconds))
+        .collect();
+    TimingTable {
+        experiment: m.experiment.clone(),
+        thesis_tables: m
+            .tables
+            .iter()
+            .filter(|t| THESIS_TIMING_TABLES.contains(&t.as_str()))
+            .cloned()
+            .collect(),
+        jobs: m.jobs,
+        threads: m.threads,
+        hosts: hosts.into_iter().collect(),
+        dataset_times: m.dataset_entries.is_some(),
+        shift: g.shift,
+        columns,
+        rows,
+    }
+}
+
+/// Stage order: the manifest's `stages`, then any other stage of the cells.
+fn stage_order(m: &Manifest) -> Vec<String> {
     let mut order: Vec<String> = m.stages.iter().map(|s| s.stage.clone()).collect();
     for c in &m.cells {
         for s in c.keys.keys() {
@@ -174,9 +212,13 @@ pub fn timing_table(m: &Manifest) -> TimingTable {
             }
         }
     }
-    let stage_pos = |s: &str| order.iter().position(|x| x == s).unwrap_or(usize::MAX);
+    order
+}
 
-    let mut seconds: HashMap<(&str, &str), Option<f64>> = HashMap::new();
+/// The recorded seconds of every entry (per-shape and dataset-level), and the hosts
+/// that computed them.
+fn entry_seconds(m: &Manifest) -> (Seconds<'_>, BTreeSet<String>) {
+    let mut seconds: Seconds<'_> = HashMap::new();
     let mut hosts = BTreeSet::new();
     for e in m.entries.iter().chain(m.dataset_entries.iter().flatten()) {
         let slot = seconds
@@ -189,43 +231,54 @@ pub fn timing_table(m: &Manifest) -> TimingTable {
             hosts.insert(h.clone());
         }
     }
+    (seconds, hosts)
+}
 
-    // Rows in order of first appearance; per row and (stage, kind) the distinct keys;
-    // per row and (encoding kind, distance kind) the distinct distance keys.
-    type ColKey = (String, Option<String>, bool); // stage, kind, per item
-    let mut row_ids: Vec<(String, String)> = Vec::new();
-    let mut row_keys: Vec<BTreeMap<ColKey, BTreeSet<String>>> = Vec::new();
-    let mut row_dist: Vec<BTreeMap<(String, Option<String>), BTreeSet<String>>> = Vec::new();
-    let mut row_shapes: Vec<usize> = Vec::new();
-    // Columns in order of first appearance, sorted by stage below.
-    let mut cols: Vec<ColKey> = Vec::new();
-    let mut encodings: Vec<String> = Vec::new();
-    let mut distances: Vec<Option<String>> = Vec::new();
-    let mut shift = false;
-    for c in &m.cells {
+/// The manifest's cells grouped by row: rows in order of first appearance; per row and
+/// (stage, kind) the distinct keys; per row and (encoding kind, distance kind) the
+/// distinct distance keys.
+#[derive(Default)]
+struct Gathered {
+    row_ids: Vec<(String, String)>,
+    row_keys: Vec<BTreeMap<ColKey, BTreeSet<String>>>,
+    row_dist: Vec<BTreeMap<(String, Option<String>), BTreeSet<String>>>,
+    row_shapes: Vec<usize>,
+    /// Columns in order of first appearance (sorted by stage afterwards).
+    cols: Vec<ColKey>,
+    encodings: Vec<String>,
+    distances: Vec<Option<String>>,
+    shift: bool,
+}
+
+impl Gathered {
+    /// The row of a cell (dataset, operator kind), added when new.
+    fn row_of(&mut self, m: &Manifest, c: &ManifestCell) -> usize {
         let op = param_kind(c, "operator").unwrap_or_default();
         let id = (c.dataset.clone(), op);
-        let r = match row_ids.iter().position(|x| *x == id) {
-            Some(r) => r,
-            None => {
-                row_ids.push(id);
-                row_keys.push(BTreeMap::new());
-                row_dist.push(BTreeMap::new());
-                let n = m
-                    .datasets
-                    .iter()
-                    .find(|d| d.name == c.dataset)
-                    .map(|d| d.items)
-                    .filter(|&n| n > 0);
-                row_shapes.push(n.unwrap_or(0));
-                row_ids.len() - 1
-            }
-        };
-        shift |= shift_enabled(c);
+        if let Some(r) = self.row_ids.iter().position(|x| *x == id) {
+            return r;
+        }
+        self.row_ids.push(id);
+        self.row_keys.push(BTreeMap::new());
+        self.row_dist.push(BTreeMap::new());
+        let n = m
+            .datasets
+            .iter()
+            .find(|d| d.name == c.dataset)
+            .map(|d| d.items)
+            .filter(|&n| n > 0);
+        self.row_shapes.push(n.unwrap_or(0));
+        self.row_ids.len() - 1
+    }
+
+    /// Adds a cell's keys to its row, and its columns, encodings and distances.
+    fn add_cell(&mut self, m: &Manifest, c: &ManifestCell) {
+        let r = self.row_of(m, c);
+        self.shift |= shift_enabled(c);
         for (stage, keys) in &c.keys {
             if SKIPPED.contains(&stage.as_str()) {
-                if let (0, StageKeys::PerItem(v)) = (row_shapes[r], keys) {
-                    row_shapes[r] = v.len();
+                if let (0, StageKeys::PerItem(v)) = (self.row_shapes[r], keys) {
+                    self.row_shapes[r] = v.len();
                 }
                 continue;
             }
@@ -239,29 +292,29 @@ pub fn timing_table(m: &Manifest) -> TimingTable {
                 StageKeys::One(k) => (std::slice::from_ref(k), false),
                 StageKeys::PerItem(v) => (&v[..], true),
             };
-            if per_item && row_shapes[r] == 0 {
-                row_shapes[r] = list.len();
+            if per_item && self.row_shapes[r] == 0 {
+                self.row_shapes[r] = list.len();
             }
             let ck: ColKey = (stage.clone(), kind.clone(), per_item);
-            if !cols.contains(&ck) {
-                cols.push(ck.clone());
+            if !self.cols.contains(&ck) {
+                self.cols.push(ck.clone());
             }
-            row_keys[r]
+            self.row_keys[r]
                 .entry(ck)
                 .or_default()
                 .extend(list.iter().cloned());
             if stage == "encoding"
                 && let Some(k) = &kind
-                && !encodings.contains(k)
+                && !self.encodings.contains(k)
             {
-                encodings.push(k.clone());
+                self.encodings.push(k.clone());
             }
             if stage == "distance" && !per_item {
-                if !distances.contains(&kind) {
-                    distances.push(kind.clone());
+                if !self.distances.contains(&kind) {
+                    self.distances.push(kind.clone());
                 }
                 if let Some(e) = param_kind(c, "encoding") {
-                    row_dist[r]
+                    self.row_dist[r]
                         .entry((e, kind.clone()))
                         .or_default()
                         .extend(list.iter().cloned());
@@ -269,205 +322,219 @@ pub fn timing_table(m: &Manifest) -> TimingTable {
             }
         }
     }
-    // Stable: kinds keep their order of first appearance within a stage.
-    cols.sort_by_key(|(s, _, _)| stage_pos(s));
 
-    let has = |s: &str| cols.iter().any(|(x, _, _)| x == s);
-    let with_opspec = has("operator") && has("spectrum");
-    let with_totals = with_opspec && has("descriptor") && has("encoding") && has("distance");
-    let mut columns: Vec<TimingColumn> = Vec::new();
-    let mut col_src: Vec<Option<ColKey>> = Vec::new();
-    for ck in &cols {
-        let (stage, kind, per_item) = ck;
-        let kl = kind.as_deref().map(kind_label);
-        let (id, label, ck_kind) = match (stage.as_str(), per_item) {
-            ("operator", true) => (
-                "operator".to_string(),
-                "matrices+curvature".to_string(),
-                ColumnKind::PerItem {
-                    stage: stage.clone(),
-                    kind: None,
-                },
-            ),
-            ("spectrum", true) => (
-                "spectrum".to_string(),
-                "eigenpairs".to_string(),
-                ColumnKind::PerItem {
-                    stage: stage.clone(),
-                    kind: None,
-                },
-            ),
-            ("distance", false) => (
-                match kind {
-                    Some(k) => format!("distance:{k} per query"),
-                    None => "distance per query".to_string(),
-                },
-                format!("{} per query", kl.clone().unwrap_or("distance".into())),
-                ColumnKind::PerQuery { kind: kind.clone() },
-            ),
-            (_, true) => (
-                match kind {
-                    Some(k) => format!("{stage}:{k}"),
-                    None => stage.clone(),
-                },
-                kl.clone().unwrap_or(stage.clone()),
-                ColumnKind::PerItem {
-                    stage: stage.clone(),
-                    kind: kind.clone(),
-                },
-            ),
-            (_, false) => {
-                // The dictionary's nodes are fits; other dataset stages' are runs.
-                let per = if stage == "dictionary" { "fit" } else { "node" };
-                (
-                    match kind {
-                        Some(k) => format!("{stage}:{k} per {per}"),
-                        None => format!("{stage} per {per}"),
-                    },
-                    match &kl {
-                        Some(k) => format!("{stage} {k} (per {per})"),
-                        None => format!("{stage} (per {per})"),
-                    },
-                    ColumnKind::PerNode {
-                        stage: stage.clone(),
-                        kind: kind.clone(),
-                    },
-                )
-            }
-        };
-        columns.push(TimingColumn {
-            id,
-            label,
-            kind: ck_kind,
-        });
-        col_src.push(Some(ck.clone()));
-        if stage == "spectrum" && with_opspec {
-            columns.push(TimingColumn {
-                id: "operator+spectrum".into(),
-                label: "operator (matrices+curvature+eigenpairs)".into(),
-                kind: ColumnKind::OperatorSpectrum,
-            });
-            col_src.push(None);
-        }
-    }
-    if with_totals {
-        for e in &encodings {
-            for d in &distances {
-                let suffix = if distances.len() > 1 {
-                    format!(
-                        " ({})",
-                        d.as_deref().map(kind_label).unwrap_or("distance".into())
-                    )
-                } else {
-                    String::new()
-                };
+    /// The table's columns with the source column of each (None: computed from others):
+    /// the stages' columns, `operator+spectrum` after the spectrum, the totals last.
+    fn columns(&self) -> (Vec<TimingColumn>, Vec<Option<ColKey>>) {
+        let has = |s: &str| self.cols.iter().any(|(x, _, _)| x == s);
+        let with_opspec = has("operator") && has("spectrum");
+        let with_totals = with_opspec && has("descriptor") && has("encoding") && has("distance");
+        let mut columns: Vec<TimingColumn> = Vec::new();
+        let mut col_src: Vec<Option<ColKey>> = Vec::new();
+        for ck in &self.cols {
+            columns.push(stage_column(ck));
+            col_src.push(Some(ck.clone()));
+            if ck.0 == "spectrum" && with_opspec {
                 columns.push(TimingColumn {
-                    id: match d {
-                        Some(d) => format!("total:{e}+{d}"),
-                        None => format!("total:{e}"),
-                    },
-                    label: format!("Total-{}{suffix}", kind_label(e)),
-                    kind: ColumnKind::Total {
-                        encoding: e.clone(),
-                        distance: d.clone(),
-                    },
+                    id: "operator+spectrum".into(),
+                    label: "operator (matrices+curvature+eigenpairs)".into(),
+                    kind: ColumnKind::OperatorSpectrum,
                 });
                 col_src.push(None);
             }
         }
+        if with_totals {
+            for column in total_columns(&self.encodings, &self.distances) {
+                columns.push(column);
+                col_src.push(None);
+            }
+        }
+        (columns, col_src)
     }
 
-    let mut rows = Vec::new();
-    for (r, (dataset, operator)) in row_ids.iter().enumerate() {
-        let n = row_shapes[r];
+    /// Row `r`: the value of every column, and the untimed entries of its sources.
+    fn row(
+        &self,
+        r: usize,
+        columns: &[TimingColumn],
+        col_src: &[Option<ColKey>],
+        seconds: &Seconds<'_>,
+    ) -> TimingRow {
+        let (dataset, operator) = &self.row_ids[r];
+        let n = self.row_shapes[r];
         let mut untimed = 0;
-        let mut values: Vec<Option<f64>> = Vec::with_capacity(columns.len());
         // Per source column: (present in the row, value).
         let mut got: HashMap<ColKey, Option<f64>> = HashMap::new();
         for src in col_src.iter().flatten() {
-            if let Some(keys) = row_keys[r].get(src) {
-                let (mean, u) = mean_of(keys, &src.0, &seconds);
+            if let Some(keys) = self.row_keys[r].get(src) {
+                let (mean, u) = mean_of(keys, &src.0, seconds);
                 untimed += u;
                 got.insert(src.clone(), mean);
             }
         }
-        let stage_mean = |s: &str| -> Option<f64> {
-            got.iter()
-                .find(|((x, _, pi), _)| x == s && *pi)
-                .and_then(|(_, v)| *v)
-        };
-        let per_query = |keys: &BTreeSet<String>| -> Option<f64> {
-            let (mean, _) = mean_of(keys, "distance", &seconds);
-            mean.filter(|_| n > 0).map(|x| x / n as f64)
-        };
-        for (col, src) in columns.iter().zip(&col_src) {
-            let v = match (&col.kind, src) {
-                (ColumnKind::PerQuery { .. }, Some(src)) => got
-                    .get(src)
-                    .copied()
-                    .flatten()
-                    .filter(|_| n > 0)
-                    .map(|x| x / n as f64),
+        let per_shape = |x: f64| (n > 0).then(|| x / n as f64);
+        let values = columns
+            .iter()
+            .zip(col_src)
+            .map(|(col, src)| match (&col.kind, src) {
+                (ColumnKind::PerQuery { .. }, Some(src)) => {
+                    got.get(src).copied().flatten().and_then(per_shape)
+                }
                 (_, Some(src)) => got.get(src).copied().flatten(),
-                (ColumnKind::OperatorSpectrum, None) => stage_mean("operator")
-                    .zip(stage_mean("spectrum"))
-                    .map(|(a, b)| a + b),
+                (ColumnKind::OperatorSpectrum, None) => operator_spectrum(&got),
                 (ColumnKind::Total { encoding, distance }, None) => {
-                    let opspec = stage_mean("operator")
-                        .zip(stage_mean("spectrum"))
-                        .map(|(a, b)| a + b);
-                    // Every descriptor kind of the row, each needing a time; summed
-                    // in kind order.
-                    let mut descs: Vec<(&ColKey, Option<f64>)> = got
-                        .iter()
-                        .filter(|((s, _, pi), _)| s == "descriptor" && *pi)
-                        .map(|(k, v)| (k, *v))
-                        .collect();
-                    descs.sort_by(|a, b| a.0.cmp(b.0));
-                    let desc_sum: Option<f64> = if descs.is_empty() {
-                        None
-                    } else {
-                        descs.iter().map(|(_, v)| *v).sum()
-                    };
-                    let enc = got
-                        .get(&("encoding".to_string(), Some(encoding.clone()), true))
-                        .copied()
-                        .flatten();
-                    let query = row_dist[r]
+                    let query = self.row_dist[r]
                         .get(&(encoding.clone(), distance.clone()))
-                        .and_then(per_query);
-                    match (opspec, desc_sum, enc, query) {
-                        (Some(a), Some(b), Some(c), Some(d)) => Some(n as f64 * (a + b + c + d)),
-                        _ => None,
-                    }
+                        .and_then(|keys| mean_of(keys, "distance", seconds).0)
+                        .and_then(per_shape);
+                    total_value(&got, encoding, query, n)
                 }
                 _ => None,
-            };
-            values.push(v);
-        }
-        rows.push(TimingRow {
+            })
+            .collect();
+        TimingRow {
             dataset: dataset.clone(),
             operator: operator.clone(),
             shapes: n,
             values,
             untimed,
-        });
+        }
     }
-    TimingTable {
-        experiment: m.experiment.clone(),
-        thesis_tables: m
-            .tables
-            .iter()
-            .filter(|t| THESIS_TIMING_TABLES.contains(&t.as_str()))
-            .cloned()
-            .collect(),
-        jobs: m.jobs,
-        threads: m.threads,
-        hosts: hosts.into_iter().collect(),
-        dataset_times: m.dataset_entries.is_some(),
-        shift,
-        columns,
-        rows,
+}
+
+/// The column of a stage's source column: ids and labels per stage and kind.
+fn stage_column(ck: &ColKey) -> TimingColumn {
+    let (stage, kind, per_item) = ck;
+    let kl = kind.as_deref().map(kind_label);
+    let (id, label, kind) = match (stage.as_str(), per_item) {
+        ("operator", true) => (
+            "operator".to_string(),
+            "matrices+curvature".to_string(),
+            ColumnKind::PerItem {
+                stage: stage.clone(),
+                kind: None,
+            },
+        ),
+        ("spectrum", true) => (
+            "spectrum".to_string(),
+            "eigenpairs".to_string(),
+            ColumnKind::PerItem {
+                stage: stage.clone(),
+                kind: None,
+            },
+        ),
+        ("distance", false) => (
+            match kind {
+                Some(k) => format!("distance:{k} per query"),
+                None => "distance per query".to_string(),
+            },
+            format!("{} per query", kl.clone().unwrap_or("distance".into())),
+            ColumnKind::PerQuery { kind: kind.clone() },
+        ),
+        (_, true) => (
+            match kind {
+                Some(k) => format!("{stage}:{k}"),
+                None => stage.clone(),
+            },
+            kl.clone().unwrap_or(stage.clone()),
+            ColumnKind::PerItem {
+                stage: stage.clone(),
+                kind: kind.clone(),
+            },
+        ),
+        (_, false) => {
+            // The dictionary's nodes are fits; other dataset stages' are runs.
+            let per = if stage == "dictionary" { "fit" } else { "node" };
+            (
+                match kind {
+                    Some(k) => format!("{stage}:{k} per {per}"),
+                    None => format!("{stage} per {per}"),
+                },
+                match &kl {
+                    Some(k) => format!("{stage} {k} (per {per})"),
+                    None => format!("{stage} (per {per})"),
+                },
+                ColumnKind::PerNode {
+                    stage: stage.clone(),
+                    kind: kind.clone(),
+                },
+            )
+        }
+    };
+    TimingColumn { id, label, kind }
+}
+
+/// One `Total-<encoding>` column per (encoding kind, distance kind); the distance is
+/// named when there are several.
+fn total_columns(encodings: &[String], distances: &[Option<String>]) -> Vec<TimingColumn> {
+    let mut columns = Vec::new();
+    for e in encodings {
+        for d in distances {
+            let suffix = if distances.len() > 1 {
+                format!(
+                    " ({})",
+                    d.as_deref().map(kind_label).unwrap_or("distance".into())
+                )
+            } else {
+                String::new()
+            };
+            columns.push(TimingColumn {
+                id: match d {
+                    Some(d) => format!("total:{e}+{d}"),
+                    None => format!("total:{e}"),
+                },
+                label: format!("Total-{}{suffix}", kind_label(e)),
+                kind: ColumnKind::Total {
+                    encoding: e.clone(),
+                    distance: d.clone(),
+                },
+            });
+        }
+    }
+    columns
+}
+
+/// The mean of a per-item stage in a row (its first source column found).
+fn stage_mean(got: &HashMap<ColKey, Option<f64>>, s: &str) -> Option<f64> {
+    got.iter()
+        .find(|((x, _, pi), _)| x == s && *pi)
+        .and_then(|(_, v)| *v)
+}
+
+/// Operator + spectrum seconds per shape (both needed).
+fn operator_spectrum(got: &HashMap<ColKey, Option<f64>>) -> Option<f64> {
+    stage_mean(got, "operator")
+        .zip(stage_mean(got, "spectrum"))
+        .map(|(a, b)| a + b)
+}
+
+/// N × (operator + spectrum + Σ descriptor kinds + encoding + per-query distance), each
+/// term needed.
+fn total_value(
+    got: &HashMap<ColKey, Option<f64>>,
+    encoding: &str,
+    query: Option<f64>,
+    n: usize,
+) -> Option<f64> {
+    // Every descriptor kind of the row, each needing a time; summed in kind order.
+    let mut descs: Vec<(&ColKey, Option<f64>)> = got
+        .iter()
+        .filter(|((s, _, pi), _)| s == "descriptor" && *pi)
+        .map(|(k, v)| (k, *v))
+        .collect();
+    descs.sort_by(|a, b| a.0.cmp(b.0));
+    let desc_sum: Option<f64> = if descs.is_empty() {
+        None
+    } else {
+        descs.iter().map(|(_, v)| *v).sum()
+    };
+    let enc = got
+        .get(&("encoding".to_string(), Some(encoding.to_string()), true))
+        .copied()
+        .flatten();
+    match (operator_spectrum(got), desc_sum, enc, query) {
+        (Some(a), Some(b), Some(c), Some(d)) => Some(n as f64 * (a + b + c + d)),
+        _ => None,
     }
 }
 
