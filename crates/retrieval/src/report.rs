@@ -160,6 +160,54 @@ const EIGENFUNCTIONS: usize = 6;
 const DESCRIPTOR_COLUMNS: usize = 6;
 const MAX_DESCRIPTORS: usize = 3;
 
+/// The stages the viewer shows: load, operator, spectrum, descriptor.
+struct ViewerStages {
+    load: usize,
+    op: usize,
+    sp: usize,
+    de: usize,
+}
+
+impl ViewerStages {
+    /// The viewer's stages of the pipeline (None when one is missing).
+    fn of(exp: &Experiment) -> Option<ViewerStages> {
+        let st = |name: &str| exp.pipeline.stage_index(name);
+        Some(ViewerStages {
+            load: st("load")?,
+            op: st("operator")?,
+            sp: st("spectrum")?,
+            de: st("descriptor")?,
+        })
+    }
+}
+
+/// One shape's values, read from the cache or computed once (its descriptors share
+/// one spectrum).
+struct ItemValues<'a> {
+    exp: &'a Experiment,
+    plan: &'a Plan,
+    cache: &'a Cache,
+    item: usize,
+    memo: std::sync::Mutex<HashMap<usize, Value>>,
+}
+
+impl ItemValues<'_> {
+    /// The node of this shape in cell `ci`, stage `s`.
+    fn node(&self, ci: usize, s: usize) -> Option<usize> {
+        self.plan.cell_nodes[ci][s].get(self.item).copied()
+    }
+
+    /// The value of node `id`.
+    fn cached(&self, id: usize) -> Option<Value> {
+        shapeprint_engine::exec::value_of(self.exp, self.plan, self.cache, id, &self.memo)
+    }
+
+    /// The value of this shape in cell `ci`, stage `s`.
+    fn value(&self, ci: usize, s: usize) -> Option<Value> {
+        self.node(ci, s).and_then(|id| self.cached(id))
+    }
+}
+
 /// One item's thumbnail and display mesh, from the cached values of the viewer cell.
 fn item_display(
     exp: &Experiment,
@@ -170,24 +218,19 @@ fn item_display(
     budget: usize,
 ) -> (Option<Vec<u8>>, Option<DisplayShape>) {
     use super::operator::OperatorValue;
-    use shapeprint_numerics::descriptor::shift::curvature_shift;
     use shapeprint_numerics::shape::Shape;
     use shapeprint_render::html::shapes::{ShapeFields, fields_of, thumbnail};
-    let st = |name: &str| exp.pipeline.stage_index(name);
-    let (Some(load_s), Some(op_s), Some(sp_s), Some(de_s)) =
-        (st("load"), st("operator"), st("spectrum"), st("descriptor"))
-    else {
+    let (Some(st), Some(&c0)) = (ViewerStages::of(exp), cells.first()) else {
         return (None, None);
     };
-    let Some(&c0) = cells.first() else {
-        return (None, None);
+    let vals = ItemValues {
+        exp,
+        plan,
+        cache,
+        item,
+        memo: std::sync::Mutex::new(HashMap::new()),
     };
-    let node = |ci: usize, s: usize| plan.cell_nodes[ci][s].get(item).copied();
-    // This shape's values, read or computed once (its descriptors share one spectrum).
-    let memo = std::sync::Mutex::new(std::collections::HashMap::new());
-    let cached_value = |id: usize| shapeprint_engine::exec::value_of(exp, plan, cache, id, &memo);
-    let value = |ci: usize, s: usize| node(ci, s).and_then(cached_value);
-    let Some(shape_v) = value(c0, load_s) else {
+    let Some(shape_v) = vals.value(c0, st.load) else {
         return (None, None);
     };
     let Some(shape) = shape_v.downcast_ref::<Shape>() else {
@@ -201,82 +244,20 @@ fn item_display(
         Shape::Cloud(c) => (&c.points, &[]),
     };
     let thumb = thumbnail(verts, faces, THUMB_PX);
-    // The operator's vertices: the cleaned (and scaled) mesh for the mesh operators.
-    let op_params = exp.cells[c0].params[op_s]
+    let op_params = exp.cells[c0].params[st.op]
         .0
         .downcast_ref::<super::operator::OperatorParams>();
-    let op_v = value(c0, op_s);
+    let op_v = vals.value(c0, st.op);
     let op = op_v
         .as_ref()
         .and_then(|v| v.downcast_ref::<OperatorValue>());
-    let (dv, df): (Vec<[f64; 3]>, Vec<[usize; 3]>) = match (shape, op_params) {
-        (Shape::Mesh(m), Some(p)) if !p.kind.on_points() => {
-            // The operator's own mesh (cleaned, oriented outward, scaled), so the
-            // viewer's fields and curvature sign are the pipeline's.
-            match p.operator_mesh(m) {
-                Ok(mesh) => (mesh.vertices, mesh.faces),
-                Err(_) => (m.vertices.clone(), m.faces.clone()),
-            }
-        }
-        _ => (verts.to_vec(), faces.to_vec()),
-    };
+    let (dv, df) = display_mesh(shape, op_params);
     let n = dv.len();
-    let sp_v = value(c0, sp_s);
+    let sp_v = vals.value(c0, st.sp);
     let spectrum = sp_v
         .as_ref()
         .and_then(|v| v.downcast_ref::<shapeprint_numerics::spectrum::Spectrum>());
-    // Descriptors of the cells on the same operator node, distinct nodes, in cell order.
-    let mut desc_vals: Vec<(String, Value, Vec<String>)> = Vec::new();
-    let mut seen = Vec::new();
-    for &ci in cells {
-        if desc_vals.len() >= MAX_DESCRIPTORS {
-            break;
-        }
-        if node(ci, op_s) != node(c0, op_s) {
-            continue;
-        }
-        let Some(id) = node(ci, de_s) else { continue };
-        if seen.contains(&id) {
-            continue;
-        }
-        seen.push(id);
-        let Some(v) = cached_value(id) else {
-            continue;
-        };
-        let kind = exp.cells[ci].params[de_s]
-            .1
-            .get("kind")
-            .and_then(|k| k.as_str())
-            .unwrap_or("descriptor")
-            .to_string();
-        let label = if desc_vals.iter().any(|(k, _, _)| *k == kind) {
-            format!("{kind} (cell {ci})")
-        } else {
-            kind
-        };
-        let own_sp = if node(ci, sp_s) == node(c0, sp_s) {
-            None
-        } else {
-            value(ci, sp_s)
-        };
-        let sp_for = match &own_sp {
-            Some(v) => v.downcast_ref::<shapeprint_numerics::spectrum::Spectrum>(),
-            None => spectrum,
-        };
-        let samples = match (
-            sp_for,
-            op,
-            exp.cells[ci].params[de_s]
-                .0
-                .downcast_ref::<super::descriptor::DescriptorStageParams>(),
-        ) {
-            (Some(sp), Some(o), Some(d)) => {
-                shapeprint_render::html::shapes::sample_labels(&d.0.signature, sp, &o.operator.mass)
-            }
-            _ => Vec::new(),
-        };
-        desc_vals.push((label, v, samples));
-    }
+    let desc_vals = descriptor_values(&vals, &st, cells, spectrum, op);
     let descriptors: Vec<(String, &faer::Mat<f64>, Vec<String>)> = desc_vals
         .iter()
         .filter_map(|(k, v, labels)| {
@@ -285,34 +266,10 @@ fn item_display(
         })
         .collect();
     let k1 = op.filter(|o| o.k1.len() == n).map(|o| &o.k1[..]);
-    let shift = exp.cells[c0].params[de_s]
-        .0
-        .downcast_ref::<super::descriptor::DescriptorStageParams>()
-        .filter(|d| d.0.shift.enabled)
-        .and_then(|d| {
-            let o = op?;
-            curvature_shift(&o.k1, &o.operator.mass, &d.0.shift).ok()
-        });
-    let klbo_weight = match (op, op_params) {
-        (Some(o), Some(p)) if p.kind == super::operator::OperatorKind::Klbo => Some(
-            o.operator
-                .mass
-                .iter()
-                .zip(&o.area)
-                .map(|(m, a)| m / a)
-                .collect(),
-        ),
-        _ => None,
-    };
     let mean_curvature = if df.is_empty() || k1.is_none() {
         None
     } else {
-        shapeprint_numerics::geometry::curvature::curvatures(&shapeprint_numerics::shape::Mesh {
-            vertices: dv.clone(),
-            faces: df.clone(),
-        })
-        .ok()
-        .map(|c| c.mean())
+        mean_curvature(&dv, &df)
     };
     let fields = fields_of(
         n,
@@ -323,12 +280,140 @@ fn item_display(
             descriptor_columns: DESCRIPTOR_COLUMNS,
             k1,
             mean_curvature,
-            shift,
-            klbo_weight,
+            shift: shift_of(exp, c0, st.de, op),
+            klbo_weight: klbo_weight(op, op_params),
         },
     );
     let display = DisplayShape::new(&name, &dv, &df, fields, budget);
     (thumb, Some(display))
+}
+
+/// The mesh the viewer shows: for the mesh operators the operator's own mesh
+/// (cleaned, oriented outward, scaled), so the viewer's fields and curvature sign are
+/// the pipeline's; else the shape as read.
+fn display_mesh(
+    shape: &shapeprint_numerics::shape::Shape,
+    op_params: Option<&super::operator::OperatorParams>,
+) -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
+    use shapeprint_numerics::shape::Shape;
+    match (shape, op_params) {
+        (Shape::Mesh(m), Some(p)) if !p.kind.on_points() => match p.operator_mesh(m) {
+            Ok(mesh) => (mesh.vertices, mesh.faces),
+            Err(_) => (m.vertices.clone(), m.faces.clone()),
+        },
+        (Shape::Mesh(m), _) => (m.vertices.clone(), m.faces.clone()),
+        (Shape::Cloud(c), _) => (c.points.clone(), Vec::new()),
+    }
+}
+
+/// The descriptors of the cells on the viewer cell's operator node (distinct nodes, in
+/// cell order, at most `MAX_DESCRIPTORS`): label, value, column labels.
+fn descriptor_values(
+    vals: &ItemValues<'_>,
+    st: &ViewerStages,
+    cells: &[usize],
+    spectrum: Option<&shapeprint_numerics::spectrum::Spectrum>,
+    op: Option<&super::operator::OperatorValue>,
+) -> Vec<(String, Value, Vec<String>)> {
+    let exp = vals.exp;
+    let c0 = cells[0];
+    let mut desc_vals: Vec<(String, Value, Vec<String>)> = Vec::new();
+    let mut seen = Vec::new();
+    for &ci in cells {
+        if desc_vals.len() >= MAX_DESCRIPTORS {
+            break;
+        }
+        if vals.node(ci, st.op) != vals.node(c0, st.op) {
+            continue;
+        }
+        let Some(id) = vals.node(ci, st.de) else {
+            continue;
+        };
+        if seen.contains(&id) {
+            continue;
+        }
+        seen.push(id);
+        let Some(v) = vals.cached(id) else {
+            continue;
+        };
+        let kind = exp.cells[ci].params[st.de]
+            .1
+            .get("kind")
+            .and_then(|k| k.as_str())
+            .unwrap_or("descriptor")
+            .to_string();
+        let label = if desc_vals.iter().any(|(k, _, _)| *k == kind) {
+            format!("{kind} (cell {ci})")
+        } else {
+            kind
+        };
+        let own_sp = if vals.node(ci, st.sp) == vals.node(c0, st.sp) {
+            None
+        } else {
+            vals.value(ci, st.sp)
+        };
+        let sp_for = match &own_sp {
+            Some(v) => v.downcast_ref::<shapeprint_numerics::spectrum::Spectrum>(),
+            None => spectrum,
+        };
+        let params = exp.cells[ci].params[st.de]
+            .0
+            .downcast_ref::<super::descriptor::DescriptorStageParams>();
+        let samples = match (sp_for, op, params) {
+            (Some(sp), Some(o), Some(d)) => {
+                shapeprint_render::html::shapes::sample_labels(&d.0.signature, sp, &o.operator.mass)
+            }
+            _ => Vec::new(),
+        };
+        desc_vals.push((label, v, samples));
+    }
+    desc_vals
+}
+
+/// The curvature shift (eq. 4.1) of the viewer cell's descriptor, when it applies one.
+fn shift_of(
+    exp: &Experiment,
+    c0: usize,
+    de_s: usize,
+    op: Option<&super::operator::OperatorValue>,
+) -> Option<Vec<f64>> {
+    use shapeprint_numerics::descriptor::shift::curvature_shift;
+    exp.cells[c0].params[de_s]
+        .0
+        .downcast_ref::<super::descriptor::DescriptorStageParams>()
+        .filter(|d| d.0.shift.enabled)
+        .and_then(|d| {
+            let o = op?;
+            curvature_shift(&o.k1, &o.operator.mass, &d.0.shift).ok()
+        })
+}
+
+/// The KLBO's vertex weights (mass over area), for the KLBO only.
+fn klbo_weight(
+    op: Option<&super::operator::OperatorValue>,
+    op_params: Option<&super::operator::OperatorParams>,
+) -> Option<Vec<f64>> {
+    match (op, op_params) {
+        (Some(o), Some(p)) if p.kind == super::operator::OperatorKind::Klbo => Some(
+            o.operator
+                .mass
+                .iter()
+                .zip(&o.area)
+                .map(|(m, a)| m / a)
+                .collect(),
+        ),
+        _ => None,
+    }
+}
+
+/// The mean curvature H of the display mesh (None when it cannot be computed).
+fn mean_curvature(dv: &[[f64; 3]], df: &[[usize; 3]]) -> Option<Vec<f64>> {
+    shapeprint_numerics::geometry::curvature::curvatures(&shapeprint_numerics::shape::Mesh {
+        vertices: dv.to_vec(),
+        faces: df.to_vec(),
+    })
+    .ok()
+    .map(|c| c.mean())
 }
 
 /// The page of one dataset: the experiment's score table (rows of this dataset), the
@@ -346,73 +431,16 @@ fn dataset_page(
     out: &Path,
 ) -> Page {
     use super::score::ground_truth;
-    use shapeprint_render::html::{Method, ShapeEntry, Table as HtmlTable, methods_of};
+    use shapeprint_render::html::methods_of;
     let ds = &plan.datasets[di];
-    let prefix = if plan.datasets.len() > 1 {
+    let multi = plan.datasets.len() > 1;
+    let prefix = if multi {
         format!("{}/", ds.name)
     } else {
         String::new()
     };
-    let multi = plan.datasets.len() > 1;
-    let col = |name: &str| scores.header.iter().position(|h| h == name);
-    let ds_col = col("dataset");
-    let cell_col = col("cell");
-    let rows: Vec<Vec<String>> = scores
-        .rows
-        .iter()
-        .filter(|r| !multi || ds_col.is_none_or(|c| r[c] == ds.name))
-        .cloned()
-        .collect();
-    let shown: Vec<bool> = scores
-        .header
-        .iter()
-        .map(|h| {
-            h == "cell"
-                || (multi && h == "dataset")
-                || shapeprint_numerics::eval::metrics::SCORE_NAMES.contains(&h.as_str())
-                || exp
-                    .axes
-                    .iter()
-                    .any(|a| a == h || (a == "experiment.seed" && h == "seed"))
-        })
-        .collect();
-    let row_of_cell = |ci: usize| -> Option<usize> {
-        let c = cell_col?;
-        rows.iter().position(|r| r[c] == ci.to_string())
-    };
     let back = if prefix.is_empty() { "" } else { "../" };
-    let mut table = HtmlTable {
-        file: format!("{back}scores.csv"),
-        header: scores.header.clone(),
-        rows: rows.clone(),
-        shown,
-        tied: vec![vec![false; scores.header.len()]; rows.len()],
-    };
-    let figures: Vec<(String, String)> = files
-        .iter()
-        .filter(|f| f.ends_with(".svg") && f.starts_with(&prefix))
-        .filter_map(|f| {
-            let text = std::fs::read_to_string(out.join(f)).ok()?;
-            Some((f[prefix.len()..].to_string(), text))
-        })
-        .collect();
-    let mut links: Vec<String> = files
-        .iter()
-        .filter(|f| {
-            !f.ends_with(".svg") && !f.starts_with("matrices/") && !f.contains("/matrices/")
-        })
-        .filter(|f| !f.ends_with(".html"))
-        .map(|f| {
-            if f.starts_with(&prefix) && !prefix.is_empty() {
-                f[prefix.len()..].to_string()
-            } else {
-                format!("{back}{f}")
-            }
-        })
-        .collect();
-    if files.iter().any(|f| f.contains("matrices/")) {
-        links.push(format!("{back}matrices/"));
-    }
+    let mut table = score_table(exp, scores, &ds.name, multi, back);
     let mut page = Page {
         title: if multi {
             format!("{} — {}", exp.name, ds.name)
@@ -421,8 +449,8 @@ fn dataset_page(
         },
         description: exp.description.clone(),
         table: Some(table.clone()),
-        figures,
-        links,
+        figures: page_figures(files, &prefix, out),
+        links: page_links(files, &prefix, back),
         ..Page::default()
     };
     let Some(score_s) = exp.pipeline.stage_index("score") else {
@@ -442,48 +470,153 @@ fn dataset_page(
         .collect();
     let report =
         shapeprint_render::report::score_report(&ds.name, &methods, &a, poses.as_ref(), &cfg);
-    // Ties with the best, by cell, onto the table's score columns.
+    mark_ties(&mut table, &cells, &report);
+    let labels: Vec<String> = cells.iter().map(|(ci, _)| cell_label(exp, *ci)).collect();
+    let table_rows: Vec<Option<usize>> = cells
+        .iter()
+        .map(|(ci, _)| row_of_cell(&table, *ci))
+        .collect();
+    page.table = Some(table);
+    let refs: Vec<(String, &shapeprint_numerics::eval::matrix::Dissimilarity)> =
+        methods.iter().map(|(n, d)| (n.clone(), d)).collect();
+    page.methods = methods_of(&report, &refs, &a, &labels, &table_rows);
+    page.classes = a.class_names.clone();
+    let cell_ids: Vec<usize> = cells.iter().map(|(ci, _)| *ci).collect();
+    add_shapes(&mut page, exp, plan, opts, di, &cell_ids, &a);
+    page
+}
+
+/// The score table of one dataset's page: its rows, the score, axis and cell columns
+/// shown, no ties marked yet.
+fn score_table(
+    exp: &Experiment,
+    scores: &Table,
+    dataset: &str,
+    multi: bool,
+    back: &str,
+) -> shapeprint_render::html::Table {
+    let ds_col = scores.header.iter().position(|h| h == "dataset");
+    let rows: Vec<Vec<String>> = scores
+        .rows
+        .iter()
+        .filter(|r| !multi || ds_col.is_none_or(|c| r[c] == dataset))
+        .cloned()
+        .collect();
+    let shown: Vec<bool> = scores
+        .header
+        .iter()
+        .map(|h| {
+            h == "cell"
+                || (multi && h == "dataset")
+                || shapeprint_numerics::eval::metrics::SCORE_NAMES.contains(&h.as_str())
+                || exp
+                    .axes
+                    .iter()
+                    .any(|a| a == h || (a == "experiment.seed" && h == "seed"))
+        })
+        .collect();
+    shapeprint_render::html::Table {
+        file: format!("{back}scores.csv"),
+        header: scores.header.clone(),
+        tied: vec![vec![false; scores.header.len()]; rows.len()],
+        rows,
+        shown,
+    }
+}
+
+/// The row of cell `ci` in a page's score table.
+fn row_of_cell(table: &shapeprint_render::html::Table, ci: usize) -> Option<usize> {
+    let c = table.header.iter().position(|h| h == "cell")?;
+    table.rows.iter().position(|r| r[c] == ci.to_string())
+}
+
+/// Ties with the best, by cell, onto the table's score columns.
+fn mark_ties(
+    table: &mut shapeprint_render::html::Table,
+    cells: &[(usize, &super::score::ScoreValue)],
+    report: &shapeprint_render::report::ScoreReport,
+) {
     for (m, (ci, _)) in cells.iter().enumerate() {
-        let (Some(r), Some(row)) = (row_of_cell(*ci), report.psb.rows.get(m)) else {
+        let (Some(r), Some(row)) = (row_of_cell(table, *ci), report.psb.rows.get(m)) else {
             continue;
         };
         for (s, name) in shapeprint_numerics::eval::metrics::SCORE_NAMES
             .iter()
             .enumerate()
         {
-            if let Some(c) = col(name) {
+            if let Some(c) = table.header.iter().position(|h| h == name) {
                 table.tied[r][c] = row.tied_with_best[s];
             }
         }
     }
-    page.table = Some(table);
-    let labels: Vec<String> = cells
+}
+
+/// A cell's axis values, `key = value, ...` (the query browser's method label).
+fn cell_label(exp: &Experiment, ci: usize) -> String {
+    exp.cells[ci]
+        .axis_values
         .iter()
-        .map(|(ci, _)| {
-            exp.cells[*ci]
-                .axis_values
-                .iter()
-                .map(|(k, v)| format!("{k} = {}", scalar(v)))
-                .collect::<Vec<_>>()
-                .join(", ")
+        .map(|(k, v)| format!("{k} = {}", scalar(v)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The SVG figures of the dataset's folder (`prefix`), embedded: (file name, text).
+fn page_figures(files: &[String], prefix: &str, out: &Path) -> Vec<(String, String)> {
+    files
+        .iter()
+        .filter(|f| f.ends_with(".svg") && f.starts_with(prefix))
+        .filter_map(|f| {
+            let text = std::fs::read_to_string(out.join(f)).ok()?;
+            Some((f[prefix.len()..].to_string(), text))
+        })
+        .collect()
+}
+
+/// Links to the report's other files (not figures, matrices or pages), relative to the
+/// page; the matrices folder once.
+fn page_links(files: &[String], prefix: &str, back: &str) -> Vec<String> {
+    let mut links: Vec<String> = files
+        .iter()
+        .filter(|f| {
+            !f.ends_with(".svg") && !f.starts_with("matrices/") && !f.contains("/matrices/")
+        })
+        .filter(|f| !f.ends_with(".html"))
+        .map(|f| {
+            if f.starts_with(prefix) && !prefix.is_empty() {
+                f[prefix.len()..].to_string()
+            } else {
+                format!("{back}{f}")
+            }
         })
         .collect();
-    let table_rows: Vec<Option<usize>> = cells.iter().map(|(ci, _)| row_of_cell(*ci)).collect();
-    let refs: Vec<(String, &shapeprint_numerics::eval::matrix::Dissimilarity)> =
-        methods.iter().map(|(n, d)| (n.clone(), d)).collect();
-    let ms: Vec<Method> = methods_of(&report, &refs, &a, &labels, &table_rows);
-    page.methods = ms;
-    page.classes = a.class_names.clone();
-    // Shapes: thumbnails and display meshes, in parallel over items.
+    if files.iter().any(|f| f.contains("matrices/")) {
+        links.push(format!("{back}matrices/"));
+    }
+    links
+}
+
+/// Shapes: thumbnails and display meshes, in parallel over items.
+fn add_shapes(
+    page: &mut Page,
+    exp: &Experiment,
+    plan: &Plan,
+    opts: &RunOptions,
+    di: usize,
+    cell_ids: &[usize],
+    a: &shapeprint_numerics::shape::classes::Assignment,
+) {
+    use rayon::prelude::*;
+    use shapeprint_render::html::ShapeEntry;
+    let ds = &plan.datasets[di];
     let cache = Cache::existing(&opts.cache_dir);
-    let cell_ids: Vec<usize> = cells.iter().map(|(ci, _)| *ci).collect();
-    let fields_guess = EIGENFUNCTIONS + DESCRIPTOR_COLUMNS * MAX_DESCRIPTORS.min(cells.len()) + 4;
+    let fields_guess =
+        EIGENFUNCTIONS + DESCRIPTOR_COLUMNS * MAX_DESCRIPTORS.min(cell_ids.len()) + 4;
     let budget =
         shapeprint_render::html::shapes::vertex_budget(ds.items.len(), fields_guess, MESH_BYTES);
-    use rayon::prelude::*;
     let shown: Vec<(Option<Vec<u8>>, Option<DisplayShape>)> = (0..ds.items.len())
         .into_par_iter()
-        .map(|i| item_display(exp, plan, &cache, &cell_ids, i, budget))
+        .map(|i| item_display(exp, plan, &cache, cell_ids, i, budget))
         .collect();
     for (i, (thumb, mesh)) in shown.into_iter().enumerate() {
         let mesh_idx = mesh.map(|m| {
@@ -501,7 +634,6 @@ fn dataset_page(
         page.notes
             .push("No shape data in the cache: the 3D viewer and thumbnails are left out.".into());
     }
-    page
 }
 
 /// The pages: `index.html` (one per dataset, in the dataset's folder, when there are
