@@ -1166,7 +1166,7 @@ fn check_control(cx: &mut Ctx<'_>, d: &DatasetKeys<'_>, c: &ControlSpec, pipelin
             d.span_of("control"),
             &key,
             format!(
-                "the `{}` pipeline computes no retrieval scores: a shuffled-label control needs the `retrieval` pipeline",
+                "the `{}` pipeline computes no scores against ground truth, which a shuffled-label control re-scores",
                 pipeline.name
             ),
         );
