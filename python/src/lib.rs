@@ -249,14 +249,12 @@ fn _spectrum<'py>(
     let options: EigenOptions = from_json("solver options", options_json)?;
     let pts = points_of(&points)?;
     let f = faces.map(|f| faces_of(&f, pts.len())).transpose()?;
-    let (v, s, info) = py
-        .detach(|| -> PyResult<_> {
-            let v = operator_of(pts, f, &params)?;
-            let (s, info) =
-                smallest_eigenpairs(&v.operator.stiffness, &v.operator.mass, k, &options)
-                    .map_err(value_err)?;
-            Ok((v, s, info))
-        })?;
+    let (v, s, info) = py.detach(|| -> PyResult<_> {
+        let v = operator_of(pts, f, &params)?;
+        let (s, info) = smallest_eigenpairs(&v.operator.stiffness, &v.operator.mass, k, &options)
+            .map_err(value_err)?;
+        Ok((v, s, info))
+    })?;
     let (vals, vecs, info) = spectrum_out(py, s, to_json(&info)?)?;
     Ok((
         vals,
