@@ -260,7 +260,9 @@ fn control_errors_name_the_key() {
         "[experiment]\nname = \"x\"\npipeline = \"synthetic-test\"\n[dataset]\npath = \"shapes\"\ncontrol = { shuffled_labels = [0] }\n",
     );
     assert!(
-        e.contains("dataset.control: the `synthetic-test` pipeline computes no scores against ground truth"),
+        e.contains(
+            "dataset.control: the `synthetic-test` pipeline computes no scores against ground truth"
+        ),
         "{e}"
     );
 }
