@@ -259,6 +259,8 @@ pub fn write(
             outcome.failures.len()
         )
     };
+    // Written now so the extension's pages can link it, and again below with the
+    // extension's sections.
     folder.put(
         Path::new("summary.md"),
         format!("{table_md}\n{failures_md}").as_bytes(),
