@@ -4,9 +4,9 @@
 //! log-sum-exp, so far descriptors do not underflow to 0/0), and the shape's BoF is the
 //! area integral Γ = Σ_i θ(x_i) a_i (a_i the weights; 1/T each with `weights = None`).
 
-use super::{Encoding, EncodingError, Normalisation, check_input, codebook, invalid, pool_chunks};
+use super::{Checked, Encoding, EncodingError, Normalisation, codebook, invalid, pool_rows};
 use crate::dictionary::DictionaryModel;
-use faer::MatRef;
+use faer::ColRef;
 use serde::{Deserialize, Serialize};
 
 /// BoF parameters. `sigma = None` (default) takes σ = 2 × the median codeword radius (RMS
@@ -30,15 +30,6 @@ impl Default for BofParams {
 }
 
 impl BofParams {
-    pub fn validate(&self) -> Result<(), EncodingError> {
-        if let Some(s) = self.sigma
-            && !(s.is_finite() && s > 0.0)
-        {
-            return Err(invalid("sigma", format!("must be finite and > 0, got {s}")));
-        }
-        Ok(())
-    }
-
     /// The σ used with `model`.
     pub fn sigma_for(&self, model: &DictionaryModel) -> f64 {
         if let Some(s) = self.sigma {
@@ -58,40 +49,31 @@ impl BofParams {
 }
 
 impl Encoding for BofParams {
-    fn output_len(&self, model: &DictionaryModel) -> Result<usize, EncodingError> {
-        Ok(model.size())
+    fn validate(&self) -> Result<(), EncodingError> {
+        if let Some(s) = self.sigma
+            && !(s.is_finite() && s > 0.0)
+        {
+            return Err(invalid("sigma", format!("must be finite and > 0, got {s}")));
+        }
+        Ok(())
     }
-    fn encode(
-        &self,
-        model: &DictionaryModel,
-        x: MatRef<'_, f64>,
-        weights: Option<&[f64]>,
-    ) -> Result<Vec<f64>, EncodingError> {
-        self.validate()?;
-        let (w, _) = check_input(model, x, weights)?;
-        let sigma = self.sigma_for(model);
-        let cb = codebook(model);
-        let k = cb.centres.nrows();
+    fn normalisation(&self) -> Normalisation {
+        self.normalise
+    }
+    /// Each row's weight spread over the codewords by the normalised kernel θ(x_i).
+    fn code(&self, input: &Checked<'_>) -> Result<Vec<f64>, EncodingError> {
+        let sigma = self.sigma_for(input.model);
         let inv = 1.0 / (2.0 * sigma * sigma);
-        let per_chunk = |s: usize, d: MatRef<'_, f64>| {
-            let mut h = vec![0.0; k];
-            let mut t = vec![0.0; k];
-            for i in 0..d.ncols() {
-                let col = d.col(i);
-                let mn = (0..k).map(|a| col[a]).fold(f64::INFINITY, f64::min);
-                let mut sum = 0.0;
-                for a in 0..k {
-                    t[a] = (-(col[a] - mn) * inv).exp();
-                    sum += t[a];
-                }
-                for a in 0..k {
-                    h[a] += w[s + i] * t[a] / sum;
-                }
+        let w = &input.weights;
+        let soft = |h: &mut [f64], row: usize, d: ColRef<'_, f64>| {
+            let mn = d.iter().copied().fold(f64::INFINITY, f64::min);
+            let t: Vec<f64> = d.iter().map(|v| (-(v - mn) * inv).exp()).collect();
+            let total: f64 = t.iter().sum();
+            for (h, t) in h.iter_mut().zip(&t) {
+                *h += w[row] * t / total;
             }
-            h
         };
-        let mut h = pool_chunks(cb.centres.as_ref(), x, per_chunk, |a, b| a + b);
-        self.normalise.apply(&mut h);
-        Ok(h)
+        let sum = |a: f64, b: f64| a + b;
+        Ok(pool_rows(&codebook(input.model), input.x, sum, soft))
     }
 }

@@ -14,7 +14,7 @@
 //! u_jk = (S1_kj − μ_kj S0_k) / (T√w_k σ_jk),
 //! v_jk = (S2_kj − 2 μ_kj S1_kj + μ_kj² S0_k − σ²_jk S0_k) / (T√(2w_k) σ²_jk).
 
-use super::{Encoding, EncodingError, Normalisation, check_input, need_gmm};
+use super::{Checked, Encoding, EncodingError, Normalisation, need_gmm};
 use crate::dictionary::{DictionaryModel, GmmModel, Posterior};
 use faer::MatRef;
 use serde::{Deserialize, Serialize};
@@ -25,12 +25,6 @@ use serde::{Deserialize, Serialize};
 pub struct FisherParams {
     pub posterior: Posterior,
     pub normalise: Normalisation,
-}
-
-impl FisherParams {
-    pub fn validate(&self) -> Result<(), EncodingError> {
-        Ok(())
-    }
 }
 
 /// The raw (un-normalised) Fisher Vector.
@@ -68,16 +62,11 @@ impl Encoding for FisherParams {
         let g = need_gmm(model, "fisher")?;
         Ok(2 * g.means.nrows() * g.means.ncols())
     }
-    fn encode(
-        &self,
-        model: &DictionaryModel,
-        x: MatRef<'_, f64>,
-        weights: Option<&[f64]>,
-    ) -> Result<Vec<f64>, EncodingError> {
-        let g = need_gmm(model, "fisher")?;
-        let (w, _) = check_input(model, x, weights)?;
-        let mut z = fisher_vector(g, x, &w, self.posterior);
-        self.normalise.apply(&mut z);
-        Ok(z)
+    fn normalisation(&self) -> Normalisation {
+        self.normalise
+    }
+    fn code(&self, input: &Checked<'_>) -> Result<Vec<f64>, EncodingError> {
+        let g = need_gmm(input.model, "fisher")?;
+        Ok(fisher_vector(g, input.x, &input.weights, self.posterior))
     }
 }

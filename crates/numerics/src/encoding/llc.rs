@@ -5,10 +5,9 @@
 //! descriptors (eq. 2.28, zeros included), then L2 normalisation as Wang et al. do.
 //! Weights do not enter max pooling.
 
-use super::{Encoding, EncodingError, Normalisation, check_input, codebook, invalid, pool_chunks};
-use crate::dictionary::DictionaryModel;
+use super::{Checked, Encoding, EncodingError, Normalisation, codebook, invalid, pool_rows};
 use faer::linalg::solvers::Solve;
-use faer::{Mat, MatRef, Side};
+use faer::{ColRef, Mat, MatRef, Side};
 use serde::{Deserialize, Serialize};
 
 /// LLC parameters; not from the thesis: `neighbours = 5` (Wang et al. 2010's M),
@@ -33,21 +32,6 @@ impl Default for LlcParams {
                 l2: true,
             },
         }
-    }
-}
-
-impl LlcParams {
-    pub fn validate(&self) -> Result<(), EncodingError> {
-        if self.neighbours == 0 {
-            return Err(invalid("neighbours", "must be at least 1"));
-        }
-        if !(self.beta.is_finite() && self.beta > 0.0) {
-            return Err(invalid(
-                "beta",
-                format!("must be finite and > 0, got {}", self.beta),
-            ));
-        }
-        Ok(())
     }
 }
 
@@ -101,33 +85,34 @@ pub fn llc_code(
 }
 
 impl Encoding for LlcParams {
-    fn output_len(&self, model: &DictionaryModel) -> Result<usize, EncodingError> {
-        Ok(model.size())
+    fn validate(&self) -> Result<(), EncodingError> {
+        if self.neighbours == 0 {
+            return Err(invalid("neighbours", "must be at least 1"));
+        }
+        if !(self.beta.is_finite() && self.beta > 0.0) {
+            return Err(invalid(
+                "beta",
+                format!("must be finite and > 0, got {}", self.beta),
+            ));
+        }
+        Ok(())
     }
-    fn encode(
-        &self,
-        model: &DictionaryModel,
-        x: MatRef<'_, f64>,
-        weights: Option<&[f64]>,
-    ) -> Result<Vec<f64>, EncodingError> {
-        self.validate()?;
-        check_input(model, x, weights)?;
-        let cb = codebook(model);
-        let k = cb.centres.nrows();
-        let per_chunk = |s: usize, dist: MatRef<'_, f64>| {
-            let mut pooled = vec![0.0f64; k]; // max with the implicit zeros
-            for i in 0..dist.ncols() {
-                let row: Vec<f64> = (0..x.ncols()).map(|j| x[(s + i, j)]).collect();
-                let dcol: Vec<f64> = (0..k).map(|a| dist[(a, i)]).collect();
-                for (a, v) in llc_code(&row, cb.centres.as_ref(), &dcol, self.neighbours, self.beta)
-                {
-                    pooled[a] = pooled[a].max(v);
-                }
+    fn normalisation(&self) -> Normalisation {
+        self.normalise
+    }
+    /// Max pooling of the rows' codes, with the implicit zeros (`pool_rows` starts each
+    /// chunk from zeros).
+    fn code(&self, input: &Checked<'_>) -> Result<Vec<f64>, EncodingError> {
+        let cb = codebook(input.model);
+        let x = input.x;
+        let max_code = |pooled: &mut [f64], row: usize, d: ColRef<'_, f64>| {
+            let point: Vec<f64> = x.row(row).iter().copied().collect();
+            let dists: Vec<f64> = d.iter().copied().collect();
+            let centres = cb.centres.as_ref();
+            for (a, v) in llc_code(&point, centres, &dists, self.neighbours, self.beta) {
+                pooled[a] = pooled[a].max(v);
             }
-            pooled
         };
-        let mut out = pool_chunks(cb.centres.as_ref(), x, per_chunk, f64::max);
-        self.normalise.apply(&mut out);
-        Ok(out)
+        Ok(pool_rows(&cb, x, f64::max, max_code))
     }
 }

@@ -24,7 +24,7 @@ pub use vq::VqParams;
 
 use crate::dictionary::linalg::{chunks, first_non_finite, row_sq_norms, sq_dists_t};
 use crate::dictionary::{DictionaryModel, GmmModel, KMeansModel};
-use faer::{Mat, MatRef};
+use faer::{ColRef, Mat, MatRef};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -58,17 +58,47 @@ pub enum EncodingError {
     BadWeight { index: usize, value: f64 },
 }
 
-/// An encoding: a transform of a shape's descriptors through a dictionary.
+/// An encoding: a transform of a shape's descriptors through a dictionary. An
+/// implementation gives its parameter check, its output length, its post-normalisation
+/// and its raw code of checked input; `encode` runs them in that order.
 pub trait Encoding {
-    /// Length of the output vector for `model`.
-    fn output_len(&self, model: &DictionaryModel) -> Result<usize, EncodingError>;
-    /// Encode the T × D `descriptors` (one row per vertex/point).
+    /// Check every parameter; the error names the field.
+    fn validate(&self) -> Result<(), EncodingError> {
+        Ok(())
+    }
+    /// Length of the output vector for `model`; by default one entry per codeword.
+    fn output_len(&self, model: &DictionaryModel) -> Result<usize, EncodingError> {
+        Ok(model.size())
+    }
+    /// The post-normalisation applied to the raw code.
+    fn normalisation(&self) -> Normalisation;
+    /// The raw (un-normalised) code of input that passed [`Checked::new`].
+    fn code(&self, input: &Checked<'_>) -> Result<Vec<f64>, EncodingError>;
+    /// Encode the T × D `descriptors` (one row per vertex/point): check the parameters
+    /// and the input, code, normalise.
     fn encode(
         &self,
         model: &DictionaryModel,
         descriptors: MatRef<'_, f64>,
         weights: Option<&[f64]>,
-    ) -> Result<Vec<f64>, EncodingError>;
+    ) -> Result<Vec<f64>, EncodingError> {
+        self.validate()?;
+        let input = Checked::new(model, descriptors, weights)?;
+        let mut z = self.code(&input)?;
+        self.normalisation().apply(&mut z);
+        Ok(z)
+    }
+}
+
+/// Descriptors and weights that passed the encodings' input checks: at least one row,
+/// the dictionary's dimension, finite values, and finite non-negative weights that do
+/// not sum to zero.
+pub struct Checked<'a> {
+    pub model: &'a DictionaryModel,
+    /// The T × D descriptors.
+    pub x: MatRef<'a, f64>,
+    /// One weight per row: as given, or 1/T each for `None`.
+    pub weights: Vec<f64>,
 }
 
 /// Which encoding, with its parameters; deserialises from `{ kind = "fisher", ... }`.
@@ -95,17 +125,6 @@ impl Default for EncodingParams {
 }
 
 impl EncodingParams {
-    /// Check every parameter; the error names the field.
-    pub fn validate(&self) -> Result<(), EncodingError> {
-        match self {
-            EncodingParams::Vq(p) => p.validate(),
-            EncodingParams::Bof(p) => p.validate(),
-            EncodingParams::Llc(p) => p.validate(),
-            EncodingParams::Fisher(p) => p.validate(),
-            EncodingParams::SuperVector(p) => p.validate(),
-        }
-    }
-
     /// The dictionary kind this encoding needs: "kmeans" or "gmm".
     pub fn dictionary_kind(&self) -> &'static str {
         match self {
@@ -126,16 +145,17 @@ impl EncodingParams {
 }
 
 impl Encoding for EncodingParams {
+    fn validate(&self) -> Result<(), EncodingError> {
+        self.inner().validate()
+    }
     fn output_len(&self, model: &DictionaryModel) -> Result<usize, EncodingError> {
         self.inner().output_len(model)
     }
-    fn encode(
-        &self,
-        model: &DictionaryModel,
-        descriptors: MatRef<'_, f64>,
-        weights: Option<&[f64]>,
-    ) -> Result<Vec<f64>, EncodingError> {
-        self.inner().encode(model, descriptors, weights)
+    fn normalisation(&self) -> Normalisation {
+        self.inner().normalisation()
+    }
+    fn code(&self, input: &Checked<'_>) -> Result<Vec<f64>, EncodingError> {
+        self.inner().code(input)
     }
 }
 
@@ -147,26 +167,32 @@ pub(crate) struct Codebook {
 }
 
 /// The chunked pooling loop of the codeword-histogram codes (BoF, VQ, LLC): the rows of
-/// `x` in chunks, in parallel; `per_chunk(start, d)` gets the k × rows squared distances
-/// `d` of rows `start..` to the rows of `centres` and returns its k-vector; the chunks'
-/// vectors are then folded entry-wise by `combine`, in chunk order, from zeros (the
-/// result does not depend on the number of threads).
-pub(crate) fn pool_chunks(
-    centres: MatRef<'_, f64>,
+/// `x` in chunks, in parallel. Each chunk starts from a zero k-vector `h` and calls
+/// `add_row(h, row, d)` for each of its rows, with `d` the squared distances of that row
+/// to the k codewords; the chunks' vectors are then folded entry-wise by `combine`, in
+/// chunk order, from zeros (the result does not depend on the number of threads).
+pub(crate) fn pool_rows(
+    codebook: &Codebook,
     x: MatRef<'_, f64>,
-    per_chunk: impl Fn(usize, MatRef<'_, f64>) -> Vec<f64> + Sync,
     combine: fn(f64, f64) -> f64,
+    add_row: impl Fn(&mut [f64], usize, ColRef<'_, f64>) + Sync,
 ) -> Vec<f64> {
+    let centres = codebook.centres.as_ref();
+    let k = centres.nrows();
     let cn = row_sq_norms(centres);
     let xn = row_sq_norms(x);
     let parts: Vec<Vec<f64>> = chunks(x.nrows())
         .into_par_iter()
         .map(|(s, e)| {
             let d = sq_dists_t(centres, &cn, x.subrows(s, e - s), &xn[s..e]);
-            per_chunk(s, d.as_ref())
+            let mut h = vec![0.0f64; k];
+            for i in 0..d.ncols() {
+                add_row(&mut h, s + i, d.col(i));
+            }
+            h
         })
         .collect();
-    let mut out = vec![0.0f64; centres.nrows()];
+    let mut out = vec![0.0f64; k];
     for p in parts {
         for (a, b) in out.iter_mut().zip(p) {
             *a = combine(*a, b);
@@ -209,44 +235,46 @@ pub(crate) fn need_gmm<'a>(
     }
 }
 
-/// Validate descriptors and weights; returns the weights (1/T each when `None`) and Σw.
-pub(crate) fn check_input(
-    model: &DictionaryModel,
-    x: MatRef<'_, f64>,
-    weights: Option<&[f64]>,
-) -> Result<(Vec<f64>, f64), EncodingError> {
-    if x.nrows() == 0 {
-        return Err(EncodingError::Empty);
-    }
-    if x.ncols() != model.dim() {
-        return Err(EncodingError::DimensionMismatch {
-            expected: model.dim(),
-            found: x.ncols(),
-        });
-    }
-    if let Some((row, col)) = first_non_finite(x) {
-        return Err(EncodingError::NonFinite { row, col });
-    }
-    let t = x.nrows();
-    let w = match weights {
-        None => vec![1.0 / t as f64; t],
-        Some(w) => {
-            if w.len() != t {
-                return Err(EncodingError::WeightLength {
-                    len: w.len(),
-                    rows: t,
-                });
-            }
-            if let Some((index, &value)) = w
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
-            {
-                return Err(EncodingError::BadWeight { index, value });
-            }
-            w.to_vec()
+impl<'a> Checked<'a> {
+    /// Check `descriptors` against `model` and the weights against the descriptors.
+    pub fn new(
+        model: &'a DictionaryModel,
+        x: MatRef<'a, f64>,
+        weights: Option<&[f64]>,
+    ) -> Result<Checked<'a>, EncodingError> {
+        if x.nrows() == 0 {
+            return Err(EncodingError::Empty);
         }
+        if x.ncols() != model.dim() {
+            return Err(EncodingError::DimensionMismatch {
+                expected: model.dim(),
+                found: x.ncols(),
+            });
+        }
+        if let Some((row, col)) = first_non_finite(x) {
+            return Err(EncodingError::NonFinite { row, col });
+        }
+        let weights = checked_weights(weights, x.nrows())?;
+        Ok(Checked { model, x, weights })
+    }
+}
+
+/// The weights of `rows` descriptors: 1/T each for `None`; else `w` if it has one finite,
+/// non-negative weight per row and a finite, positive sum.
+fn checked_weights(weights: Option<&[f64]>, rows: usize) -> Result<Vec<f64>, EncodingError> {
+    let Some(w) = weights else {
+        return Ok(vec![1.0 / rows as f64; rows]);
     };
+    if w.len() != rows {
+        return Err(EncodingError::WeightLength { len: w.len(), rows });
+    }
+    if let Some((index, &value)) = w
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+    {
+        return Err(EncodingError::BadWeight { index, value });
+    }
     let total: f64 = w.iter().sum();
     if !(total > 0.0 && total.is_finite()) {
         return Err(EncodingError::BadWeight {
@@ -254,7 +282,7 @@ pub(crate) fn check_input(
             value: total,
         });
     }
-    Ok((w, total))
+    Ok(w.to_vec())
 }
 
 pub(crate) fn invalid(field: &'static str, reason: impl Into<String>) -> EncodingError {

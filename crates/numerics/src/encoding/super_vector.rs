@@ -12,7 +12,7 @@
 //! becomes Σ_t w_t (·) / Σ_t w_t (and `ThesisSum` multiplies u_k by T). Components with
 //! p_k = 0 contribute zeros. q_tk: GMM posterior as in `FisherParams`.
 
-use super::{Encoding, EncodingError, Normalisation, check_input, invalid, need_gmm};
+use super::{Checked, Encoding, EncodingError, Normalisation, invalid, need_gmm};
 use crate::dictionary::{DictionaryModel, GmmModel, Posterior};
 use faer::MatRef;
 use serde::{Deserialize, Serialize};
@@ -51,18 +51,6 @@ impl Default for SuperVectorParams {
     }
 }
 
-impl SuperVectorParams {
-    pub fn validate(&self) -> Result<(), EncodingError> {
-        if !(self.s.is_finite() && self.s >= 0.0) {
-            return Err(invalid(
-                "s",
-                format!("must be finite and >= 0, got {}", self.s),
-            ));
-        }
-        Ok(())
-    }
-}
-
 /// The raw (un-normalised) Super Vector. `count` is T (for `ThesisSum`).
 pub fn super_vector(
     gmm: &GmmModel,
@@ -96,21 +84,24 @@ pub fn super_vector(
 }
 
 impl Encoding for SuperVectorParams {
+    fn validate(&self) -> Result<(), EncodingError> {
+        if !(self.s.is_finite() && self.s >= 0.0) {
+            return Err(invalid(
+                "s",
+                format!("must be finite and >= 0, got {}", self.s),
+            ));
+        }
+        Ok(())
+    }
     fn output_len(&self, model: &DictionaryModel) -> Result<usize, EncodingError> {
         let g = need_gmm(model, "super-vector")?;
         Ok(g.means.nrows() * (g.means.ncols() + 1))
     }
-    fn encode(
-        &self,
-        model: &DictionaryModel,
-        x: MatRef<'_, f64>,
-        weights: Option<&[f64]>,
-    ) -> Result<Vec<f64>, EncodingError> {
-        self.validate()?;
-        let g = need_gmm(model, "super-vector")?;
-        let (w, _) = check_input(model, x, weights)?;
-        let mut z = super_vector(g, x, &w, self);
-        self.normalise.apply(&mut z);
-        Ok(z)
+    fn normalisation(&self) -> Normalisation {
+        self.normalise
+    }
+    fn code(&self, input: &Checked<'_>) -> Result<Vec<f64>, EncodingError> {
+        let g = need_gmm(input.model, "super-vector")?;
+        Ok(super_vector(g, input.x, &input.weights, self))
     }
 }

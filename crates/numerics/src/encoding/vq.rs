@@ -3,9 +3,8 @@
 //! histogram accumulates the descriptor weights, so it sums to 1 with `weights = None` and
 //! to Σw otherwise.
 
-use super::{Encoding, EncodingError, Normalisation, check_input, codebook, pool_chunks};
-use crate::dictionary::DictionaryModel;
-use faer::MatRef;
+use super::{Checked, Encoding, EncodingError, Normalisation, codebook, pool_rows};
+use faer::ColRef;
 use serde::{Deserialize, Serialize};
 
 /// VQ parameters. Default: no post-normalisation (the raw histogram).
@@ -23,41 +22,23 @@ impl Default for VqParams {
     }
 }
 
-impl VqParams {
-    pub fn validate(&self) -> Result<(), EncodingError> {
-        Ok(())
-    }
-}
-
 impl Encoding for VqParams {
-    fn output_len(&self, model: &DictionaryModel) -> Result<usize, EncodingError> {
-        Ok(model.size())
+    fn normalisation(&self) -> Normalisation {
+        self.normalise
     }
-    fn encode(
-        &self,
-        model: &DictionaryModel,
-        x: MatRef<'_, f64>,
-        weights: Option<&[f64]>,
-    ) -> Result<Vec<f64>, EncodingError> {
-        let (w, _) = check_input(model, x, weights)?;
-        let cb = codebook(model);
-        let k = cb.centres.nrows();
-        let per_chunk = |s: usize, d: MatRef<'_, f64>| {
-            let mut h = vec![0.0; k];
-            for i in 0..d.ncols() {
-                let col = d.col(i);
-                let mut best = 0;
-                for a in 1..k {
-                    if col[a] < col[best] {
-                        best = a;
-                    }
+    /// Each row's weight goes to its nearest codeword (ties to the lowest index).
+    fn code(&self, input: &Checked<'_>) -> Result<Vec<f64>, EncodingError> {
+        let w = &input.weights;
+        let nearest = |h: &mut [f64], row: usize, d: ColRef<'_, f64>| {
+            let mut best = 0;
+            for a in 1..d.nrows() {
+                if d[a] < d[best] {
+                    best = a;
                 }
-                h[best] += w[s + i];
             }
-            h
+            h[best] += w[row];
         };
-        let mut h = pool_chunks(cb.centres.as_ref(), x, per_chunk, |a, b| a + b);
-        self.normalise.apply(&mut h);
-        Ok(h)
+        let sum = |a: f64, b: f64| a + b;
+        Ok(pool_rows(&codebook(input.model), input.x, sum, nearest))
     }
 }
