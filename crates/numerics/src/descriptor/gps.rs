@@ -9,12 +9,10 @@
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
-use super::spectral;
+use super::spectral::{self, Prepared};
 use super::{
-    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_count,
-    check_zero_tolerance, take_count, validated_spectrum,
+    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_count, take_count,
 };
-use crate::spectrum::Spectrum;
 
 /// GPS parameters (the thesis gives none).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,9 +38,12 @@ impl Descriptor for GpsParams {
         "gps"
     }
 
-    fn validate(&self) -> Result<(), DescriptorError> {
-        check_count("gps", self.count)?;
-        check_zero_tolerance("gps", self.zero_tolerance)
+    fn zero_tolerance(&self) -> f64 {
+        self.zero_tolerance
+    }
+
+    fn check_options(&self) -> Result<(), DescriptorError> {
+        check_count("gps", self.count)
     }
 
     fn dims(&self, eigenvalues: &[f64]) -> usize {
@@ -50,12 +51,11 @@ impl Descriptor for GpsParams {
             .unwrap_or_else(|| spectral::nonzero_count(eigenvalues, self.zero_tolerance))
     }
 
-    fn compute(
+    fn of_prepared(
         &self,
-        spectrum: &Spectrum,
-        ctx: &DescriptorContext,
+        p: &Prepared<'_>,
+        _ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
         let nonzero: Vec<usize> = (0..p.k()).filter(|&i| !p.is_zero[i]).collect();
         let count = take_count("gps", "non-zero eigenpairs", self.count, nonzero.len())?;
         let scale: Vec<f64> = nonzero[..count]

@@ -6,11 +6,7 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 use super::spectral::{self, Prepared};
-use super::{
-    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_zero_tolerance,
-    invalid, validated_spectrum,
-};
-use crate::spectrum::Spectrum;
+use super::{DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, invalid};
 
 /// The constant of Sun et al.'s time range, 4 ln 10: at t = 4 ln10/λ the factor e^(−λt)
 /// is 10⁻⁴.
@@ -58,6 +54,15 @@ impl TimeGrid {
             TimeGrid::LogSpaced { t_min, t_max } => spectral::logspace(t_min, t_max, samples),
         }
     }
+
+    /// The `samples` times tⱼ for this spectrum and the heat values
+    /// H(x, j) = Σᵢ e^(−λᵢ tⱼ) φᵢ(x)² (zero modes contribute φᵢ(x)²).
+    pub(crate) fn heat(&self, p: &Prepared<'_>, samples: usize) -> (Vec<f64>, Mat<f64>) {
+        let times = self.times(p, samples);
+        let filters = Mat::from_fn(p.k(), times.len(), |i, j| (-p.values[i] * times[j]).exp());
+        let h = spectral::filter_product(p.vectors, filters.as_ref());
+        (times, h)
+    }
 }
 
 /// Optional rescaling of the HKS columns. The default is the plain formula.
@@ -96,37 +101,32 @@ impl Default for HksParams {
     }
 }
 
-/// H(x, j) = Σᵢ e^(−λᵢ tⱼ) φᵢ(x)² for the given times (zero modes contribute φᵢ(x)²).
-pub(crate) fn heat_matrix(p: &Prepared<'_>, times: &[f64]) -> Mat<f64> {
-    let filters = Mat::from_fn(p.k(), times.len(), |i, j| (-p.values[i] * times[j]).exp());
-    spectral::filter_product(p.vectors, filters.as_ref())
-}
-
 impl Descriptor for HksParams {
     fn name(&self) -> &'static str {
         "hks"
     }
 
-    fn validate(&self) -> Result<(), DescriptorError> {
+    fn zero_tolerance(&self) -> f64 {
+        self.zero_tolerance
+    }
+
+    fn check_options(&self) -> Result<(), DescriptorError> {
         if self.samples < 1 {
             return Err(invalid("hks", "samples", self.samples, "≥ 1"));
         }
-        self.times.validate("hks")?;
-        check_zero_tolerance("hks", self.zero_tolerance)
+        self.times.validate("hks")
     }
 
     fn dims(&self, _eigenvalues: &[f64]) -> usize {
         self.samples
     }
 
-    fn compute(
+    fn of_prepared(
         &self,
-        spectrum: &Spectrum,
-        ctx: &DescriptorContext,
+        p: &Prepared<'_>,
+        _ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
-        let times = self.times.times(&p, self.samples);
-        let mut h = heat_matrix(&p, &times);
+        let (times, mut h) = self.times.heat(p, self.samples);
         if self.scaling == HksScaling::HeatTrace {
             for (j, &t) in times.iter().enumerate() {
                 // Fixed-order sum; every term is > 0 and the zero modes give ≥ 1 when present.

@@ -9,13 +9,11 @@
 //! The curvature term αC(x) of eq. 3.4 is the shift of eq. 4.1, applied by
 //! [`super::DescriptorParams`] to every descriptor; it is not part of this function.
 
-use faer::Mat;
 use serde::{Deserialize, Serialize};
 
+use super::DEFAULT_ZERO_TOLERANCE;
 use super::spectral::Prepared;
-use super::wks::{BandPass, EnergyGrid, band_compute, band_energies, validate_band_pass};
-use super::{DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError};
-use crate::spectrum::Spectrum;
+use super::wks::{Band, BandPass};
 
 /// IWKS parameters. Defaults: thesis 4.2.1 for SHREC'10 (variance 5; the thesis uses 2.5
 /// for SHREC'11 and 3.75 for SHREC'15).
@@ -61,19 +59,20 @@ impl IwksParams {
 }
 
 impl BandPass for IwksParams {
-    fn zero_tolerance(&self) -> f64 {
-        self.zero_tolerance
+    const NAME: &'static str = "iwks";
+
+    fn band(&self) -> Band {
+        Band::new(
+            self.energies,
+            self.variance,
+            self.normalize,
+            self.zero_tolerance,
+        )
     }
 
     /// [∛λ_f, ∛λ_max].
-    fn grid(&self, p: &Prepared<'_>) -> EnergyGrid {
-        EnergyGrid {
-            e_min: p.lambda_f.cbrt(),
-            e_max: p.lambda_max.cbrt(),
-            energies: self.energies,
-            variance: self.variance,
-            normalize: self.normalize,
-        }
+    fn bounds(&self, p: &Prepared<'_>) -> (f64, f64) {
+        (p.lambda_f.cbrt(), p.lambda_max.cbrt())
     }
 
     /// ∛λ (∛0 = 0 for zero modes, dropped only if `include_zero_modes` is false).
@@ -83,34 +82,5 @@ impl BandPass for IwksParams {
         } else {
             Some(lambda.cbrt())
         }
-    }
-}
-
-impl IwksParams {
-    /// The energies eⱼ (on the ∛λ axis) of the descriptor's columns for this spectrum.
-    pub fn energies(&self, spectrum: &Spectrum, mass: &[f64]) -> Result<Vec<f64>, DescriptorError> {
-        band_energies(self, spectrum, mass)
-    }
-}
-
-impl Descriptor for IwksParams {
-    fn name(&self) -> &'static str {
-        "iwks"
-    }
-
-    fn validate(&self) -> Result<(), DescriptorError> {
-        validate_band_pass("iwks", self.energies, self.variance, self.zero_tolerance)
-    }
-
-    fn dims(&self, _eigenvalues: &[f64]) -> usize {
-        self.energies
-    }
-
-    fn compute(
-        &self,
-        spectrum: &Spectrum,
-        ctx: &DescriptorContext,
-    ) -> Result<Mat<f64>, DescriptorError> {
-        band_compute(self, spectrum, ctx)
     }
 }

@@ -24,6 +24,7 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 use crate::spectrum::Spectrum;
+use spectral::Prepared;
 
 pub mod gps;
 pub mod hks;
@@ -44,7 +45,7 @@ pub use normalize::{
 pub use shapedna::{ShapeDnaNormalization, ShapeDnaParams};
 pub use shift::{ShiftMean, ShiftParams, curvature_shift};
 pub use sihks::SiHksParams;
-pub use wks::{WksEnergyRange, WksParams};
+pub use wks::{Band, BandPass, WksEnergyRange, WksParams};
 
 /// Default relative threshold below which an eigenvalue counts as zero: |λ| ≤ 1e-8·λ_max.
 /// Not from the thesis (it does not discuss round-off); see `docs/descriptors.md`.
@@ -135,12 +136,19 @@ pub struct DescriptorContext<'a> {
     pub mass: &'a [f64],
 }
 
-/// One spectral descriptor. Implemented by each parameter struct.
+/// One spectral descriptor. Implemented by each parameter struct: its name, parameter
+/// check, output width, zero tolerance and its values on a validated spectrum;
+/// [`Descriptor::compute`] runs the checks first.
 pub trait Descriptor {
     /// Short lower-case name (`"hks"`, `"wks"`, ...), as in TOML and error messages.
     fn name(&self) -> &'static str;
+    /// Check the parameters other than `zero_tolerance`; the error names the field.
+    fn check_options(&self) -> Result<(), DescriptorError>;
     /// Check every parameter; the error names the field.
-    fn validate(&self) -> Result<(), DescriptorError>;
+    fn validate(&self) -> Result<(), DescriptorError> {
+        self.check_options()?;
+        check_zero_tolerance(self.name(), self.zero_tolerance())
+    }
     /// Number of columns D of the output for a spectrum with these eigenvalues.
     fn dims(&self, eigenvalues: &[f64]) -> usize;
     /// True if the output has one row per vertex; false for shape-level descriptors
@@ -148,12 +156,25 @@ pub trait Descriptor {
     fn per_vertex(&self) -> bool {
         true
     }
-    /// The plain descriptor (no shift, no normalisation): T×D, T = vertices (or 1).
+    /// |λ| ≤ zero_tolerance·λ_max is a zero mode.
+    fn zero_tolerance(&self) -> f64;
+    /// The plain descriptor of a spectrum that passed [`spectral::prepare`].
+    fn of_prepared(
+        &self,
+        p: &Prepared<'_>,
+        ctx: &DescriptorContext,
+    ) -> Result<Mat<f64>, DescriptorError>;
+    /// The plain descriptor (no shift, no normalisation): T×D, T = vertices (or 1). Checks
+    /// the parameters, then the spectrum against the mass, and classifies its zero modes.
     fn compute(
         &self,
         spectrum: &Spectrum,
         ctx: &DescriptorContext,
-    ) -> Result<Mat<f64>, DescriptorError>;
+    ) -> Result<Mat<f64>, DescriptorError> {
+        self.validate()?;
+        let p = spectral::prepare(spectrum, ctx.mass, self.zero_tolerance(), self.name())?;
+        self.of_prepared(&p, ctx)
+    }
 }
 
 /// Every descriptor, tagged by `kind` in TOML: `{ kind = "iwks", variance = 2.5 }`.
@@ -191,8 +212,8 @@ impl Descriptor for DescriptorKind {
     fn name(&self) -> &'static str {
         self.inner().name()
     }
-    fn validate(&self) -> Result<(), DescriptorError> {
-        self.inner().validate()
+    fn check_options(&self) -> Result<(), DescriptorError> {
+        self.inner().check_options()
     }
     fn dims(&self, eigenvalues: &[f64]) -> usize {
         self.inner().dims(eigenvalues)
@@ -200,12 +221,15 @@ impl Descriptor for DescriptorKind {
     fn per_vertex(&self) -> bool {
         self.inner().per_vertex()
     }
-    fn compute(
+    fn zero_tolerance(&self) -> f64 {
+        self.inner().zero_tolerance()
+    }
+    fn of_prepared(
         &self,
-        spectrum: &Spectrum,
+        p: &Prepared<'_>,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        self.inner().compute(spectrum, ctx)
+        self.inner().of_prepared(p, ctx)
     }
 }
 
@@ -369,18 +393,6 @@ pub(crate) fn take_count(
         });
     }
     Ok(needed)
-}
-
-/// The start of every descriptor's `compute`: check the parameters of `d`, then
-/// validate the spectrum against the mass and classify its zero modes.
-pub(crate) fn validated_spectrum<'a, D: Descriptor + ?Sized>(
-    d: &D,
-    spectrum: &'a Spectrum,
-    ctx: &DescriptorContext,
-    zero_tolerance: f64,
-) -> Result<spectral::Prepared<'a>, DescriptorError> {
-    d.validate()?;
-    spectral::prepare(spectrum, ctx.mass, zero_tolerance, d.name())
 }
 
 /// The name of every descriptor: the one list, spelt as in TOML (`[descriptor] kind =

@@ -11,11 +11,10 @@
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
+use super::spectral::Prepared;
 use super::{
-    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_count,
-    check_zero_tolerance, take_count, validated_spectrum,
+    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_count, take_count,
 };
-use crate::spectrum::Spectrum;
 
 /// How ShapeDNA removes scale.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -57,25 +56,27 @@ impl Descriptor for ShapeDnaParams {
         "shapedna"
     }
 
-    fn validate(&self) -> Result<(), DescriptorError> {
-        check_count("shapedna", self.count)?;
-        check_zero_tolerance("shapedna", self.zero_tolerance)
+    fn zero_tolerance(&self) -> f64 {
+        self.zero_tolerance
     }
 
-    fn dims(&self, eigenvalues: &[f64]) -> usize {
-        self.count.unwrap_or(eigenvalues.len())
+    fn check_options(&self) -> Result<(), DescriptorError> {
+        check_count("shapedna", self.count)
     }
 
     fn per_vertex(&self) -> bool {
         false
     }
 
-    fn compute(
+    fn dims(&self, eigenvalues: &[f64]) -> usize {
+        self.count.unwrap_or(eigenvalues.len())
+    }
+
+    fn of_prepared(
         &self,
-        spectrum: &Spectrum,
+        p: &Prepared<'_>,
         ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
         let count = take_count("shapedna", "eigenvalues", self.count, p.k())?;
         let mut values = p.values.clone();
         values.sort_by(f64::total_cmp);

@@ -16,13 +16,9 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, Par};
 use serde::{Deserialize, Serialize};
 
-use super::hks::{TimeGrid, heat_matrix};
-use super::spectral;
-use super::{
-    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_zero_tolerance,
-    invalid, validated_spectrum,
-};
-use crate::spectrum::Spectrum;
+use super::hks::TimeGrid;
+use super::spectral::{self, Prepared};
+use super::{DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, invalid};
 
 /// SI-HKS parameters. Defaults: thesis 4.2.1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -54,7 +50,11 @@ impl Descriptor for SiHksParams {
         "sihks"
     }
 
-    fn validate(&self) -> Result<(), DescriptorError> {
+    fn zero_tolerance(&self) -> f64 {
+        self.zero_tolerance
+    }
+
+    fn check_options(&self) -> Result<(), DescriptorError> {
         if self.samples < 2 {
             return Err(invalid("sihks", "samples", self.samples, "≥ 2"));
         }
@@ -66,22 +66,19 @@ impl Descriptor for SiHksParams {
                 "in 1 ..= samples − 1 (the DFT length)",
             ));
         }
-        self.times.validate("sihks")?;
-        check_zero_tolerance("sihks", self.zero_tolerance)
+        self.times.validate("sihks")
     }
 
     fn dims(&self, _eigenvalues: &[f64]) -> usize {
         self.frequencies
     }
 
-    fn compute(
+    fn of_prepared(
         &self,
-        spectrum: &Spectrum,
-        ctx: &DescriptorContext,
+        p: &Prepared<'_>,
+        _ctx: &DescriptorContext,
     ) -> Result<Mat<f64>, DescriptorError> {
-        let p = validated_spectrum(self, spectrum, ctx, self.zero_tolerance)?;
-        let times = self.times.times(&p, self.samples);
-        let mut h = heat_matrix(&p, &times);
+        let (_, mut h) = self.times.heat(p, self.samples);
         let n = h.nrows();
         // ln h, in place; h must be > 0 (it is ≥ the zero modes' φ², and > 0 whenever the
         // spectrum has its constant mode, unless it underflows at huge fixed times).

@@ -10,10 +10,7 @@ use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 use super::spectral::{self, Prepared};
-use super::{
-    DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, check_zero_tolerance,
-    invalid, validated_spectrum,
-};
+use super::{DEFAULT_ZERO_TOLERANCE, Descriptor, DescriptorContext, DescriptorError, invalid};
 use crate::spectrum::Spectrum;
 
 /// Upper end of the WKS energy range.
@@ -68,20 +65,41 @@ impl Default for WksParams {
     }
 }
 
-/// Validate the parameters shared by the WKS and the IWKS.
-pub(crate) fn validate_band_pass(
-    descriptor: &'static str,
-    energies: usize,
-    variance: f64,
-    zero_tolerance: f64,
-) -> Result<(), DescriptorError> {
-    if energies < 2 {
-        return Err(invalid(descriptor, "energies", energies, "≥ 2"));
+/// The options shared by the band-pass descriptors (WKS, IWKS).
+#[derive(Debug, Clone, Copy)]
+pub struct Band {
+    /// Number of energies N.
+    pub energies: usize,
+    /// σ in units of the energy step.
+    pub variance: f64,
+    /// Divide each energy's column by Σᵢ wᵢ(e).
+    pub normalize: bool,
+    /// |λ| ≤ zero_tolerance·λ_max is a zero mode.
+    pub zero_tolerance: f64,
+}
+
+impl Band {
+    pub fn new(energies: usize, variance: f64, normalize: bool, zero_tolerance: f64) -> Band {
+        Band {
+            energies,
+            variance,
+            normalize,
+            zero_tolerance,
+        }
     }
-    if !(variance.is_finite() && variance > 0.0) {
-        return Err(invalid(descriptor, "variance", variance, "finite and > 0"));
+
+    /// Check `energies` and `variance` (`zero_tolerance` is checked by
+    /// [`Descriptor::validate`]).
+    fn check(&self, descriptor: &'static str) -> Result<(), DescriptorError> {
+        if self.energies < 2 {
+            return Err(invalid(descriptor, "energies", self.energies, "≥ 2"));
+        }
+        if !(self.variance.is_finite() && self.variance > 0.0) {
+            let v = self.variance;
+            return Err(invalid(descriptor, "variance", v, "finite and > 0"));
+        }
+        Ok(())
     }
-    check_zero_tolerance(descriptor, zero_tolerance)
 }
 
 /// Energy sampling and filter width of a band-pass descriptor.
@@ -164,58 +182,100 @@ pub(crate) fn band_pass(
     Ok(out)
 }
 
-/// A band-pass descriptor (WKS, IWKS): its energy grid and where each eigenpair sits on
-/// the energy axis; [`band_compute`] and [`band_energies`] do the rest.
-pub(crate) trait BandPass: Descriptor {
-    fn zero_tolerance(&self) -> f64;
-    /// The energy grid for `p`'s spectrum.
-    fn grid(&self, p: &Prepared<'_>) -> EnergyGrid;
+/// A band-pass descriptor (WKS, IWKS): its options, its energy axis and where each
+/// eigenpair sits on it. Its [`Descriptor`] implementation is this module's.
+pub trait BandPass {
+    /// The descriptor's name, as [`Descriptor::name`].
+    const NAME: &'static str;
+    /// The shared options.
+    fn band(&self) -> Band;
+    /// The energy axis [e_min, e_max] for `p`'s spectrum.
+    fn bounds(&self, p: &Prepared<'_>) -> (f64, f64);
     /// An eigenpair's position on the energy axis (`lambda` its eigenvalue, `is_zero`
     /// whether it is a zero mode); `None` gives it weight 0.
     fn position(&self, lambda: f64, is_zero: bool) -> Option<f64>;
+
+    /// The energies eⱼ of the descriptor's columns for this spectrum.
+    fn column_energies(
+        &self,
+        spectrum: &Spectrum,
+        mass: &[f64],
+    ) -> Result<Vec<f64>, DescriptorError>
+    where
+        Self: Sized,
+    {
+        self.validate()?;
+        let p = spectral::prepare(spectrum, mass, self.band().zero_tolerance, Self::NAME)?;
+        Ok(grid(self, &p).samples())
+    }
 }
 
-/// `Descriptor::compute` of a band-pass descriptor: [`band_pass`] on its grid.
-pub(crate) fn band_compute<D: BandPass>(
-    d: &D,
-    spectrum: &Spectrum,
-    ctx: &DescriptorContext,
-) -> Result<Mat<f64>, DescriptorError> {
-    let p = validated_spectrum(d, spectrum, ctx, d.zero_tolerance())?;
-    let positions: Vec<Option<f64>> = p
-        .values
-        .iter()
-        .zip(&p.is_zero)
-        .map(|(&l, &z)| d.position(l, z))
-        .collect();
-    band_pass(d.name(), &p, &positions, d.grid(&p))
+/// The energy grid of `d` for `p`'s spectrum.
+fn grid<D: BandPass>(d: &D, p: &Prepared<'_>) -> EnergyGrid {
+    let Band {
+        energies,
+        variance,
+        normalize,
+        ..
+    } = d.band();
+    let (e_min, e_max) = d.bounds(p);
+    EnergyGrid {
+        e_min,
+        e_max,
+        energies,
+        variance,
+        normalize,
+    }
 }
 
-/// The energies of a band-pass descriptor's columns for this spectrum.
-pub(crate) fn band_energies<D: BandPass>(
-    d: &D,
-    spectrum: &Spectrum,
-    mass: &[f64],
-) -> Result<Vec<f64>, DescriptorError> {
-    let p = validated_spectrum(d, spectrum, &DescriptorContext { mass }, d.zero_tolerance())?;
-    Ok(d.grid(&p).samples())
+impl<D: BandPass> Descriptor for D {
+    fn name(&self) -> &'static str {
+        D::NAME
+    }
+
+    fn zero_tolerance(&self) -> f64 {
+        self.band().zero_tolerance
+    }
+
+    fn check_options(&self) -> Result<(), DescriptorError> {
+        self.band().check(D::NAME)
+    }
+
+    fn dims(&self, _eigenvalues: &[f64]) -> usize {
+        self.band().energies
+    }
+
+    /// [`band_pass`] on the descriptor's grid.
+    fn of_prepared(
+        &self,
+        p: &Prepared<'_>,
+        _ctx: &DescriptorContext,
+    ) -> Result<Mat<f64>, DescriptorError> {
+        let positions: Vec<Option<f64>> = p
+            .values
+            .iter()
+            .zip(&p.is_zero)
+            .map(|(&l, &z)| self.position(l, z))
+            .collect();
+        band_pass(D::NAME, p, &positions, grid(self, p))
+    }
 }
 
 impl BandPass for WksParams {
-    fn zero_tolerance(&self) -> f64 {
-        self.zero_tolerance
+    const NAME: &'static str = "wks";
+
+    fn band(&self) -> Band {
+        Band::new(
+            self.energies,
+            self.variance,
+            self.normalize,
+            self.zero_tolerance,
+        )
     }
 
     /// [`WksEnergyRange::bounds`] with these parameters.
-    fn grid(&self, p: &Prepared<'_>) -> EnergyGrid {
-        let (e_min, e_max) = self.energy_range.bounds(p.lambda_f, p.lambda_max);
-        EnergyGrid {
-            e_min,
-            e_max,
-            energies: self.energies,
-            variance: self.variance,
-            normalize: self.normalize,
-        }
+    fn bounds(&self, p: &Prepared<'_>) -> (f64, f64) {
+        self.energy_range.bounds(p.lambda_f, p.lambda_max)
     }
 
     /// ln λ. Zero modes: ln 0 = −∞, weight exactly 0 (eq. 2.17 in the limit; Aubry et
@@ -223,34 +283,5 @@ impl BandPass for WksParams {
     /// energies).
     fn position(&self, lambda: f64, is_zero: bool) -> Option<f64> {
         if is_zero { None } else { Some(lambda.ln()) }
-    }
-}
-
-impl WksParams {
-    /// The energies eⱼ (on the ln λ axis) of the descriptor's columns for this spectrum.
-    pub fn energies(&self, spectrum: &Spectrum, mass: &[f64]) -> Result<Vec<f64>, DescriptorError> {
-        band_energies(self, spectrum, mass)
-    }
-}
-
-impl Descriptor for WksParams {
-    fn name(&self) -> &'static str {
-        "wks"
-    }
-
-    fn validate(&self) -> Result<(), DescriptorError> {
-        validate_band_pass("wks", self.energies, self.variance, self.zero_tolerance)
-    }
-
-    fn dims(&self, _eigenvalues: &[f64]) -> usize {
-        self.energies
-    }
-
-    fn compute(
-        &self,
-        spectrum: &Spectrum,
-        ctx: &DescriptorContext,
-    ) -> Result<Mat<f64>, DescriptorError> {
-        band_compute(self, spectrum, ctx)
     }
 }

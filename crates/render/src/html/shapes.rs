@@ -214,7 +214,7 @@ pub fn sample_labels(
     spectrum: &shapeprint_numerics::spectrum::Spectrum,
     mass: &[f64],
 ) -> Vec<String> {
-    use shapeprint_numerics::descriptor::DescriptorKind;
+    use shapeprint_numerics::descriptor::{BandPass, DescriptorKind};
     match kind {
         DescriptorKind::Hks(p) => {
             match shapeprint_numerics::descriptor::spectral::prepare(
@@ -232,11 +232,11 @@ pub fn sample_labels(
                 Err(_) => Vec::new(),
             }
         }
-        DescriptorKind::Wks(p) => match p.energies(spectrum, mass) {
+        DescriptorKind::Wks(p) => match p.column_energies(spectrum, mass) {
             Ok(e) => e.iter().map(|e| format!("e = ln λ = {e:.4}")).collect(),
             Err(_) => Vec::new(),
         },
-        DescriptorKind::Iwks(p) => match p.energies(spectrum, mass) {
+        DescriptorKind::Iwks(p) => match p.column_energies(spectrum, mass) {
             Ok(e) => e.iter().map(|e| format!("e = ∛λ = {e:.4}")).collect(),
             Err(_) => Vec::new(),
         },
