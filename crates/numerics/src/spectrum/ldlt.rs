@@ -18,7 +18,9 @@ use faer::linalg::triangular_solve::{
 };
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::linalg::cholesky::supernodal::{SupernodalLdltRef, SymbolicSupernodalCholesky};
+use faer::sparse::linalg::cholesky::supernodal::{
+    SupernodalLdltRef, SupernodeRef, SymbolicSupernodalCholesky,
+};
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
     factorize_symbolic_cholesky,
@@ -322,7 +324,6 @@ fn solve_rows_impl(
 ) {
     let fact = SupernodalLdltRef::new(sn, values);
     let ns = sn.n_supernodes();
-    let mut acc = vec![0.0f64; p];
     let max_rows = (0..ns)
         .map(|s| fact.supernode(s).pattern().len())
         .max()
@@ -330,52 +331,7 @@ fn solve_rows_impl(
     let mut tmp = vec![0.0f64; max_rows * p];
     // Forward: L y = b.
     for s in 0..ns {
-        let node = fact.supernode(s);
-        let start = node.start();
-        let pattern = node.pattern();
-        let val = node.val();
-        let w = val.ncols();
-        if w >= DENSE_SUPERNODE {
-            let nr = pattern.len();
-            let (head, tail) = x.split_at_mut((start + w) * p);
-            let mut xs = MatMut::from_row_major_slice_mut(&mut head[start * p..], w, p);
-            solve_unit_lower_triangular_in_place(val.subrows(0, w), xs.rb_mut(), Par::Seq);
-            if nr > 0 {
-                let t = MatMut::from_row_major_slice_mut(&mut tmp[..nr * p], nr, p);
-                matmul(
-                    t,
-                    Accum::Replace,
-                    val.subrows(w, nr),
-                    xs.rb(),
-                    1.0,
-                    Par::Seq,
-                );
-                for (idx, &r) in pattern.iter().enumerate() {
-                    let off = (r - start - w) * p;
-                    axpy_row(&mut tail[off..off + p], 1.0, &tmp[idx * p..(idx + 1) * p]);
-                }
-            }
-            continue;
-        }
-        for c in 0..w {
-            let col = val
-                .col(c)
-                .try_as_col_major()
-                .expect("supernode columns are contiguous");
-            let col = col.as_slice();
-            let (head, tail) = x.split_at_mut((start + c + 1) * p);
-            let xc = &head[(start + c) * p..];
-            for i in c + 1..w {
-                let l = col[i];
-                axpy_row(&mut tail[(i - c - 1) * p..(i - c) * p], l, xc);
-            }
-            for (idx, &r) in pattern.iter().enumerate() {
-                let l = col[w + idx];
-                // r > start + c always (rows below the supernode).
-                let off = (r - start - c - 1) * p;
-                axpy_row(&mut tail[off..off + p], l, xc);
-            }
-        }
+        forward_supernode(fact.supernode(s), x, p, &mut tmp);
     }
     // Diagonal: z = D⁻¹ y.
     for s in 0..ns {
@@ -390,62 +346,124 @@ fn solve_rows_impl(
         }
     }
     // Backward: Lᵀ x = z.
+    let mut acc = vec![0.0f64; p];
     for s in (0..ns).rev() {
-        let node = fact.supernode(s);
-        let start = node.start();
-        let pattern = node.pattern();
-        let val = node.val();
-        let w = val.ncols();
-        if w >= DENSE_SUPERNODE {
-            let nr = pattern.len();
-            let (head, tail) = x.split_at_mut((start + w) * p);
-            let mut xs = MatMut::from_row_major_slice_mut(&mut head[start * p..], w, p);
-            if nr > 0 {
-                for (idx, &r) in pattern.iter().enumerate() {
-                    let off = (r - start - w) * p;
-                    tmp[idx * p..(idx + 1) * p].copy_from_slice(&tail[off..off + p]);
-                }
-                let g = MatRef::from_row_major_slice(&tmp[..nr * p], nr, p);
-                matmul(
-                    xs.rb_mut(),
-                    Accum::Add,
-                    val.subrows(w, nr).transpose(),
-                    g,
-                    -1.0,
-                    Par::Seq,
-                );
-            }
-            solve_unit_upper_triangular_in_place(
-                val.subrows(0, w).transpose(),
-                xs.rb_mut(),
-                Par::Seq,
-            );
-            continue;
-        }
-        for c in (0..w).rev() {
-            let col = val
-                .col(c)
-                .try_as_col_major()
-                .expect("supernode columns are contiguous");
-            let col = col.as_slice();
-            acc.iter_mut().for_each(|a| *a = 0.0);
+        backward_supernode(fact.supernode(s), x, p, &mut tmp, &mut acc);
+    }
+}
+
+/// The rows of supernode `node` in the row-major `x` (its w × p block, as a matrix) and
+/// every row after them.
+#[inline(always)]
+fn split_block<'x>(
+    node: &SupernodeRef<'_, usize, f64>,
+    x: &'x mut [f64],
+    p: usize,
+) -> (MatMut<'x, f64>, &'x mut [f64]) {
+    let (start, w) = (node.start(), node.val().ncols());
+    let (head, tail) = x.split_at_mut((start + w) * p);
+    let block = MatMut::from_row_major_slice_mut(&mut head[start * p..], w, p);
+    (block, tail)
+}
+
+/// Column `c` of a supernode's values: the diagonal block's column, then the
+/// off-diagonal rows'.
+#[inline(always)]
+fn supernode_column<'a>(node: &SupernodeRef<'a, usize, f64>, c: usize) -> &'a [f64] {
+    node.val()
+        .col(c)
+        .try_as_col_major()
+        .expect("supernode columns are contiguous")
+        .as_slice()
+}
+
+/// The forward substitution L y = b over one supernode's columns.
+#[inline(always)]
+fn forward_supernode(node: SupernodeRef<'_, usize, f64>, x: &mut [f64], p: usize, tmp: &mut [f64]) {
+    let (start, pattern, val) = (node.start(), node.pattern(), node.val());
+    let w = val.ncols();
+    if w >= DENSE_SUPERNODE {
+        let nr = pattern.len();
+        let (mut xs, tail) = split_block(&node, x, p);
+        solve_unit_lower_triangular_in_place(val.subrows(0, w), xs.rb_mut(), Par::Seq);
+        if nr > 0 {
+            let t = MatMut::from_row_major_slice_mut(&mut tmp[..nr * p], nr, p);
+            let l21 = val.subrows(w, nr);
+            matmul(t, Accum::Replace, l21, xs.rb(), 1.0, Par::Seq);
             for (idx, &r) in pattern.iter().enumerate() {
-                let l = col[w + idx];
-                let src = &x[r * p..(r + 1) * p];
-                for (a, s) in acc.iter_mut().zip(src) {
-                    *a += l * s;
-                }
+                let off = (r - start - w) * p;
+                axpy_row(&mut tail[off..off + p], 1.0, &tmp[idx * p..(idx + 1) * p]);
             }
-            for i in c + 1..w {
-                let l = col[i];
-                let src = &x[(start + i) * p..(start + i + 1) * p];
-                for (a, s) in acc.iter_mut().zip(src) {
-                    *a += l * s;
-                }
+        }
+        return;
+    }
+    for c in 0..w {
+        let col = supernode_column(&node, c);
+        let (head, tail) = x.split_at_mut((start + c + 1) * p);
+        let xc = &head[(start + c) * p..];
+        for i in c + 1..w {
+            let l = col[i];
+            axpy_row(&mut tail[(i - c - 1) * p..(i - c) * p], l, xc);
+        }
+        for (idx, &r) in pattern.iter().enumerate() {
+            let l = col[w + idx];
+            // r > start + c always (rows below the supernode).
+            let off = (r - start - c - 1) * p;
+            axpy_row(&mut tail[off..off + p], l, xc);
+        }
+    }
+}
+
+/// The backward substitution Lᵀ x = z over one supernode's columns, last first; `acc`
+/// holds one row.
+#[inline(always)]
+fn backward_supernode(
+    node: SupernodeRef<'_, usize, f64>,
+    x: &mut [f64],
+    p: usize,
+    tmp: &mut [f64],
+    acc: &mut [f64],
+) {
+    let (start, pattern, val) = (node.start(), node.pattern(), node.val());
+    let w = val.ncols();
+    if w >= DENSE_SUPERNODE {
+        let nr = pattern.len();
+        let (mut xs, tail) = split_block(&node, x, p);
+        if nr > 0 {
+            for (idx, &r) in pattern.iter().enumerate() {
+                let off = (r - start - w) * p;
+                tmp[idx * p..(idx + 1) * p].copy_from_slice(&tail[off..off + p]);
             }
-            for (v, a) in x[(start + c) * p..(start + c + 1) * p].iter_mut().zip(&acc) {
-                *v -= a;
+            let g = MatRef::from_row_major_slice(&tmp[..nr * p], nr, p);
+            let l21t = val.subrows(w, nr).transpose();
+            matmul(xs.rb_mut(), Accum::Add, l21t, g, -1.0, Par::Seq);
+        }
+        let l11t = val.subrows(0, w).transpose();
+        solve_unit_upper_triangular_in_place(l11t, xs.rb_mut(), Par::Seq);
+        return;
+    }
+    for c in (0..w).rev() {
+        let col = supernode_column(&node, c);
+        acc.iter_mut().for_each(|a| *a = 0.0);
+        for (idx, &r) in pattern.iter().enumerate() {
+            let l = col[w + idx];
+            let src = &x[r * p..(r + 1) * p];
+            for (a, s) in acc.iter_mut().zip(src) {
+                *a += l * s;
             }
+        }
+        for i in c + 1..w {
+            let l = col[i];
+            let src = &x[(start + i) * p..(start + i + 1) * p];
+            for (a, s) in acc.iter_mut().zip(src) {
+                *a += l * s;
+            }
+        }
+        for (v, a) in x[(start + c) * p..(start + c + 1) * p]
+            .iter_mut()
+            .zip(&*acc)
+        {
+            *v -= a;
         }
     }
 }
