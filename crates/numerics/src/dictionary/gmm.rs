@@ -281,49 +281,43 @@ pub fn sufficient_statistics(
 /// vectorise, and every sum runs in the same order in each variant, so all give the
 /// same bits.
 fn responsibilities(l: &mut [f64], c: &[f64], w: Option<&[f64]>, s0: &mut [f64]) -> (f64, f64) {
+    let chunk = Chunk { l, c, w, s0 };
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports AVX-512F (checked above).
-            return unsafe { responsibilities_avx512(l, c, w, s0) };
+            return unsafe { responsibilities_avx512(chunk) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked above).
-            return unsafe { responsibilities_avx2(l, c, w, s0) };
+            return unsafe { responsibilities_avx2(chunk) };
         }
     }
-    responsibilities_generic(l, c, w, s0)
+    responsibilities_generic(chunk)
+}
+
+/// The arguments of [`responsibilities`].
+struct Chunk<'a> {
+    l: &'a mut [f64],
+    c: &'a [f64],
+    w: Option<&'a [f64]>,
+    s0: &'a mut [f64],
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn responsibilities_avx512(
-    l: &mut [f64],
-    c: &[f64],
-    w: Option<&[f64]>,
-    s0: &mut [f64],
-) -> (f64, f64) {
-    responsibilities_generic(l, c, w, s0)
+fn responsibilities_avx512(chunk: Chunk<'_>) -> (f64, f64) {
+    responsibilities_generic(chunk)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn responsibilities_avx2(
-    l: &mut [f64],
-    c: &[f64],
-    w: Option<&[f64]>,
-    s0: &mut [f64],
-) -> (f64, f64) {
-    responsibilities_generic(l, c, w, s0)
+fn responsibilities_avx2(chunk: Chunk<'_>) -> (f64, f64) {
+    responsibilities_generic(chunk)
 }
 
 #[inline(always)]
-fn responsibilities_generic(
-    l: &mut [f64],
-    c: &[f64],
-    w: Option<&[f64]>,
-    s0: &mut [f64],
-) -> (f64, f64) {
+fn responsibilities_generic(Chunk { l, c, w, s0 }: Chunk<'_>) -> (f64, f64) {
     let k = c.len();
     let mut ll = 0.0;
     let mut mass = 0.0;
