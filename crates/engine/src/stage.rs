@@ -328,9 +328,11 @@ pub trait Stage: Send + Sync + 'static {
     /// exactly this stage's entries and everything downstream.
     const ALGORITHM_VERSION: u32;
     const SCOPE: Scope;
-    /// The experiment section the parameters come from (e.g. `"descriptor"`).
-    const SECTION: &'static str;
-    const CLAIM: Claim;
+    /// The experiment section the parameters come from (e.g. `"descriptor"`); by
+    /// default the section named after the stage.
+    const SECTION: &'static str = Self::NAME;
+    /// Which keys of `SECTION` are this stage's; by default all of them.
+    const CLAIM: Claim = Claim::Rest;
     /// Earlier stages (by name) or the pseudo-inputs [`SOURCE`], [`DATASET`].
     const INPUTS: &'static [&'static str];
     /// Whether the grid cell's seed enters the key and the computation.

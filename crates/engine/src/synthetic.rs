@@ -101,8 +101,6 @@ impl Stage for Square {
     const NAME: &'static str = "square";
     const ALGORITHM_VERSION: u32 = 1;
     const SCOPE: Scope = Scope::Item;
-    const SECTION: &'static str = "square";
-    const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["load"];
     type Params = SquareParams;
     type Output = f64;
@@ -152,7 +150,6 @@ impl Stage for Scale {
     const NAME: &'static str = "scale";
     const ALGORITHM_VERSION: u32 = 1;
     const SCOPE: Scope = Scope::Item;
-    const SECTION: &'static str = "scale";
     const CLAIM: Claim = Claim::Keys(&["factor", "noise"]);
     const INPUTS: &'static [&'static str] = &["square"];
     const USES_SEED: bool = true;
@@ -211,8 +208,6 @@ impl Stage for Sum {
     const NAME: &'static str = "sum";
     const ALGORITHM_VERSION: u32 = 1;
     const SCOPE: Scope = Scope::Dataset;
-    const SECTION: &'static str = "sum";
-    const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["scale", DATASET];
     type Params = SumParams;
     type Output = Total;

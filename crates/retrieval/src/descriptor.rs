@@ -18,8 +18,8 @@ use super::operator::OperatorValue;
 use super::{kind_table, options_json, tagged, untag};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
-use shapeprint_engine::stage::{Claim, Ctx, ParamError, Precision, Scope, Stage, Storage};
 use shapeprint_engine::stage::{CodecError, StageError};
+use shapeprint_engine::stage::{Ctx, ParamError, Precision, Scope, Stage, Storage};
 use shapeprint_numerics::descriptor::Descriptor;
 use shapeprint_numerics::descriptor::{
     DescriptorKind, DescriptorName, DescriptorParams, GpsParams, HksParams, IwksParams,
@@ -117,8 +117,6 @@ impl Stage for DescriptorStage {
     // read a descriptor compute it (`[cache] persist = ["descriptor"]` stores it).
     const STORAGE: Storage = Storage::Derived;
     const USES_PRECISION: bool = true;
-    const SECTION: &'static str = "descriptor";
-    const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["spectrum", "operator"];
     type Params = DescriptorStageParams;
     type Output = Mat<f64>;

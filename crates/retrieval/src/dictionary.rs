@@ -12,8 +12,8 @@ use super::RetrievalError;
 use super::{postcard_bytes, postcard_value};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
-use shapeprint_engine::stage::{Claim, Ctx, ParamError, Scope, Stage};
 use shapeprint_engine::stage::{CodecError, StageError};
+use shapeprint_engine::stage::{Ctx, ParamError, Scope, Stage};
 use shapeprint_numerics::dictionary::{
     DictionaryModel, DictionaryParams, GmmParams, KMeansParams, TrainingModels, TrainingParams,
     TrainingSet,
@@ -155,8 +155,6 @@ impl Stage for DictionaryStage {
     const NAME: &'static str = "dictionary";
     const ALGORITHM_VERSION: u32 = 1;
     const SCOPE: Scope = Scope::Dataset;
-    const SECTION: &'static str = "dictionary";
-    const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["descriptor"];
     const USES_SEED: bool = true;
     const PEEKS: &'static [&'static str] = &["encoding.kind"];

@@ -9,8 +9,8 @@ use super::RetrievalError;
 use super::{kind_table, options_json, tagged, untag};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
-use shapeprint_engine::stage::{Claim, Ctx, ParamError, Scope, Stage, codec};
 use shapeprint_engine::stage::{CodecError, StageError};
+use shapeprint_engine::stage::{Ctx, ParamError, Scope, Stage, codec};
 use shapeprint_numerics::distance::{
     Distance, DistanceParams, EmrParams, EuclideanParams, MrParams, PcaParams,
 };
@@ -71,8 +71,6 @@ impl Stage for DistanceStage {
     const NAME: &'static str = "distance";
     const ALGORITHM_VERSION: u32 = 1;
     const SCOPE: Scope = Scope::Dataset;
-    const SECTION: &'static str = "distance";
-    const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["encoding"];
     type Params = DistanceStageParams;
     type Output = Dissimilarity;

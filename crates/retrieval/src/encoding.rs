@@ -12,8 +12,8 @@ use super::operator::OperatorValue;
 use super::{kind_table, options_json, tagged, untag};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
-use shapeprint_engine::stage::{Claim, Ctx, ParamError, Scope, Stage, codec};
 use shapeprint_engine::stage::{CodecError, StageError};
+use shapeprint_engine::stage::{Ctx, ParamError, Scope, Stage, codec};
 use shapeprint_numerics::dictionary::DictionaryModel;
 use shapeprint_numerics::encoding::{
     BofParams, Encoding, EncodingParams, FisherParams, LlcParams, SuperVectorParams, VqParams,
@@ -76,8 +76,6 @@ impl Stage for EncodingStage {
     /// codes differ from the hand elimination's).
     const ALGORITHM_VERSION: u32 = 2;
     const SCOPE: Scope = Scope::Item;
-    const SECTION: &'static str = "encoding";
-    const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["descriptor", "dictionary", "operator"];
     type Params = EncodingStageParams;
     type Output = Vec<f64>;

@@ -22,8 +22,8 @@
 use super::RetrievalError;
 use super::codec::{Reader, Writer, read_sparse, write_sparse};
 use serde::{Deserialize, Serialize};
-use shapeprint_engine::stage::{Claim, Ctx, ParamError, Scope, Stage};
 use shapeprint_engine::stage::{CodecError, StageError};
+use shapeprint_engine::stage::{Ctx, ParamError, Scope, Stage};
 use shapeprint_numerics::geometry::cloud_curvature::{
     Orientation, Outward, cloud_curvatures_oriented,
 };
@@ -474,8 +474,6 @@ impl Stage for Operator {
     /// (the last bits of k₁ differ from the hand elimination's).
     const ALGORITHM_VERSION: u32 = 4;
     const SCOPE: Scope = Scope::Item;
-    const SECTION: &'static str = "operator";
-    const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["load"];
     type Params = OperatorParams;
     type Output = OperatorValue;

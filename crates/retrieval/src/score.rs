@@ -15,7 +15,7 @@ use super::RetrievalError;
 use super::codec::{Reader, Writer};
 use serde::{Deserialize, Serialize};
 use shapeprint_engine::stage::{
-    CellReport, Claim, Ctx, DATASET, DatasetInfo, ParamError, ReportCtx, Scope, Stage, SummaryCell,
+    CellReport, Ctx, DATASET, DatasetInfo, ParamError, ReportCtx, Scope, Stage, SummaryCell,
 };
 use shapeprint_engine::stage::{CodecError, StageError};
 use shapeprint_numerics::eval::matrix::{Dissimilarity, to_text};
@@ -103,7 +103,6 @@ impl Stage for ScoreStage {
     const ALGORITHM_VERSION: u32 = 1;
     const SCOPE: Scope = Scope::Dataset;
     const SECTION: &'static str = "evaluation";
-    const CLAIM: Claim = Claim::Rest;
     const INPUTS: &'static [&'static str] = &["distance", DATASET];
     type Params = EvaluationParams;
     type Output = ScoreValue;
