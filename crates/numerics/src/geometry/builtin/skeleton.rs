@@ -103,33 +103,49 @@ impl Builder<'_> {
         self.nodes.len() - 1
     }
 
-    /// A bone from `parent` along `dir` (normalised here) of nominal length `len`, ending in
-    /// a joint of nominal radius `radius`.
-    fn child(
-        &mut self,
-        parent: usize,
-        part: Part,
-        dir: [f64; 3],
-        len: f64,
-        radius: f64,
-        dofs: Vec<Dof>,
-    ) -> usize {
+    /// The bone `seg` from `parent` (its direction normalised here), ending in a new
+    /// joint; returns that joint.
+    fn child(&mut self, parent: usize, part: Part, seg: Segment) -> usize {
         let scale = match part {
             Part::Body => self.prop.body,
             Part::Limb => self.prop.limb,
             Part::Girdle => self.prop.body * self.thickness.max(1.0),
         };
-        let l = len * scale * self.jitter();
-        let r = radius * self.prop.radius * self.thickness * self.jitter();
-        let d = normalize(dir);
+        let l = seg.len * scale * self.jitter();
+        let r = seg.radius * self.prop.radius * self.thickness * self.jitter();
+        let d = normalize(seg.dir);
         let p = self.nodes[parent].rest;
         self.nodes.push(Node {
             parent: Some(parent),
             rest: [p[0] + l * d[0], p[1] + l * d[1], p[2] + l * d[2]],
             radius: r,
-            dofs,
+            dofs: seg.dofs,
         });
         self.nodes.len() - 1
+    }
+
+    /// The bones `segs` end to end from `parent`, in order; returns the last joint.
+    fn chain<const N: usize>(&mut self, parent: usize, part: Part, segs: [Segment; N]) -> usize {
+        segs.into_iter()
+            .fold(parent, |node, seg| self.child(node, part, seg))
+    }
+}
+
+/// A bone's nominal shape: direction from its parent joint, length, end-joint radius and
+/// degrees of freedom.
+struct Segment {
+    dir: [f64; 3],
+    len: f64,
+    radius: f64,
+    dofs: Vec<Dof>,
+}
+
+fn seg(dir: [f64; 3], len: f64, radius: f64, dofs: Vec<Dof>) -> Segment {
+    Segment {
+        dir,
+        len,
+        radius,
+        dofs,
     }
 }
 
@@ -164,57 +180,38 @@ pub(crate) fn build(kind: Creature, rng: &mut Rng, thickness: f64) -> Skeleton {
 /// between `quadruped` and `quadruped-short`).
 fn quadruped(b: &mut Builder, leg: f64) {
     let pelvis = b.root([0.0, 0.0, 0.0], 0.17);
-    let mid = b.child(
+    let spine = || vec![dof(Z, -10.0, 10.0), dof(Y, -8.0, 8.0)];
+    let chest = b.chain(
         pelvis,
         Part::Body,
-        X,
-        0.45,
-        0.18,
-        vec![dof(Z, -10.0, 10.0), dof(Y, -8.0, 8.0)],
+        [seg(X, 0.45, 0.18, spine()), seg(X, 0.45, 0.19, spine())],
     );
-    let chest = b.child(
-        mid,
-        Part::Body,
-        X,
-        0.45,
-        0.19,
-        vec![dof(Z, -10.0, 10.0), dof(Y, -8.0, 8.0)],
-    );
-    let neck = b.child(
+    let nod = |turn: f64| vec![dof(Y, -20.0, 20.0), dof(Z, -turn, turn)];
+    b.chain(
         chest,
         Part::Body,
-        [0.6, 0.0, 0.8],
-        0.32,
-        0.1,
-        vec![dof(Y, -20.0, 20.0), dof(Z, -25.0, 25.0)],
+        [
+            seg([0.6, 0.0, 0.8], 0.32, 0.1, nod(25.0)),
+            seg([1.0, 0.0, -0.25], 0.22, 0.12, nod(15.0)),
+        ],
     );
-    b.child(
-        neck,
-        Part::Body,
-        [1.0, 0.0, -0.25],
-        0.22,
-        0.12,
-        vec![dof(Y, -20.0, 20.0), dof(Z, -15.0, 15.0)],
-    );
-    let t1 = b.child(
+    let wag = || vec![dof(Z, -30.0, 30.0), dof(Y, -20.0, 20.0)];
+    b.chain(
         pelvis,
         Part::Body,
-        [-0.8, 0.0, 0.3],
-        0.26,
-        0.06,
-        vec![dof(Z, -30.0, 30.0), dof(Y, -20.0, 20.0)],
+        [
+            seg([-0.8, 0.0, 0.3], 0.26, 0.06, wag()),
+            seg([-0.8, 0.0, 0.2], 0.24, 0.045, wag()),
+        ],
     );
-    b.child(
-        t1,
-        Part::Body,
-        [-0.8, 0.0, 0.2],
-        0.24,
-        0.045,
-        vec![dof(Z, -30.0, 30.0), dof(Y, -20.0, 20.0)],
-    );
+    let down = [0.0, 0.0, -1.0];
     for (anchor, hind) in [(pelvis, true), (chest, false)] {
         for side in [1.0, -1.0] {
-            let hip = b.child(anchor, Part::Girdle, [0.0, side, 0.0], 0.18, 0.1, vec![]);
+            let hip = b.child(
+                anchor,
+                Part::Girdle,
+                seg([0.0, side, 0.0], 0.18, 0.1, vec![]),
+            );
             // Positive rotation about +y swings a downward leg backward.
             let (swing, knee) = if hind {
                 (dof(Y, -15.0, 25.0), dof(Y, 0.0, 40.0))
@@ -223,21 +220,11 @@ fn quadruped(b: &mut Builder, leg: f64) {
             };
             // Abduction outward only, so left and right feet never meet.
             let abduct = dof([side, 0.0, 0.0], 0.0, 8.0);
-            let knee_node = b.child(
+            let thigh = seg(down, 0.38 * leg, 0.075, vec![swing, abduct]);
+            b.chain(
                 hip,
                 Part::Limb,
-                [0.0, 0.0, -1.0],
-                0.38 * leg,
-                0.075,
-                vec![swing, abduct],
-            );
-            b.child(
-                knee_node,
-                Part::Limb,
-                [0.0, 0.0, -1.0],
-                0.38 * leg,
-                0.065,
-                vec![knee],
+                [thigh, seg(down, 0.38 * leg, 0.065, vec![knee])],
             );
         }
     }
@@ -246,69 +233,62 @@ fn quadruped(b: &mut Builder, leg: f64) {
 /// Upright: legs, arms, head.
 fn biped(b: &mut Builder) {
     let pelvis = b.root([0.0, 0.0, 0.0], 0.15);
-    let belly = b.child(
-        pelvis,
-        Part::Body,
-        Z,
-        0.3,
-        0.16,
-        vec![dof(X, -8.0, 8.0), dof(Y, -12.0, 12.0), dof(Z, -15.0, 15.0)],
-    );
-    let chest = b.child(
-        belly,
-        Part::Body,
-        Z,
-        0.3,
-        0.17,
-        vec![dof(X, -6.0, 6.0), dof(Y, -8.0, 8.0)],
-    );
-    let neck = b.child(chest, Part::Body, Z, 0.2, 0.075, vec![]);
-    b.child(
-        neck,
-        Part::Body,
+    let trunk = [
+        seg(
+            Z,
+            0.3,
+            0.16,
+            vec![dof(X, -8.0, 8.0), dof(Y, -12.0, 12.0), dof(Z, -15.0, 15.0)],
+        ),
+        seg(Z, 0.3, 0.17, vec![dof(X, -6.0, 6.0), dof(Y, -8.0, 8.0)]),
+    ];
+    let chest = b.chain(pelvis, Part::Body, trunk);
+    let head = seg(
         Z,
         0.16,
         0.14,
         vec![dof(Y, -20.0, 20.0), dof(Z, -35.0, 35.0)],
     );
+    b.chain(chest, Part::Body, [seg(Z, 0.2, 0.075, vec![]), head]);
     for side in [1.0, -1.0] {
-        let sh = b.child(chest, Part::Girdle, [0.0, side, 0.0], 0.26, 0.085, vec![]);
+        let sh = b.child(
+            chest,
+            Part::Girdle,
+            seg([0.0, side, 0.0], 0.26, 0.085, vec![]),
+        );
         // Arms held 45 degrees out from the trunk ("A pose"); abduction away from the
         // trunk only (positive rotation about side·x lifts the arm sideways).
         let a45 = deg(45.0);
-        let elbow = b.child(
-            sh,
-            Part::Limb,
-            [0.0, side * a45.sin(), -a45.cos()],
+        let arm = [0.0, side * a45.sin(), -a45.cos()];
+        let lift = [side, 0.0, 0.0];
+        let upper = seg(
+            arm,
             0.32,
             0.065,
-            vec![dof(Y, -40.0, 40.0), dof([side, 0.0, 0.0], 0.0, 30.0)],
+            vec![dof(Y, -40.0, 40.0), dof(lift, 0.0, 30.0)],
         );
-        b.child(
-            elbow,
+        b.chain(
+            sh,
             Part::Limb,
-            [0.0, side * a45.sin(), -a45.cos()],
-            0.3,
-            0.055,
-            vec![dof(Y, -70.0, 0.0)],
+            [upper, seg(arm, 0.3, 0.055, vec![dof(Y, -70.0, 0.0)])],
         );
-        let hip = b.child(pelvis, Part::Girdle, [0.0, side, -0.3], 0.16, 0.09, vec![]);
+        let hip = b.child(
+            pelvis,
+            Part::Girdle,
+            seg([0.0, side, -0.3], 0.16, 0.09, vec![]),
+        );
         let a8 = deg(8.0);
-        let knee = b.child(
-            hip,
-            Part::Limb,
-            [0.0, side * a8.sin(), -a8.cos()],
+        let leg = [0.0, side * a8.sin(), -a8.cos()];
+        let thigh = seg(
+            leg,
             0.45,
             0.08,
-            vec![dof(Y, -35.0, 25.0), dof([side, 0.0, 0.0], 0.0, 12.0)],
+            vec![dof(Y, -35.0, 25.0), dof(lift, 0.0, 12.0)],
         );
-        b.child(
-            knee,
+        b.chain(
+            hip,
             Part::Limb,
-            [0.0, side * a8.sin(), -a8.cos()],
-            0.42,
-            0.065,
-            vec![dof(Y, 0.0, 60.0)],
+            [thigh, seg(leg, 0.42, 0.065, vec![dof(Y, 0.0, 60.0)])],
         );
     }
 }
@@ -316,43 +296,21 @@ fn biped(b: &mut Builder) {
 /// Eight legs radiating from a cephalothorax, and an abdomen.
 fn spider(b: &mut Builder) {
     let ceph = b.root([0.0, 0.0, 0.0], 0.2);
-    b.child(
-        ceph,
-        Part::Body,
-        [-1.0, 0.0, 0.1],
-        0.45,
-        0.27,
-        vec![dof(Z, -12.0, 12.0), dof(Y, -10.0, 10.0)],
-    );
+    let abdomen = vec![dof(Z, -12.0, 12.0), dof(Y, -10.0, 10.0)];
+    b.child(ceph, Part::Body, seg([-1.0, 0.0, 0.1], 0.45, 0.27, abdomen));
     for side in [1.0, -1.0] {
         for phi in [35.0f64, 72.0, 108.0, 145.0] {
             let (c, s) = (deg(phi).cos(), side * deg(phi).sin());
             // Axis to raise/lower the leg: horizontal, perpendicular to the leg.
             let lift = [s, -c, 0.0];
-            let coxa = b.child(
-                ceph,
-                Part::Limb,
-                [c, s, 0.25],
-                0.28,
-                0.075,
-                vec![dof(Z, -6.0, 6.0), dof(lift, -10.0, 10.0)],
-            );
-            let knee = b.child(
-                coxa,
-                Part::Limb,
-                [0.7 * c, 0.7 * s, 0.7],
-                0.34,
-                0.068,
-                vec![dof(lift, -15.0, 15.0)],
-            );
-            b.child(
-                knee,
-                Part::Limb,
-                [0.45 * c, 0.45 * s, -0.9],
-                0.44,
-                0.06,
-                vec![dof(lift, -15.0, 15.0)],
-            );
+            let coxa = vec![dof(Z, -6.0, 6.0), dof(lift, -10.0, 10.0)];
+            let bend = || vec![dof(lift, -15.0, 15.0)];
+            let segs = [
+                seg([c, s, 0.25], 0.28, 0.075, coxa),
+                seg([0.7 * c, 0.7 * s, 0.7], 0.34, 0.068, bend()),
+                seg([0.45 * c, 0.45 * s, -0.9], 0.44, 0.06, bend()),
+            ];
+            b.chain(ceph, Part::Limb, segs);
         }
     }
 }
@@ -361,13 +319,14 @@ fn spider(b: &mut Builder) {
 /// three phalanges fanning out 24 degrees apart, and a thumb.
 fn hand(b: &mut Builder) {
     let wrist = b.root([0.0, 0.0, 0.0], 0.1);
-    b.child(wrist, Part::Body, [-1.0, 0.0, 0.0], 0.32, 0.1, vec![]);
-    let palm = b.child(wrist, Part::Body, X, 0.36, 0.1, vec![]);
+    b.child(wrist, Part::Body, seg([-1.0, 0.0, 0.0], 0.32, 0.1, vec![]));
+    let palm = b.child(wrist, Part::Body, seg(X, 0.36, 0.1, vec![]));
     // Knuckles along the bar, outward from the palm's end: (side, inner, outer).
     let mut knuckles = Vec::new();
     for side in [1.0, -1.0] {
-        let inner = b.child(palm, Part::Girdle, [0.0, side, 0.0], 0.09, 0.07, vec![]);
-        let outer = b.child(inner, Part::Girdle, [0.0, side, 0.0], 0.19, 0.065, vec![]);
+        let bar = [0.0, side, 0.0];
+        let inner = b.child(palm, Part::Girdle, seg(bar, 0.09, 0.07, vec![]));
+        let outer = b.child(inner, Part::Girdle, seg(bar, 0.19, 0.065, vec![]));
         knuckles.push((side, inner, outer));
     }
     // (knuckle, spread in degrees, phalanx lengths).
@@ -389,24 +348,25 @@ fn hand(b: &mut Builder) {
                 dofs.push(dof(Z, -3.0, 3.0));
             }
             let r = 0.05 - 0.005 * j as f64;
-            node = b.child(node, Part::Limb, [c, s, 0.0], len, r, dofs);
+            node = b.child(node, Part::Limb, seg([c, s, 0.0], len, r, dofs));
         }
     }
     // The thumb leaves the wrist at 75 degrees, below the palm's plane.
     let t = deg(75.0);
     let dir = [t.cos(), t.sin(), -0.15];
     let curl = [-t.sin(), t.cos(), 0.0];
-    let mut node = b.child(
-        wrist,
-        Part::Limb,
-        dir,
-        0.24,
-        0.07,
-        vec![dof(Z, -8.0, 8.0), dof(curl, -5.0, 20.0)],
-    );
-    for (len, r) in [(0.14, 0.06), (0.11, 0.05)] {
-        node = b.child(node, Part::Limb, dir, len, r, vec![dof(curl, -10.0, 35.0)]);
-    }
+    let bend = || vec![dof(curl, -10.0, 35.0)];
+    let segs = [
+        seg(
+            dir,
+            0.24,
+            0.07,
+            vec![dof(Z, -8.0, 8.0), dof(curl, -5.0, 20.0)],
+        ),
+        seg(dir, 0.14, 0.06, bend()),
+        seg(dir, 0.11, 0.05, bend()),
+    ];
+    b.chain(wrist, Part::Limb, segs);
 }
 
 /// A tapered tube of twelve segments with a slightly wider head.
@@ -421,48 +381,33 @@ fn snake(b: &mut Builder) {
             0.035 + 0.06 * (t * 2.5).min(1.0)
         };
         let len = if j == n { 0.12 } else { 0.16 };
-        node = b.child(
-            node,
-            Part::Body,
-            X,
-            len,
-            r,
-            vec![dof(Z, -25.0, 25.0), dof(Y, -6.0, 6.0)],
-        );
+        let dofs = vec![dof(Z, -25.0, 25.0), dof(Y, -6.0, 6.0)];
+        node = b.child(node, Part::Body, seg(X, len, r, dofs));
     }
 }
 
 /// A round body on three legs, with a short stalk on top.
 fn tripod(b: &mut Builder) {
     let body = b.root([0.0, 0.0, 0.0], 0.25);
-    b.child(
-        body,
-        Part::Body,
-        Z,
-        0.35,
-        0.09,
-        vec![dof(X, -15.0, 15.0), dof(Y, -15.0, 15.0)],
-    );
+    let stalk = vec![dof(X, -15.0, 15.0), dof(Y, -15.0, 15.0)];
+    b.child(body, Part::Body, seg(Z, 0.35, 0.09, stalk));
     for k in 0..3 {
         let phi = deg(120.0 * k as f64);
         let (c, s) = (phi.cos(), phi.sin());
         let lift = [s, -c, 0.0];
-        let knee = b.child(
-            body,
-            Part::Limb,
+        let thigh = seg(
             [c, s, -0.6],
             0.5,
             0.09,
             vec![dof(Z, -15.0, 15.0), dof(lift, -15.0, 15.0)],
         );
-        b.child(
-            knee,
-            Part::Limb,
+        let shin = seg(
             [0.3 * c, 0.3 * s, -1.0],
             0.5,
             0.07,
             vec![dof(lift, -25.0, 25.0)],
         );
+        b.chain(body, Part::Limb, [thigh, shin]);
     }
 }
 
