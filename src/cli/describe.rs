@@ -73,8 +73,9 @@ pub struct DescribeArgs {
     pub out: PathBuf,
 }
 
-/// `mesh_operator`, then its `k` smallest eigenpairs (default solver options); errors
-/// name the shape.
+/// A mesh read from `shape`, its LBO or KLBO (with the operator stage's defaults) and
+/// its `k` smallest eigenpairs (default solver options); errors name the shape. Shared
+/// by `describe`, `figure` and `view`.
 pub fn mesh_spectrum(
     shape: &std::path::Path,
     operator: OperatorKind,
@@ -85,7 +86,8 @@ pub fn mesh_spectrum(
     shapeprint::experiment::retrieval::operator::OperatorValue,
     shapeprint::spectrum::Spectrum,
 )> {
-    let (mesh, op) = mesh_operator(shape, operator, unit_area, k)?;
+    let mesh = read_mesh(shape, operator)?;
+    let op = mesh_operator(shape, &mesh, operator, unit_area, k)?;
     let (spectrum, _) = smallest_eigenpairs(
         &op.operator.stiffness,
         &op.operator.mass,
@@ -96,25 +98,26 @@ pub fn mesh_spectrum(
     Ok((mesh, op, spectrum))
 }
 
-/// Read a mesh and build its LBO or KLBO (with the operator stage's defaults), checking
-/// that `k` eigenpairs exist. Shared by `describe` and `view`.
-pub fn mesh_operator(
-    shape: &std::path::Path,
-    operator: OperatorKind,
-    unit_area: bool,
-    k: usize,
-) -> Result<(
-    shapeprint::shape::Mesh,
-    shapeprint::experiment::retrieval::operator::OperatorValue,
-)> {
-    let mesh = match read_shape(shape)? {
-        Shape::Mesh(m) => m,
+/// The triangle mesh in `shape`; a point cloud is refused for the mesh `operator`.
+fn read_mesh(shape: &std::path::Path, operator: OperatorKind) -> Result<shapeprint::shape::Mesh> {
+    match read_shape(shape)? {
+        Shape::Mesh(m) => Ok(m),
         Shape::Cloud(_) => bail!(
             "{}: is a point cloud (no faces); --operator {:?} needs a triangle mesh",
             shape.display(),
             operator
         ),
-    };
+    }
+}
+
+/// The mesh `operator` on `mesh` (read from `shape`), checking that `k` eigenpairs exist.
+fn mesh_operator(
+    shape: &std::path::Path,
+    mesh: &shapeprint::shape::Mesh,
+    operator: OperatorKind,
+    unit_area: bool,
+    k: usize,
+) -> Result<shapeprint::experiment::retrieval::operator::OperatorValue> {
     if operator.on_points() {
         bail!("internal: --operator {operator} is not a mesh operator");
     }
@@ -124,7 +127,7 @@ pub fn mesh_operator(
         klbo: (operator == OperatorKind::Klbo).then(Default::default),
         ..OperatorParams::default()
     };
-    let op = build(&mesh, &op_params)
+    let op = build(mesh, &op_params)
         .map_err(|e| anyhow::anyhow!("{}: building the operator: {e}", shape.display()))?;
     let n = op.operator.mass.len();
     if k < 2 || k > n {
@@ -133,7 +136,7 @@ pub fn mesh_operator(
             shape.display()
         );
     }
-    Ok((mesh, op))
+    Ok(op)
 }
 
 /// A point-cloud operator built on `points` as the pipeline's operator stage builds it

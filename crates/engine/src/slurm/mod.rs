@@ -66,20 +66,21 @@ pub fn shard_of(item: usize, tasks: usize) -> usize {
     item % tasks.max(1)
 }
 
+/// One row per stage of the pipeline, in stage order, made by `row` from the stage's name.
+fn stage_rows<R>(exp: &Experiment, row: impl Fn(String) -> R) -> Vec<R> {
+    let stages = &exp.pipeline.stages;
+    stages.iter().map(|s| row(s.name().to_string())).collect()
+}
+
 /// Compare a plan with the cache: what is done, which shards have work.
 pub fn pending(exp: &Experiment, plan: &Plan, cache: &Cache, tasks: usize) -> Pending {
     let tasks = tasks.max(1);
     let mut p = Pending {
         tasks,
-        stages: exp
-            .pipeline
-            .stages
-            .iter()
-            .map(|s| StageCount {
-                stage: s.name().to_string(),
-                ..Default::default()
-            })
-            .collect(),
+        stages: stage_rows(exp, |stage| StageCount {
+            stage,
+            ..Default::default()
+        }),
         ..Default::default()
     };
     let mut shards = BTreeSet::new();
@@ -458,15 +459,10 @@ pub fn status(
     sub: Option<&Submission>,
     queue: &HashMap<String, JobState>,
 ) -> Vec<StatusRow> {
-    let mut rows: Vec<StatusRow> = exp
-        .pipeline
-        .stages
-        .iter()
-        .map(|s| StatusRow {
-            stage: s.name().to_string(),
-            ..Default::default()
-        })
-        .collect();
+    let mut rows = stage_rows(exp, |stage| StatusRow {
+        stage,
+        ..Default::default()
+    });
     let state_of = |id: &Option<String>| -> JobState {
         id.as_ref()
             .and_then(|j| queue.get(j).copied())

@@ -269,9 +269,7 @@ pub fn cylinder(
     let mut faces = Vec::with_capacity(2 * n_around * n_along + 2 * n_around);
     for j in 0..n_along {
         for i in 0..n_around {
-            let (p00, p10, p01, p11) = (id(i, j), id(i + 1, j), id(i, j + 1), id(i + 1, j + 1));
-            faces.push([p00, p10, p11]);
-            faces.push([p00, p11, p01]);
+            faces.extend(quad(id(i, j), id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)));
         }
     }
     if capped {
@@ -285,6 +283,12 @@ pub fn cylinder(
         }
     }
     Ok(Mesh { vertices, faces })
+}
+
+/// The two triangles [p00, p10, p11], [p00, p11, p01] of the grid quad with corners
+/// p00, p10 (next in the first index), p01 (next in the second) and p11.
+fn quad(p00: usize, p10: usize, p01: usize, p11: usize) -> [[usize; 3]; 2] {
+    [[p00, p10, p11], [p00, p11, p01]]
 }
 
 /// Torus around the z axis with centre-circle radius `major` (R) and tube radius
@@ -322,9 +326,7 @@ pub fn torus(
     let mut faces = Vec::with_capacity(2 * n_major * n_minor);
     for i in 0..n_major {
         for j in 0..n_minor {
-            let (p00, p10, p01, p11) = (id(i, j), id(i + 1, j), id(i, j + 1), id(i + 1, j + 1));
-            faces.push([p00, p10, p11]);
-            faces.push([p00, p11, p01]);
+            faces.extend(quad(id(i, j), id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)));
         }
     }
     Ok(Mesh { vertices, faces })

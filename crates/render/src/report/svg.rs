@@ -203,36 +203,57 @@ pub fn line_chart(ax: &Axes, series: &[Series]) -> String {
     doc(w, h, &body)
 }
 
+/// The small-multiples layout: `n` panels in cells of `cell_w` × `cell_h`, up to four
+/// a row.
+struct Grid {
+    cols: usize,
+    rows: usize,
+    cell_w: f64,
+    cell_h: f64,
+}
+
+impl Grid {
+    fn new(n: usize, cell_w: f64, cell_h: f64) -> Grid {
+        let cols = n.clamp(1, 4);
+        let rows = n.div_ceil(cols).max(1);
+        Grid {
+            cols,
+            rows,
+            cell_w,
+            cell_h,
+        }
+    }
+
+    /// The top-left corner of panel `k`.
+    fn origin(&self, k: usize) -> (f64, f64) {
+        let x = (k % self.cols) as f64 * self.cell_w;
+        (x, (k / self.cols) as f64 * self.cell_h)
+    }
+
+    fn width(&self) -> f64 {
+        self.cols as f64 * self.cell_w
+    }
+
+    fn height(&self) -> f64 {
+        self.rows as f64 * self.cell_h
+    }
+}
+
 /// Small multiples of line charts (one panel per entry) with one shared legend.
 pub fn line_grid(panels: &[(Axes, Vec<Series>)], legend_labels: &[String]) -> String {
     let (pw, ph) = (300.0, 250.0);
-    let cols = panels.len().clamp(1, 4);
-    let rows = panels.len().div_ceil(cols).max(1);
+    let grid = Grid::new(panels.len(), pw, ph);
     let mut body = String::new();
     for (k, (ax, s)) in panels.iter().enumerate() {
-        line_panel(
-            &mut body,
-            (k % cols) as f64 * pw,
-            (k / cols) as f64 * ph,
-            pw,
-            ph,
-            ax,
-            s,
-        );
+        let (x, y) = grid.origin(k);
+        line_panel(&mut body, x, y, pw, ph, ax, s);
     }
     let lcols = 4usize;
     let lrows = legend_labels.len().div_ceil(lcols).max(1);
-    let ly = rows as f64 * ph + 16.0;
-    legend(
-        &mut body,
-        20.0,
-        ly,
-        legend_labels,
-        14.0,
-        (cols as f64 * pw - 20.0) / lcols as f64,
-        lrows,
-    );
-    doc(cols as f64 * pw, ly + lrows as f64 * 14.0 + 10.0, &body)
+    let ly = grid.height() + 16.0;
+    let lw = (grid.width() - 20.0) / lcols as f64;
+    legend(&mut body, 20.0, ly, legend_labels, 14.0, lw, lrows);
+    doc(grid.width(), ly + lrows as f64 * 14.0 + 10.0, &body)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -291,23 +312,13 @@ pub fn bar_chart(ax: &Axes, cats: &[String], values: &[f64]) -> String {
 pub fn bar_grid(panels: &[(Axes, Vec<f64>)], cats: &[String]) -> String {
     let pw = (110.0 + 30.0 * cats.len() as f64).max(280.0);
     let ph = 260.0;
-    let cols = panels.len().clamp(1, 4);
-    let rows = panels.len().div_ceil(cols).max(1);
+    let grid = Grid::new(panels.len(), pw, ph + 40.0);
     let mut body = String::new();
     for (k, (ax, v)) in panels.iter().enumerate() {
-        bar_panel(
-            &mut body,
-            (k % cols) as f64 * pw,
-            (k / cols) as f64 * (ph + 40.0),
-            pw,
-            ph,
-            ax,
-            cats,
-            v,
-            colour(k),
-        );
+        let (x, y) = grid.origin(k);
+        bar_panel(&mut body, x, y, pw, ph, ax, cats, v, colour(k));
     }
-    doc(cols as f64 * pw, rows as f64 * (ph + 40.0), &body)
+    doc(grid.width(), grid.height(), &body)
 }
 
 fn max_or(values: impl Iterator<Item = f64>, floor: f64) -> f64 {
