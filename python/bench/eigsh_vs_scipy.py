@@ -27,22 +27,15 @@ import scipy.sparse.linalg as sla
 import threadpoolctl
 
 import shapeprint as sp
+from shapeprint.testing import bumpy_torus
 
 
-def bumpy_torus(size):
+def torus_of_size(size):
+    """The bumpy torus with about `size` vertices, twice as many around the axis as
+    around the tube."""
     nv = int(round((size / 2) ** 0.5))
     nu = int(round(size / nv))
-    tau = 2 * np.pi
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-    u = tau * (i + 0.3 * np.sin(tau * i / nu)) / nu
-    v = tau * j / nv
-    r = 0.4 * (1 + 0.08 * np.sin(3 * u) * np.cos(2 * v))
-    rr = 1 + r * np.cos(v)
-    V = np.stack([rr * np.cos(u), rr * np.sin(u), r * np.sin(v)], axis=-1).reshape(-1, 3)
-    idx = lambda a, b: (a % nu) * nv + (b % nv)
-    a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
-    F = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-    return V, F
+    return bumpy_torus(nu, nv)
 
 
 def timed(f):
@@ -65,7 +58,7 @@ def main():
     print(f"{'n':>7} {'k':>4} {'ours best':>10} {'ours med':>9} {'scipy best':>11} {'scipy med':>10} "
           f"{'best/best':>9} {'med/med':>8} {'max rel diff':>13}")
     for size in [int(s) for s in a.sizes.split(",")]:
-        V, F = bumpy_torus(size)
+        V, F = torus_of_size(size)
         W, M = sp.laplacian(V, F, unit_area=False)
         names = ["default", "1 thread"] if a.scipy_blas == "both" else [a.scipy_blas]
         ours, modes = [], {m: [] for m in names}

@@ -16,23 +16,9 @@ import scipy.sparse.linalg as sla
 from scipy.spatial.distance import cdist
 
 import shapeprint as sp
+from shapeprint.testing import bumpy_torus
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def bumpy_torus(nu, nv):
-    """The eigen bench's irregular torus (benches/eigen/main.rs): (V, F)."""
-    tau = 2 * np.pi
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-    u = tau * (i + 0.3 * np.sin(tau * i / nu)) / nu
-    v = tau * j / nv
-    r = 0.4 * (1 + 0.08 * np.sin(3 * u) * np.cos(2 * v))
-    rr = 1 + r * np.cos(v)
-    V = np.stack([rr * np.cos(u), rr * np.sin(u), r * np.sin(v)], axis=-1).reshape(-1, 3)
-    idx = lambda a, b: (a % nu) * nv + (b % nv)
-    a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
-    F = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-    return V, F
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +29,19 @@ def mesh():
 @pytest.fixture(scope="module")
 def pencil(mesh):
     return sp.laplacian(*mesh)
+
+
+def test_bumpy_torus_is_a_closed_outward_torus():
+    V, F = bumpy_torus(12, 7)
+    assert V.shape == (84, 3) and F.shape == (168, 3)
+    # Closed and oriented: every directed edge once, its reverse once (Euler: V − E + F = 0).
+    directed = {(int(f[a]), int(f[(a + 1) % 3])) for f in F for a in range(3)}
+    assert len(directed) == 3 * len(F)
+    assert all((b, a) in directed for a, b in directed)
+    assert len(V) - len(directed) // 2 + len(F) == 0
+    # Outward: the divergence theorem gives a positive enclosed volume.
+    volume = np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum() / 6
+    assert volume > 0
 
 
 def scipy_pairs(W, M, k):
