@@ -31,6 +31,9 @@
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+#[path = "../common/mod.rs"]
+mod common;
+
 use shapeprint::geometry::primitives::torus;
 use shapeprint::geometry::sampling::{SamplingParams, poisson_disk_sample};
 use shapeprint::io_util::{create_dir_all, write_atomic_with};
@@ -156,13 +159,7 @@ fn main() {
             println!("| {n} | {b:.3} | {s:.3} | {:.3} | — | — | — | — |", b + s);
             continue;
         }
-        let peer: serde_json::Value = serde_json::from_slice(
-            peer.stdout
-                .split(|&c| c == b'\n')
-                .find(|l| l.starts_with(b"{"))
-                .unwrap_or(b"{}"),
-        )
-        .expect("peer json");
+        let peer = common::json_line(&peer.stdout, "peer");
         let pb = peer["build_seconds"].as_f64().unwrap_or(f64::NAN);
         let ps = peer["eigsh_seconds"].as_f64().unwrap_or(f64::NAN);
         println!(

@@ -19,6 +19,9 @@
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+#[path = "../common/mod.rs"]
+mod common;
+
 use faer::sparse::{SparseColMat, Triplet};
 use shapeprint::io_util::{create_dir_all, write_atomic_with};
 use shapeprint::operator::lbo::{LboOptions, lbo};
@@ -219,13 +222,7 @@ fn main() {
             .args(&pass)
             .output()
             .expect("run child");
-        let ours: serde_json::Value = serde_json::from_slice(
-            ours.stdout
-                .split(|&b| b == b'\n')
-                .find(|l| l.starts_with(b"{"))
-                .unwrap_or(b"{}"),
-        )
-        .expect("child json");
+        let ours = common::json_line(&ours.stdout, "child");
         let peer = Command::new("python3")
             .args([script, dir.to_str().expect("utf8"), &k.to_string()])
             .output()
@@ -237,13 +234,7 @@ fn main() {
             );
             continue;
         }
-        let peer: serde_json::Value = serde_json::from_slice(
-            peer.stdout
-                .split(|&b| b == b'\n')
-                .find(|l| l.starts_with(b"{"))
-                .unwrap_or(b"{}"),
-        )
-        .expect("peer json");
+        let peer = common::json_line(&peer.stdout, "peer");
         let read_vals = |name: &str| -> Vec<f64> {
             std::fs::read_to_string(dir.join(name))
                 .expect("values")

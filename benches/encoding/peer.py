@@ -104,31 +104,41 @@ def early_iteration(x, label):
     print(f"{label}GMM one EM iteration after the first: median {np.median(ts):.3f} s {ts}")
 
 
-def real(d):
+def load_real(d):
+    """The stacked descriptors of the `.npy` files in `d`."""
     import glob
     x = np.concatenate([np.load(f) for f in sorted(glob.glob(f"{d}/*.npy"))])
     print(f"real descriptors: {x.shape}")
-    _, t_km, _ = timed(lambda: KMeans(38, n_init=1, random_state=0).fit(x))
-    print(f"sklearn real: KMeans(38, n_init=1): {t_km:.3f} s")
-    early_iteration(x, "sklearn real: ")
+    return x
+
+
+def gmm_fit_and_iteration(x, label):
+    """Fit sklearn's diagonal GMM (K = 38, random_state 0) to `x`, then time one EM
+    iteration; prints both after `label`."""
     gm = GaussianMixture(38, covariance_type="diag", random_state=0)
     _, t_fit, _ = timed(lambda: gm.fit(x))
-    print(f"sklearn real: GMM fit K=38: {t_fit:.3f} s, {gm.n_iter_} EM iterations, "
+    print(f"{label}GMM fit K=38 on {x.shape}: {t_fit:.3f} s, {gm.n_iter_} EM iterations, "
           f"converged {gm.converged_}, mean log-lik {gm.score(x):.6f}")
 
     def one_iter():
         _, log_resp = gm._e_step(x)
         gm._m_step(x, log_resp)
     _, t_it, ts = timed(one_iter, 3)
-    print(f"sklearn real: GMM one EM iteration: median {t_it:.3f} s {ts}")
+    print(f"{label}GMM one EM iteration: median {t_it:.3f} s {ts}")
+
+
+def real(d):
+    x = load_real(d)
+    _, t_km, _ = timed(lambda: KMeans(38, n_init=1, random_state=0).fit(x))
+    print(f"sklearn real: KMeans(38, n_init=1): {t_km:.3f} s")
+    early_iteration(x, "sklearn real: ")
+    gmm_fit_and_iteration(x, "sklearn real: ")
 
 
 def real_seeds(d, n):
     """The whole GMM fit (its KMeans init, then EM) for random_state 0..n, with the
     iteration counts and the medians (beside `--real-seeds` of the Rust bench)."""
-    import glob
-    x = np.concatenate([np.load(f) for f in sorted(glob.glob(f"{d}/*.npy"))])
-    print(f"real descriptors: {x.shape}")
+    x = load_real(d)
     fits, kms, its = [], [], []
     for rs in range(n):
         km = KMeans(38, n_init=1, random_state=rs)
@@ -153,16 +163,7 @@ def main():
     d = sys.argv[1] if len(sys.argv) > 1 else "target/encoding-bench"
     x = np.load(f"{d}/gmm_train.npy")
     early_iteration(x, "sklearn ")
-    gm = GaussianMixture(38, covariance_type="diag", random_state=0)
-    _, t_fit, _ = timed(lambda: gm.fit(x))
-    print(f"sklearn GMM fit K=38 on {x.shape}: {t_fit:.3f} s, {gm.n_iter_} EM iterations, "
-          f"converged {gm.converged_}, mean log-lik {gm.score(x):.6f}")
-
-    def one_iter():
-        _, log_resp = gm._e_step(x)
-        gm._m_step(x, log_resp)
-    _, t_it, ts = timed(one_iter, 3)
-    print(f"sklearn GMM one EM iteration: median {t_it:.3f} s {ts}")
+    gmm_fit_and_iteration(x, "sklearn ")
 
     shape = np.load(f"{d}/shape.npy")
     g = GaussianMixture(38, covariance_type="diag")
