@@ -6,25 +6,19 @@ $CONV_DIR is the folder holding the `shapeprint convergence SHAPE --out $CONV_DI
 beside the repository root).
 """
 import os, re, shutil
+
+import thesis_text
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 CONV = os.environ.get("CONV_DIR", "/tmp")
-THESIS = os.environ.get("THESIS", os.path.join(ROOT, "..", "shared", "thesis", "spectral-signatures-thesis.txt"))
-LINES = open(THESIS, encoding="utf-8").read().split("\n")
 SHAPES = [("rectangle", "7.1"), ("sphere", "7.2"), ("icosahedron", "7.3")]
 
 
 def thesis_table(num):
-    start = next(i for i, l in enumerate(LINES) if l.startswith(f"Table {num}:"))
-    i = next(j for j in range(start, start + 10) if LINES[j].startswith("Method\t"))
-    header = LINES[i].split("\t")[1:]
-    rows = {}
-    for l in LINES[i + 1:]:
-        if not l.strip():
-            break
-        p = l.split("\t")
-        rows[p[0]] = [float(x) for x in p[1:]]
-    return header, rows, LINES[start]
+    """Header, {method: [values]} and caption of thesis Table `num`."""
+    caption, header, rows = thesis_text.table(num)
+    return header[1:], {r[0]: [float(x) for x in r[1:]] for r in rows}, caption
 
 
 def ours(shape):

@@ -11,27 +11,19 @@ Usage: python3 reports/thesis/curate.py STEM [STEM ...]   (run from the repo roo
 """
 import csv, math, os, re, shutil, sys, glob
 
+import thesis_text
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
-THESIS = os.environ.get("THESIS", os.path.join(ROOT, "..", "shared", "thesis", "spectral-signatures-thesis.txt"))
 OUT = os.environ.get("THESIS_OUT", os.path.join(ROOT, "thesis-out"))
 SCORES = ["NN", "FT", "ST", "E", "DCG", "mAP"]
 METHODS = ["FV-HKS", "FV-SIHKS", "FV-WKS", "FV-IWKS", "SV-HKS", "SV-SIHKS", "SV-WKS", "SV-IWKS"]
-LINES = open(THESIS, encoding="utf-8").read().split("\n")
 
 
 def thesis_table(num):
     """Rows {method: [values as strings]} and header of thesis table `num`."""
-    start = next(i for i, l in enumerate(LINES) if l.startswith(f"Table {num}:"))
-    i = next(j for j in range(start, start + 40) if LINES[j].startswith("Method\t"))
-    header = LINES[i].split("\t")[1:]
-    rows = {}
-    for l in LINES[i + 1:]:
-        if not l.strip():
-            break
-        parts = l.split("\t")
-        rows[parts[0]] = parts[1:]
-    return header, rows, LINES[start]
+    caption, header, rows = thesis_text.table(num)
+    return header[1:], {r[0]: r[1:] for r in rows}, caption
 
 
 def method(row):
@@ -157,19 +149,15 @@ OPS_710 = [("pcdl", "PCDL-15 (E)"), ("gl", "GL-15 (E)"), ("wgl", "WGL-15 (E)"), 
 
 def thesis_7_10():
     """Table 7.10 as {benchmark: {method: {operator column: E as string}}} and its caption."""
-    start = next(i for i, l in enumerate(LINES) if l.startswith("Table 7.10:"))
-    i = next(j for j in range(start, start + 10) if LINES[j].startswith("Benchmark\t"))
-    header = LINES[i].split("\t")[2:]
+    caption, header, rows = thesis_text.table("7.10", first="Benchmark")
+    header = header[2:]
     out, bench = {}, None
-    for l in LINES[i + 1:]:
-        if not l.strip():
-            break
-        parts = l.split("\t")
+    for parts in rows:
         bench = parts[0].strip() or bench
         d = parts[1].strip()
         m = d[:2] + "-" + d[2:]
         out.setdefault(bench, {})[m] = dict(zip(header, parts[2:]))
-    return out, LINES[start]
+    return out, caption
 
 
 def table_7_10(md, rows, bench, standin):

@@ -7,9 +7,9 @@ Usage: python3 reports/thesis/timings.py   (run from anywhere, after the runs we
 """
 import csv, os
 
+import thesis_text
+
 HERE = os.path.dirname(os.path.abspath(__file__))
-THESIS = os.path.join(HERE, "..", "..", "..", "shared", "thesis", "spectral-signatures-thesis.txt")
-THESIS = os.environ.get("THESIS", THESIS)
 
 DESCRIPTORS = [("descriptor:hks", "HKS"), ("descriptor:sihks", "SIHKS"), ("descriptor:wks", "WKS"),
                ("descriptor:iwks", "IWKS")]
@@ -61,20 +61,9 @@ TABLES = [
     },
 ]
 
-lines = open(THESIS, encoding="utf-8").read().split("\n")
-
-
 def thesis_table(number):
-    start = next(i for i, l in enumerate(lines) if l.startswith(f"Table {number}:"))
-    hdr_i = next(j for j in range(start, start + 5) if lines[j].startswith("Benchmark\t"))
-    header = lines[hdr_i].split("\t")
-    rows = {}
-    for l in lines[hdr_i + 1:]:
-        if not l.strip():
-            break
-        p = l.split("\t")
-        rows[p[0]] = dict(zip(header[1:], p[1:]))
-    return lines[start], header, rows
+    caption, header, rows = thesis_text.table(number, first="Benchmark")
+    return caption, header, {p[0]: dict(zip(header[1:], p[1:])) for p in rows}
 
 
 for spec in TABLES:
