@@ -50,12 +50,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let get = |flag: &str| {
-        args.iter()
-            .position(|a| a == flag)
-            .and_then(|i| args.get(i + 1).cloned())
-    };
+    let args = common::Args::from_env();
+    let get = |flag: &str| args.value(flag);
     let k: usize = get("--k").map_or(100, |x| x.parse().expect("--k"));
     let repeats: usize = get("--repeats").map_or(3, |x| x.parse().expect("--repeats"));
     let sizes: Vec<usize> = get("--sizes")
@@ -68,7 +64,7 @@ fn main() {
     let default_mesh = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/shrec10/T0.off");
     let mesh_path = get("--mesh").unwrap_or_else(|| default_mesh.to_string());
     let data = Path::new(&mesh_path);
-    let peer_blas_threads = args.iter().any(|a| a == "--peer-blas-threads");
+    let peer_blas_threads = args.has("--peer-blas-threads");
     let (mesh, source) = match read_shape(data) {
         Ok(Shape::Mesh(m)) => (m, data.display().to_string()),
         _ => (

@@ -11,3 +11,24 @@ pub fn json_line(stdout: &[u8], what: &str) -> serde_json::Value {
     serde_json::from_slice(line)
         .unwrap_or_else(|e| panic!("{what}: the result line is not JSON: {e}"))
 }
+
+/// The benchmark's command line: `--flag value` pairs and bare `--flag`s.
+pub struct Args(Vec<String>);
+
+impl Args {
+    pub fn from_env() -> Args {
+        Args(std::env::args().collect())
+    }
+
+    /// The value after `flag`, if the flag is given.
+    pub fn value(&self, flag: &str) -> Option<String> {
+        let i = self.0.iter().position(|a| a == flag)?;
+        self.0.get(i + 1).cloned()
+    }
+
+    /// Whether the bare `flag` is given.
+    #[allow(dead_code)] // not every benchmark has a bare flag
+    pub fn has(&self, flag: &str) -> bool {
+        self.0.iter().any(|a| a == flag)
+    }
+}

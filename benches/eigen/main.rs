@@ -171,12 +171,8 @@ fn run_one(dir: &Path, k: usize, opts: &EigenOptions) {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let get = |flag: &str| {
-        args.iter()
-            .position(|a| a == flag)
-            .and_then(|i| args.get(i + 1).cloned())
-    };
+    let args = common::Args::from_env();
+    let get = |flag: &str| args.value(flag);
     let k: usize = get("--k").map_or(300, |x| x.parse().expect("--k"));
     // Solver options (defaults unless given): --slices S, --block P, --rr-start F.
     let mut opts = EigenOptions::default();

@@ -77,19 +77,25 @@ fn fmt_tick(v: f64) -> String {
     if s == "-0" { "0".into() } else { s.to_string() }
 }
 
-/// Draw the frame, ticks, grid and labels of a panel at (x, y) of size w × h (the plot
-/// area is inset, `bottom` pixels below it); returns the mapping from data to pixels.
-#[allow(clippy::too_many_arguments)]
-fn frame(
-    out: &mut String,
+/// Where a panel goes: its top-left corner (x, y) and size w × h, in pixels.
+#[derive(Debug, Clone, Copy)]
+struct Rect {
     x: f64,
     y: f64,
     w: f64,
     h: f64,
+}
+
+/// Draw the frame, ticks, grid and labels of a panel in `at` (the plot area is inset,
+/// `bottom` pixels below it); returns the mapping from data to pixels.
+fn frame(
+    out: &mut String,
+    at: Rect,
     ax: &Axes,
     x_ticks: bool,
     bottom: f64,
 ) -> impl Fn(f64, f64) -> (f64, f64) + use<> {
+    let Rect { x, y, w, h } = at;
     let (l, r, t, b) = (x + 52.0, x + w - 12.0, y + 26.0, y + h - bottom);
     let (x0, x1) = ax.x_range;
     let (y0, y1) = ax.y_range;
@@ -132,8 +138,8 @@ fn frame(
     move |vx: f64, vy: f64| (l + (vx - x0) * sx, b - (vy - y0) * sy)
 }
 
-fn line_panel(out: &mut String, x: f64, y: f64, w: f64, h: f64, ax: &Axes, series: &[Series]) {
-    let map = frame(out, x, y, w, h, ax, true, 40.0);
+fn line_panel(out: &mut String, at: Rect, ax: &Axes, series: &[Series]) {
+    let map = frame(out, at, ax, true, 40.0);
     for (i, s) in series.iter().enumerate() {
         let pts: Vec<String> = s
             .points
@@ -188,7 +194,13 @@ pub fn line_chart(ax: &Axes, series: &[Series]) -> String {
     let (pw, ph) = (560.0, 440.0);
     let w = pw + 20.0 + cols as f64 * 190.0;
     let mut body = String::new();
-    line_panel(&mut body, 0.0, 0.0, pw, ph, ax, series);
+    let at = Rect {
+        x: 0.0,
+        y: 0.0,
+        w: pw,
+        h: ph,
+    };
+    line_panel(&mut body, at, ax, series);
     let labels: Vec<String> = series.iter().map(|s| s.label.clone()).collect();
     legend(
         &mut body,
@@ -224,10 +236,11 @@ impl Grid {
         }
     }
 
-    /// The top-left corner of panel `k`.
-    fn origin(&self, k: usize) -> (f64, f64) {
+    /// Panel `k`: its cell's top-left corner, of size `w` × `h`.
+    fn panel(&self, k: usize, w: f64, h: f64) -> Rect {
         let x = (k % self.cols) as f64 * self.cell_w;
-        (x, (k / self.cols) as f64 * self.cell_h)
+        let y = (k / self.cols) as f64 * self.cell_h;
+        Rect { x, y, w, h }
     }
 
     fn width(&self) -> f64 {
@@ -245,8 +258,7 @@ pub fn line_grid(panels: &[(Axes, Vec<Series>)], legend_labels: &[String]) -> St
     let grid = Grid::new(panels.len(), pw, ph);
     let mut body = String::new();
     for (k, (ax, s)) in panels.iter().enumerate() {
-        let (x, y) = grid.origin(k);
-        line_panel(&mut body, x, y, pw, ph, ax, s);
+        line_panel(&mut body, grid.panel(k, pw, ph), ax, s);
     }
     let lcols = 4usize;
     let lrows = legend_labels.len().div_ceil(lcols).max(1);
@@ -256,24 +268,13 @@ pub fn line_grid(panels: &[(Axes, Vec<Series>)], legend_labels: &[String]) -> St
     doc(grid.width(), ly + lrows as f64 * 14.0 + 10.0, &body)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn bar_panel(
-    out: &mut String,
-    x: f64,
-    y: f64,
-    w: f64,
-    h: f64,
-    ax: &Axes,
-    cats: &[String],
-    values: &[f64],
-    col: &str,
-) {
+fn bar_panel(out: &mut String, at: Rect, ax: &Axes, cats: &[String], values: &[f64], col: &str) {
     let n = cats.len().max(1);
     let ax = Axes {
         x_range: (0.0, n as f64),
         ..ax.clone()
     };
-    let map = frame(out, x, y, w, h, &ax, false, 85.0);
+    let map = frame(out, at, &ax, false, 85.0);
     for (i, (c, &v)) in cats.iter().zip(values).enumerate() {
         let (x0, y0) = map(i as f64 + 0.15, v.max(ax.y_range.0));
         let (x1, y1) = map(i as f64 + 0.85, ax.y_range.0);
@@ -294,17 +295,13 @@ pub fn bar_chart(ax: &Axes, cats: &[String], values: &[f64]) -> String {
     let w = (120.0 + 34.0 * cats.len() as f64).max(420.0);
     let h = 380.0;
     let mut body = String::new();
-    bar_panel(
-        &mut body,
-        0.0,
-        0.0,
+    let at = Rect {
+        x: 0.0,
+        y: 0.0,
         w,
-        h - 40.0,
-        ax,
-        cats,
-        values,
-        colour(0),
-    );
+        h: h - 40.0,
+    };
+    bar_panel(&mut body, at, ax, cats, values, colour(0));
     doc(w, h, &body)
 }
 
@@ -315,8 +312,7 @@ pub fn bar_grid(panels: &[(Axes, Vec<f64>)], cats: &[String]) -> String {
     let grid = Grid::new(panels.len(), pw, ph + 40.0);
     let mut body = String::new();
     for (k, (ax, v)) in panels.iter().enumerate() {
-        let (x, y) = grid.origin(k);
-        bar_panel(&mut body, x, y, pw, ph, ax, cats, v, colour(k));
+        bar_panel(&mut body, grid.panel(k, pw, ph), ax, cats, v, colour(k));
     }
     doc(grid.width(), grid.height(), &body)
 }
