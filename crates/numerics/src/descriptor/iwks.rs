@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::DEFAULT_ZERO_TOLERANCE;
 use super::spectral::Prepared;
-use super::wks::{Band, BandPass};
+use super::wks::{Band, BandPass, band_of};
 
 /// IWKS parameters. Defaults: thesis 4.2.1 for SHREC'10 (variance 5; the thesis uses 2.5
 /// for SHREC'11 and 3.75 for SHREC'15).
@@ -62,12 +62,7 @@ impl BandPass for IwksParams {
     const NAME: &'static str = "iwks";
 
     fn band(&self) -> Band {
-        Band::new(
-            self.energies,
-            self.variance,
-            self.normalize,
-            self.zero_tolerance,
-        )
+        band_of!(self)
     }
 
     /// [∛λ_f, ∛λ_max].

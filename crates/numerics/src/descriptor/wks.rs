@@ -78,6 +78,20 @@ pub struct Band {
     pub zero_tolerance: f64,
 }
 
+/// The [`Band`] of a band-pass descriptor's parameter struct, which names the shared
+/// options alike (`energies`, `variance`, `normalize`, `zero_tolerance`).
+macro_rules! band_of {
+    ($params:expr) => {
+        Band::new(
+            $params.energies,
+            $params.variance,
+            $params.normalize,
+            $params.zero_tolerance,
+        )
+    };
+}
+pub(crate) use band_of;
+
 impl Band {
     pub fn new(energies: usize, variance: f64, normalize: bool, zero_tolerance: f64) -> Band {
         Band {
@@ -265,12 +279,7 @@ impl BandPass for WksParams {
     const NAME: &'static str = "wks";
 
     fn band(&self) -> Band {
-        Band::new(
-            self.energies,
-            self.variance,
-            self.normalize,
-            self.zero_tolerance,
-        )
+        band_of!(self)
     }
 
     /// [`WksEnergyRange::bounds`] with these parameters.

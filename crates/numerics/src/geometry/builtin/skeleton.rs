@@ -124,6 +124,12 @@ impl Builder<'_> {
         self.nodes.len() - 1
     }
 
+    /// A girdle bone `girdle` from `anchor`, then the limb bones `bones` from its end.
+    fn limb(&mut self, anchor: usize, girdle: Segment, bones: [Segment; 2]) {
+        let g = self.child(anchor, Part::Girdle, girdle);
+        self.chain(g, Part::Limb, bones);
+    }
+
     /// The bones `segs` end to end from `parent`, in order; returns the last joint.
     fn chain<const N: usize>(&mut self, parent: usize, part: Part, segs: [Segment; N]) -> usize {
         segs.into_iter()
@@ -138,6 +144,12 @@ struct Segment {
     len: f64,
     radius: f64,
     dofs: Vec<Dof>,
+}
+
+/// Straight down, turned `degrees` sideways towards `side` (+1 left, −1 right).
+fn splay(side: f64, degrees: f64) -> [f64; 3] {
+    let a = deg(degrees);
+    [0.0, side * a.sin(), -a.cos()]
 }
 
 fn seg(dir: [f64; 3], len: f64, radius: f64, dofs: Vec<Dof>) -> Segment {
@@ -207,11 +219,7 @@ fn quadruped(b: &mut Builder, leg: f64) {
     let down = [0.0, 0.0, -1.0];
     for (anchor, hind) in [(pelvis, true), (chest, false)] {
         for side in [1.0, -1.0] {
-            let hip = b.child(
-                anchor,
-                Part::Girdle,
-                seg([0.0, side, 0.0], 0.18, 0.1, vec![]),
-            );
+            let hip = seg([0.0, side, 0.0], 0.18, 0.1, vec![]);
             // Positive rotation about +y swings a downward leg backward.
             let (swing, knee) = if hind {
                 (dof(Y, -15.0, 25.0), dof(Y, 0.0, 40.0))
@@ -221,9 +229,9 @@ fn quadruped(b: &mut Builder, leg: f64) {
             // Abduction outward only, so left and right feet never meet.
             let abduct = dof([side, 0.0, 0.0], 0.0, 8.0);
             let thigh = seg(down, 0.38 * leg, 0.075, vec![swing, abduct]);
-            b.chain(
+            b.limb(
+                anchor,
                 hip,
-                Part::Limb,
                 [thigh, seg(down, 0.38 * leg, 0.065, vec![knee])],
             );
         }
@@ -233,63 +241,27 @@ fn quadruped(b: &mut Builder, leg: f64) {
 /// Upright: legs, arms, head.
 fn biped(b: &mut Builder) {
     let pelvis = b.root([0.0, 0.0, 0.0], 0.15);
-    let trunk = [
-        seg(
-            Z,
-            0.3,
-            0.16,
-            vec![dof(X, -8.0, 8.0), dof(Y, -12.0, 12.0), dof(Z, -15.0, 15.0)],
-        ),
-        seg(Z, 0.3, 0.17, vec![dof(X, -6.0, 6.0), dof(Y, -8.0, 8.0)]),
-    ];
+    let waist = vec![dof(X, -8.0, 8.0), dof(Y, -12.0, 12.0), dof(Z, -15.0, 15.0)];
+    let ribs = vec![dof(X, -6.0, 6.0), dof(Y, -8.0, 8.0)];
+    let trunk = [seg(Z, 0.3, 0.16, waist), seg(Z, 0.3, 0.17, ribs)];
     let chest = b.chain(pelvis, Part::Body, trunk);
-    let head = seg(
-        Z,
-        0.16,
-        0.14,
-        vec![dof(Y, -20.0, 20.0), dof(Z, -35.0, 35.0)],
-    );
-    b.chain(chest, Part::Body, [seg(Z, 0.2, 0.075, vec![]), head]);
+    let nod = vec![dof(Y, -20.0, 20.0), dof(Z, -35.0, 35.0)];
+    let neck = [seg(Z, 0.2, 0.075, vec![]), seg(Z, 0.16, 0.14, nod)];
+    b.chain(chest, Part::Body, neck);
     for side in [1.0, -1.0] {
-        let sh = b.child(
-            chest,
-            Part::Girdle,
-            seg([0.0, side, 0.0], 0.26, 0.085, vec![]),
-        );
         // Arms held 45 degrees out from the trunk ("A pose"); abduction away from the
         // trunk only (positive rotation about side·x lifts the arm sideways).
-        let a45 = deg(45.0);
-        let arm = [0.0, side * a45.sin(), -a45.cos()];
         let lift = [side, 0.0, 0.0];
-        let upper = seg(
-            arm,
-            0.32,
-            0.065,
-            vec![dof(Y, -40.0, 40.0), dof(lift, 0.0, 30.0)],
-        );
-        b.chain(
-            sh,
-            Part::Limb,
-            [upper, seg(arm, 0.3, 0.055, vec![dof(Y, -70.0, 0.0)])],
-        );
-        let hip = b.child(
-            pelvis,
-            Part::Girdle,
-            seg([0.0, side, -0.3], 0.16, 0.09, vec![]),
-        );
-        let a8 = deg(8.0);
-        let leg = [0.0, side * a8.sin(), -a8.cos()];
-        let thigh = seg(
-            leg,
-            0.45,
-            0.08,
-            vec![dof(Y, -35.0, 25.0), dof(lift, 0.0, 12.0)],
-        );
-        b.chain(
-            hip,
-            Part::Limb,
-            [thigh, seg(leg, 0.42, 0.065, vec![dof(Y, 0.0, 60.0)])],
-        );
+        let arm = splay(side, 45.0);
+        let raise = vec![dof(Y, -40.0, 40.0), dof(lift, 0.0, 30.0)];
+        let elbow = vec![dof(Y, -70.0, 0.0)];
+        let bones = [seg(arm, 0.32, 0.065, raise), seg(arm, 0.3, 0.055, elbow)];
+        b.limb(chest, seg([0.0, side, 0.0], 0.26, 0.085, vec![]), bones);
+        let leg = splay(side, 8.0);
+        let stride = vec![dof(Y, -35.0, 25.0), dof(lift, 0.0, 12.0)];
+        let knee = vec![dof(Y, 0.0, 60.0)];
+        let bones = [seg(leg, 0.45, 0.08, stride), seg(leg, 0.42, 0.065, knee)];
+        b.limb(pelvis, seg([0.0, side, -0.3], 0.16, 0.09, vec![]), bones);
     }
 }
 
