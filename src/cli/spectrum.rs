@@ -3,17 +3,13 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use shapeprint::eval::matrix::npy_f64;
+use shapeprint::experiment::retrieval::operator::{OperatorParams, cloud_laplacian};
 use shapeprint::geometry::mesh_check::normalize_to_unit_area;
 use shapeprint::io_util::write_atomic;
-use shapeprint::operator::gl::{GlParams, gl};
 use shapeprint::operator::klbo::{KlboOptions, klbo};
 use shapeprint::operator::lbo::{LboOptions, lbo};
-use shapeprint::operator::mflo::{MfloParams, mflo};
-use shapeprint::operator::pbmht::{PbmhtParams, pbmht};
-use shapeprint::operator::pcdl::{PcdlParams, pcdl};
 use shapeprint::operator::tufted::tufted;
 use shapeprint::operator::tufted_cloud::{TuftedCloudParams, tufted_cloud};
-use shapeprint::operator::wgl::{WglParams, wgl};
 use shapeprint::operator::{LaplaceOperator, OperatorKind};
 use shapeprint::shape::{Mesh, Shape, read_shape};
 use shapeprint::spectrum::{EigenInfo, EigenOptions, Spectrum, smallest_eigenpairs};
@@ -136,99 +132,58 @@ fn build_operator(args: &SpectrumArgs, input: &Input) -> Result<(LaplaceOperator
     }
 }
 
-/// A point-cloud operator (or the point-cloud tufted Laplacian) on `points`.
+/// A point-cloud operator (or the point-cloud tufted Laplacian) on `points`, with the
+/// operator stage's defaults but `--neighbours`.
 fn cloud_operator(
     args: &SpectrumArgs,
     operator: OperatorKind,
     points: &[[f64; 3]],
 ) -> Result<(LaplaceOperator, String)> {
-    let neighbours = args.neighbours;
-    let cloud_summary = |name: &str, op: &LaplaceOperator| {
-        format!(
-            "{name}: {} points, k = {neighbours} neighbours, {} stored entries",
-            op.mass.len(),
-            op.stiffness.compute_nnz()
-        )
-    };
-    Ok(match operator {
-        OperatorKind::Gl => {
-            let op = gl(points, &GlParams { neighbours })
-                .with_context(|| format!("{}: building the GL", args.shape.display()))?;
-            let s = cloud_summary("GL", &op);
-            (op, s)
-        }
-        OperatorKind::Wgl => {
-            let op = wgl(
-                points,
-                &WglParams {
-                    neighbours,
-                    ..WglParams::default()
-                },
-            )
-            .with_context(|| format!("{}: building the WGL", args.shape.display()))?;
-            let s = cloud_summary("WGL", &op);
-            (op, s)
-        }
-        OperatorKind::Mflo => {
-            let op = mflo(
-                points,
-                &MfloParams {
-                    neighbours,
-                    ..MfloParams::default()
-                },
-            )
-            .with_context(|| format!("{}: building the MFLO", args.shape.display()))?;
-            let s = cloud_summary("MFLO", &op);
-            (op, s)
-        }
-        OperatorKind::Pcdl => {
-            let op = pcdl(
-                points,
-                &PcdlParams {
-                    neighbours,
-                    ..PcdlParams::default()
-                },
-            )
-            .with_context(|| format!("{}: building the PCDLaplace", args.shape.display()))?;
-            let s = cloud_summary("PCDL", &op);
-            (op, s)
-        }
-        OperatorKind::Pbmht => {
-            let op = pbmht(
-                points,
-                &PbmhtParams {
-                    neighbours,
-                    ..PbmhtParams::default()
-                },
-            )
-            .with_context(|| format!("{}: building the PB-MHT", args.shape.display()))?;
-            let s = cloud_summary("PB-MHT", &op);
-            (op, s)
-        }
-        OperatorKind::Tufted => {
-            let params = TuftedCloudParams {
-                n_neighbors: args.tufted_neighbours,
-                ..TuftedCloudParams::default()
-            };
-            let (op, r) = tufted_cloud(points, &params).with_context(|| {
-                format!("{}: building the tufted Laplacian", args.shape.display())
-            })?;
-            let s = format!(
-                "tufted Laplacian (point cloud): {} points ({} distinct), {} neighbours, {} soup triangles, {} point(s) in no triangle, {} flip(s), mollified by {:.2e}",
-                r.points,
-                r.distinct_points,
-                r.neighbours,
-                r.triangles,
-                r.unreferenced.len(),
-                r.intrinsic.flips,
-                r.intrinsic.mollify_epsilon
-            );
-            (op, s)
-        }
+    let (label, short) = match operator {
+        OperatorKind::Tufted => return tufted_cloud_operator(args, points),
+        OperatorKind::Gl => ("GL", "GL"),
+        OperatorKind::Wgl => ("WGL", "WGL"),
+        OperatorKind::Mflo => ("MFLO", "MFLO"),
+        OperatorKind::Pcdl => ("PCDLaplace", "PCDL"),
+        OperatorKind::Pbmht => ("PB-MHT", "PB-MHT"),
         OperatorKind::Lbo | OperatorKind::Klbo => {
             bail!("{}: a mesh operator needs a mesh", args.shape.display())
         }
-    })
+    };
+    let neighbours = args.neighbours;
+    let params = OperatorParams::cloud(operator, neighbours)?;
+    let op = cloud_laplacian(points, &params)
+        .with_context(|| format!("{}: building the {label}", args.shape.display()))?;
+    let s = format!(
+        "{short}: {} points, k = {neighbours} neighbours, {} stored entries",
+        op.mass.len(),
+        op.stiffness.compute_nnz()
+    );
+    Ok((op, s))
+}
+
+/// The point-cloud tufted Laplacian on `points` and its summary.
+fn tufted_cloud_operator(
+    args: &SpectrumArgs,
+    points: &[[f64; 3]],
+) -> Result<(LaplaceOperator, String)> {
+    let params = TuftedCloudParams {
+        n_neighbors: args.tufted_neighbours,
+        ..TuftedCloudParams::default()
+    };
+    let (op, r) = tufted_cloud(points, &params)
+        .with_context(|| format!("{}: building the tufted Laplacian", args.shape.display()))?;
+    let s = format!(
+        "tufted Laplacian (point cloud): {} points ({} distinct), {} neighbours, {} soup triangles, {} point(s) in no triangle, {} flip(s), mollified by {:.2e}",
+        r.points,
+        r.distinct_points,
+        r.neighbours,
+        r.triangles,
+        r.unreferenced.len(),
+        r.intrinsic.flips,
+        r.intrinsic.mollify_epsilon
+    );
+    Ok((op, s))
 }
 
 /// A mesh operator (LBO, tufted, KLBO) on `mesh`.

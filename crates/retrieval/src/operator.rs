@@ -342,16 +342,12 @@ impl OperatorParams {
     }
 }
 
-/// Build a point-cloud operator on `points` (pure), with k₁ from the cloud's local
-/// quadric fit (same k as the operator). `area` is the operator's mass (1 for GL,
-/// WGL, MFLO; the local areas for PCDLaplace, PB-MHT and the tufted Laplacian).
-pub fn build_on_points(
+/// The point-cloud operator `p.kind` (GL, WGL, MFLO, PCDLaplace, PB-MHT) on `points`
+/// with `p`'s options, without k₁; any other kind is an internal error.
+pub fn cloud_laplacian(
     points: &[[f64; 3]],
     p: &OperatorParams,
-) -> Result<OperatorValue, RetrievalError> {
-    if p.kind == OperatorKind::Tufted {
-        return build_tufted_on_points(points, p);
-    }
+) -> Result<LaplaceOperator, RetrievalError> {
     let operator = match p.kind {
         OperatorKind::Gl => gl(points, &p.gl.clone().unwrap_or_default()),
         OperatorKind::Wgl => wgl(points, &p.wgl.clone().unwrap_or_default()),
@@ -363,6 +359,20 @@ pub fn build_on_points(
             return Err(RetrievalError::Internal(what));
         }
     }?;
+    Ok(operator)
+}
+
+/// Build a point-cloud operator on `points` (pure), with k₁ from the cloud's local
+/// quadric fit (same k as the operator). `area` is the operator's mass (1 for GL,
+/// WGL, MFLO; the local areas for PCDLaplace, PB-MHT and the tufted Laplacian).
+pub fn build_on_points(
+    points: &[[f64; 3]],
+    p: &OperatorParams,
+) -> Result<OperatorValue, RetrievalError> {
+    if p.kind == OperatorKind::Tufted {
+        return build_tufted_on_points(points, p);
+    }
+    let operator = cloud_laplacian(points, p)?;
     let area = operator.mass.clone();
     let neighbours = p.cloud_neighbours().ok_or_else(|| {
         RetrievalError::Internal(format!("{:?} has no neighbourhood size", p.kind))
