@@ -1,4 +1,4 @@
-//! Scoring benchmark (issue 2, item 9).
+//! Scoring benchmark.
 //!
 //! Run: `cargo bench --bench score` (release build; prints timings). Inputs are
 //! synthetic and deterministic: 1200 models in 60 classes of 20 (SHREC'15 size), class-

@@ -1,6 +1,6 @@
 //! Speed benchmark of the MFLO pipeline (build + 100 smallest eigenpairs) against
 //! `robust_laplacian.point_cloud_laplacian` + SciPy `eigsh` (shift-invert) on the same
-//! points (issue 6, "Speed").
+//! points.
 //!
 //! ```text
 //! cargo bench --bench cloud                          # 3000, 4000, 10000 points, k = 100

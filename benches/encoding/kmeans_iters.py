@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Development check (not in CI): Lloyd iteration counts of shapeprint's k-means against
-scikit-learn's from the same initial centres (issue 4).
+scikit-learn's from the same initial centres.
 
     python3 benches/encoding/kmeans_iters.py seeds NPYDIR DUMPDIR [RS ...]
     cargo bench --bench encoding -- --real-kmeans-dump NPYDIR DUMPDIR

@@ -1,4 +1,4 @@
-//! Speed benchmark of the dictionary / encoding / distance stages (issue 4), side by side
+//! Speed benchmark of the dictionary / encoding / distance stages, side by side
 //! with scikit-learn (`benches/encoding/peer.py`), and data export for the scikit-learn
 //! development check (`benches/encoding/sklearn_check.py`). Not run in CI.
 //!
@@ -245,7 +245,7 @@ fn load_real(dir: &Path) -> Mat<f64> {
     x
 }
 
-/// `--real-kmeans-dump NPYDIR DUMPDIR [SEED ...]` (issue 4, development): our k-means++
+/// `--real-kmeans-dump NPYDIR DUMPDIR [SEED ...]` (development): our k-means++
 /// centres for each SEED (default 0 to 4) as DUMPDIR/init_ours_sSEED.npy, then our Lloyd
 /// iterations (K = 38, defaults) from every DUMPDIR/init_*.npy (also scikit-learn's, written
 /// by `kmeans_iters.py seeds`), by the Hamerly path `fit` runs and by a plain full

@@ -206,8 +206,8 @@ fn range_normalize(d: &mut Mat<f64>, params: &LogNormParams) {
 /// The spectrum and mass of the same shape uniformly scaled to unit surface area
 /// A = Σ mass: λ' = λ·A, φ' = φ·√A, M' = M/A (so Φ'ᵀM'Φ' = ΦᵀMΦ). Equivalent to
 /// rescaling the vertices by 1/√A before building the operator, for any operator whose
-/// W is scale-free and M scales with area (cotangent LBO); the default is to
-/// normalise every shape this way before its spectrum.
+/// W is scale-free and M scales with area (cotangent LBO); the operator stage's default
+/// (`operator.unit_area`) normalises every mesh this way before its spectrum.
 pub fn rescale_to_unit_area(spectrum: &Spectrum, mass: &[f64]) -> (Spectrum, Vec<f64>) {
     let area: f64 = mass.iter().sum();
     let root = area.sqrt();

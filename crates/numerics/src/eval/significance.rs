@@ -42,7 +42,8 @@ pub struct SignificanceConfig {
 }
 
 impl Default for SignificanceConfig {
-    /// Not from the thesis (it has no significance analysis): the values of issue 2.
+    /// Not from the thesis (it has no significance analysis): conventional choices,
+    /// 1,000 bootstrap resamples for 95% intervals, 10,000 sign flips, α = 0.05.
     fn default() -> Self {
         SignificanceConfig {
             resamples: 1000,

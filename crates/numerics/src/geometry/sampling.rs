@@ -15,7 +15,7 @@
 //! only on the mesh and the parameters (including the seed).
 //!
 //! Not from the thesis: the thesis samples with Corsini et al. 2012 (Meshlab); this
-//! is Yuksel's method as the issue specifies, with the paper's default parameters.
+//! is Yuksel's method (sample elimination), with the paper's default parameters.
 
 use crate::geometry::mesh_check::double_area;
 use crate::rng::Rng;
@@ -30,7 +30,7 @@ use std::collections::BinaryHeap;
 #[serde(deny_unknown_fields, default)]
 pub struct SamplingParams {
     /// Number of output points N (not from the thesis: 3000 is the size of the
-    /// PRoNTo-style clouds in issue 6's example).
+    /// point clouds of the thesis's chapter 7).
     pub points: usize,
     /// Candidates per output point M/N (Yuksel 2015 uses 5).
     pub oversampling: usize,

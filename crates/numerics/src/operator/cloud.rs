@@ -7,9 +7,10 @@
 //! them as graph Laplacians L = D − W (eq. 7.1, 7.4) with the ordinary eigenproblem
 //! L φ = λ φ.
 
-use crate::geometry::knn::{KnnError, KnnGraph};
+use crate::geometry::knn::{DEFAULT_K, KnnError, KnnGraph};
 use crate::operator::LaplaceOperator;
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use serde::{Deserialize, Serialize};
 
 /// Errors of the point-cloud operators.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -115,6 +116,45 @@ pub(crate) fn assemble(
         stiffness: SparseColMat::new(symbolic, values),
         mass: vec![1.0; n],
     })
+}
+
+/// The options of the heat-kernel point-cloud operators ([`super::wgl`],
+/// [`super::pcdl`], [`super::pbmht`]): the neighbourhood size and the kernel time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HeatKernelParams {
+    /// k of the neighbourhoods (the kNN graph; for PCDLaplace and PB-MHT also the local
+    /// PCA and the local Delaunay or Voronoi cell): 15, as in thesis §7.2 and §7.4.3.
+    pub neighbours: usize,
+    /// Heat-kernel time t; `None` (default) sets it from the mean squared kNN edge
+    /// length, as each operator's docs say (not from the thesis).
+    pub t: Option<f64>,
+}
+
+impl Default for HeatKernelParams {
+    fn default() -> Self {
+        Self {
+            neighbours: DEFAULT_K,
+            t: None,
+        }
+    }
+}
+
+impl HeatKernelParams {
+    /// At least one neighbour, and t (when given) finite and > 0.
+    pub fn validate(&self) -> Result<(), CloudOperatorError> {
+        check_neighbours(self.neighbours)?;
+        if let Some(t) = self.t
+            && (!(t > 0.0) || !t.is_finite())
+        {
+            return Err(CloudOperatorError::InvalidParameter {
+                name: "t",
+                value: t,
+                expected: "finite and > 0",
+            });
+        }
+        Ok(())
+    }
 }
 
 pub(crate) fn check_neighbours(k: usize) -> Result<(), CloudOperatorError> {

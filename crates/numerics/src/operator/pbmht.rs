@@ -19,38 +19,20 @@
 //!
 //! Support and default t are those of [`super::pcdl`] (symmetrised kNN graph,
 //! 4t = mean squared edge length; not from the paper, whose full text we could not
-//! consult: this module follows its abstract and the description).
+//! consult: this module follows its abstract).
 
-use super::cloud::CloudOperatorError;
+use super::cloud::{CloudOperatorError, HeatKernelParams};
 use super::pcdl::heat_area_operator;
-use crate::geometry::knn::DEFAULT_K;
 use crate::geometry::tangent::voronoi_cell;
 use crate::operator::LaplaceOperator;
-use serde::{Deserialize, Serialize};
 
 /// Sides of the polygon approximating the clip disk.
 const CLIP_SIDES: usize = 64;
 
-/// Parameters of [`pbmht`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PbmhtParams {
-    /// k of the neighbourhoods (local PCA, Voronoi cell, kernel support): 15 as the
-    /// thesis's other point-cloud operators.
-    pub neighbours: usize,
-    /// Heat-kernel time t (kernel e^{−l²/(4t)}); `None` (default) = ρ²/4, ρ² the mean
-    /// squared kNN edge length (not from the paper).
-    pub t: Option<f64>,
-}
-
-impl Default for PbmhtParams {
-    fn default() -> Self {
-        Self {
-            neighbours: DEFAULT_K,
-            t: None,
-        }
-    }
-}
+/// Parameters of [`pbmht`]: k of the neighbourhoods (local PCA, Voronoi cell, kernel
+/// support; 15 as the thesis's other point-cloud operators), and the heat-kernel time t
+/// (`None`: ρ²/4, ρ² the mean squared kNN edge length; not from the paper).
+pub type PbmhtParams = HeatKernelParams;
 
 /// Tangent-plane Voronoi cell area of the origin among `projected` (clipped as in
 /// the module docs).
@@ -71,7 +53,7 @@ pub fn pbmht(
     points: &[[f64; 3]],
     params: &PbmhtParams,
 ) -> Result<LaplaceOperator, CloudOperatorError> {
-    heat_area_operator(points, params.neighbours, params.t, |_, _, projected| {
+    heat_area_operator(points, params, |_, _, projected| {
         tangent_voronoi_area(projected)
     })
     .map(|(op, _)| op)

@@ -31,58 +31,27 @@
 //! [`CloudOperatorError::DegenerateNeighbourhood`] naming the point whose
 //! neighbourhood is collinear (no tangent plane) or has no incident triangle.
 
-use super::cloud::{CloudOperatorError, assemble, check_neighbours};
-use crate::geometry::knn::{DEFAULT_K, k_nearest, symmetrise};
+use super::cloud::{CloudOperatorError, HeatKernelParams, assemble};
+use crate::geometry::knn::{k_nearest, symmetrise};
 use crate::geometry::tangent::{LocalFrame, delaunay_star_area, pca_frame};
 use crate::operator::LaplaceOperator;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
-/// Parameters of [`pcdl`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PcdlParams {
-    /// k of the neighbourhoods (local PCA, local Delaunay, kernel support): 15 (thesis
-    /// §7.4.3).
-    pub neighbours: usize,
-    /// Heat-kernel time t (kernel e^{−l²/(4t)}); `None` (default) = ρ²/4, ρ² the mean
-    /// squared kNN edge length (not from the thesis: see the module docs).
-    pub t: Option<f64>,
-}
-
-impl Default for PcdlParams {
-    fn default() -> Self {
-        Self {
-            neighbours: DEFAULT_K,
-            t: None,
-        }
-    }
-}
-
-pub(crate) fn check_t(t: Option<f64>) -> Result<(), CloudOperatorError> {
-    if let Some(t) = t
-        && (!(t > 0.0) || !t.is_finite())
-    {
-        return Err(CloudOperatorError::InvalidParameter {
-            name: "t",
-            value: t,
-            expected: "finite and > 0",
-        });
-    }
-    Ok(())
-}
+/// Parameters of [`pcdl`]: k of the neighbourhoods (local PCA, local Delaunay, kernel
+/// support; thesis §7.4.3), and the heat-kernel time t (`None`: ρ²/4, ρ² the mean
+/// squared kNN edge length; see the module docs).
+pub type PcdlParams = HeatKernelParams;
 
 /// The heat-kernel operator with per-point area weights shared by PCDLaplace and
 /// PB-MHT: `area(index, frame, projected neighbours)` gives A_p (must be finite and
 /// > 0). W_pq = A_p A_q e^{−l²/(4t)}/(4πt²) on the symmetrised kNN graph, M = A.
 pub(crate) fn heat_area_operator(
     points: &[[f64; 3]],
-    neighbours: usize,
-    t: Option<f64>,
+    params: &HeatKernelParams,
     area: impl Fn(usize, &LocalFrame, &[[f64; 2]]) -> f64 + Sync,
 ) -> Result<(LaplaceOperator, Vec<f64>), CloudOperatorError> {
-    check_neighbours(neighbours)?;
-    check_t(t)?;
+    params.validate()?;
+    let (neighbours, t) = (params.neighbours, params.t);
     let directed = k_nearest(points, neighbours)?;
     let areas: Vec<Result<f64, CloudOperatorError>> = directed
         .par_iter()
@@ -122,7 +91,7 @@ pub fn pcdl(
     points: &[[f64; 3]],
     params: &PcdlParams,
 ) -> Result<LaplaceOperator, CloudOperatorError> {
-    heat_area_operator(points, params.neighbours, params.t, |_, _, projected| {
+    heat_area_operator(points, params, |_, _, projected| {
         delaunay_star_area(projected) / 3.0
     })
     .map(|(op, _)| op)
@@ -153,8 +122,10 @@ mod tests {
         // boundary deficit; interior areas are exactly h².
         let h = 0.1;
         let pts = grid(12, h);
-        let (op, areas) =
-            heat_area_operator(&pts, 15, None, |_, _, pr| delaunay_star_area(pr) / 3.0).unwrap();
+        let (op, areas) = heat_area_operator(&pts, &HeatKernelParams::default(), |_, _, pr| {
+            delaunay_star_area(pr) / 3.0
+        })
+        .unwrap();
         for a in 3..9 {
             for b in 3..9 {
                 let i = a * 12 + b;

@@ -6,43 +6,17 @@
 //! by default t is the mean squared edge length of the kNN graph (the neighbourhood
 //! scale), so the kernel is scale-invariant; `t` sets it explicitly.
 
-use super::cloud::{CloudOperatorError, assemble, check_neighbours};
-use crate::geometry::knn::{DEFAULT_K, knn_graph};
+use super::cloud::{CloudOperatorError, HeatKernelParams, assemble};
+use crate::geometry::knn::knn_graph;
 use crate::operator::LaplaceOperator;
-use serde::{Deserialize, Serialize};
 
-/// Parameters of [`wgl`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WglParams {
-    /// k of the symmetrised kNN graph (thesis §7.2: 15).
-    pub neighbours: usize,
-    /// Heat-kernel width t of eq. 7.6; `None` (default) = mean squared kNN edge
-    /// length (not from the thesis).
-    pub t: Option<f64>,
-}
-
-impl Default for WglParams {
-    fn default() -> Self {
-        Self {
-            neighbours: DEFAULT_K,
-            t: None,
-        }
-    }
-}
+/// Parameters of [`wgl`]: k of the symmetrised kNN graph, and the heat-kernel width t of
+/// eq. 7.6 (`None`: the mean squared kNN edge length).
+pub type WglParams = HeatKernelParams;
 
 /// The weighted graph Laplacian (W = D − W_heat, M = I).
 pub fn wgl(points: &[[f64; 3]], params: &WglParams) -> Result<LaplaceOperator, CloudOperatorError> {
-    check_neighbours(params.neighbours)?;
-    if let Some(t) = params.t
-        && (!(t > 0.0) || !t.is_finite())
-    {
-        return Err(CloudOperatorError::InvalidParameter {
-            name: "t",
-            value: t,
-            expected: "finite and > 0",
-        });
-    }
+    params.validate()?;
     let graph = knn_graph(points, params.neighbours)?;
     let t = params.t.unwrap_or_else(|| graph.mean_squared_length());
     assemble(&graph, |_, _, l| (-l * l / t).exp())

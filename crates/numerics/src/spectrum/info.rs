@@ -4,8 +4,8 @@ use super::EigenError;
 use serde::{Deserialize, Serialize};
 
 /// Parameters of [`super::smallest_eigenpairs`]. None of these come from the thesis (which
-/// uses Matlab's `eigs`); the defaults are those of the feasibility study recorded in
-/// issue 3 (not from the thesis: default of the shapeprint feasibility study).
+/// uses Matlab's `eigs`); the defaults are those of shapeprint's feasibility study of the
+/// solver (docs/eigensolver.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EigenOptions {
