@@ -92,13 +92,11 @@ pub trait Encoding {
 
 /// Descriptors and weights that passed the encodings' input checks: at least one row,
 /// the dictionary's dimension, finite values, and finite non-negative weights that do
-/// not sum to zero.
+/// not sum to zero. Made only by [`Checked::new`].
 pub struct Checked<'a> {
-    pub model: &'a DictionaryModel,
-    /// The T × D descriptors.
-    pub x: MatRef<'a, f64>,
-    /// One weight per row: as given, or 1/T each for `None`.
-    pub weights: Vec<f64>,
+    pub(crate) model: &'a DictionaryModel,
+    pub(crate) x: MatRef<'a, f64>,
+    pub(crate) weights: Vec<f64>,
 }
 
 /// Which encoding, with its parameters; deserialises from `{ kind = "fisher", ... }`.
@@ -256,6 +254,21 @@ impl<'a> Checked<'a> {
         }
         let weights = checked_weights(weights, x.nrows())?;
         Ok(Checked { model, x, weights })
+    }
+
+    /// The dictionary.
+    pub fn model(&self) -> &'a DictionaryModel {
+        self.model
+    }
+
+    /// The T × D descriptors.
+    pub fn descriptors(&self) -> MatRef<'a, f64> {
+        self.x
+    }
+
+    /// One weight per row: as given, or 1/T each for `None`.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
     }
 }
 
