@@ -14,8 +14,8 @@ use shapeprint_numerics::io_util::PathError;
 use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
 /// How to run.
@@ -204,45 +204,118 @@ pub fn host_name() -> String {
 }
 
 impl Runner<'_> {
+    /// Node `id`'s value: remembered, read from the cache, or computed (after its inputs)
+    /// and stored.
     fn obtain(&self, id: usize) -> Result<Value, Fail> {
-        if let Some(v) = self.memo.lock().map(|m| m.get(&id).cloned()).ok().flatten() {
+        if let Some(known) = self.known(id) {
+            return known;
+        }
+        if let Some(v) = self.cached(id) {
             return Ok(v);
-        }
-        if let Some(&failed) = self
-            .done_bad
-            .lock()
-            .ok()
-            .and_then(|m| m.get(&id).copied())
-            .as_ref()
-        {
-            return Err(if failed { Fail::Failed } else { Fail::Skipped });
-        }
-        let n = &self.plan.nodes[id];
-        let st = &self.exp.pipeline.stages[n.stage];
-        let c = &self.counters[n.stage];
-        let stored = self.exp.stores(n.stage);
-        // A computing node skips the lookup until it is published (then it is read
-        // back: per-item values are not kept in memory). A derived node has no entry.
-        if stored && (!self.computing[id] || self.published[id].load(Ordering::Acquire)) {
-            match self.cache.get(st.name(), st.version(), &n.key) {
-                Lookup::Hit(bytes) => match st.decode(&bytes) {
-                    Ok(v) => {
-                        c.cached.fetch_add(1, Ordering::Relaxed);
-                        self.remember(id, &v);
-                        return Ok(v);
-                    }
-                    Err(e) => self.note_corrupt(id, &format!("undecodable payload: {e}")),
-                },
-                Lookup::Corrupt(cr) => self.note_corrupt(id, &cr.to_string()),
-                Lookup::Missing => {}
-            }
         }
         if self.abort.load(Ordering::Relaxed) {
             return Err(Fail::Aborted);
         }
+        let n = &self.plan.nodes[id];
         // Inputs: single ones now, per-item lists when the stage fetches them.
         let input_failed = AtomicBool::new(false);
         let fetch = |i: usize| self.fetch_item(i, &input_failed);
+        let inputs = self.gather(id, &fetch)?;
+        let ds = &self.plan.datasets[n.dataset];
+        let item = n.item.map(|i| &ds.items[i]);
+        let file = || item.map(|i| i.path.clone());
+        if let Some(reason) = self.excused(id) {
+            return Err(self.fail(id, file(), reason));
+        }
+        let ctx = Ctx {
+            dataset: ds,
+            item,
+            seed: n.seed,
+            precision: self.exp.cache.precision,
+            inputs: &inputs,
+        };
+        let st = &self.exp.pipeline.stages[n.stage];
+        let t0 = Instant::now();
+        let computed = st.compute(&self.exp.cells[n.cell].params[n.stage].0, &ctx);
+        if input_failed.load(Ordering::Relaxed) {
+            return Err(if self.abort.load(Ordering::Relaxed) {
+                Fail::Aborted
+            } else {
+                self.skip(id)
+            });
+        }
+        let seconds = t0.elapsed().as_secs_f64();
+        let result = match computed {
+            Err(e) => Err(e.to_string()),
+            Ok(v) if !self.exp.stores(n.stage) => {
+                self.publish_derived(id, seconds);
+                return Ok(v);
+            }
+            Ok(v) => self.store(id, &v, seconds).map(|()| v),
+        };
+        match result {
+            Ok(v) => {
+                self.counters[n.stage]
+                    .computed
+                    .fetch_add(1, Ordering::Relaxed);
+                self.published[id].store(true, Ordering::Release);
+                self.remember(id, &v);
+                Ok(v)
+            }
+            Err(reason) => Err(self.fail(id, file(), reason)),
+        }
+    }
+
+    /// What this run already knows of node `id`: its remembered value, or that it failed
+    /// or was skipped.
+    fn known(&self, id: usize) -> Option<Result<Value, Fail>> {
+        if let Some(v) = self.memo.lock().map(|m| m.get(&id).cloned()).ok().flatten() {
+            return Some(Ok(v));
+        }
+        let failed = self
+            .done_bad
+            .lock()
+            .ok()
+            .and_then(|m| m.get(&id).copied())?;
+        Some(Err(if failed { Fail::Failed } else { Fail::Skipped }))
+    }
+
+    /// Node `id`'s cache entry, decoded; `None` for a derived node, a miss, or a corrupt
+    /// entry (noted, then recomputed). A computing node skips the lookup until it is
+    /// published (then it is read back: per-item values are not kept in memory).
+    fn cached(&self, id: usize) -> Option<Value> {
+        let n = &self.plan.nodes[id];
+        let st = &self.exp.pipeline.stages[n.stage];
+        if !self.exp.stores(n.stage)
+            || (self.computing[id] && !self.published[id].load(Ordering::Acquire))
+        {
+            return None;
+        }
+        match self.cache.get(st.name(), st.version(), &n.key) {
+            Lookup::Hit(bytes) => match st.decode(&bytes) {
+                Ok(v) => {
+                    self.counters[n.stage]
+                        .cached
+                        .fetch_add(1, Ordering::Relaxed);
+                    self.remember(id, &v);
+                    return Some(v);
+                }
+                Err(e) => self.note_corrupt(id, &format!("undecodable payload: {e}")),
+            },
+            Lookup::Corrupt(cr) => self.note_corrupt(id, &cr.to_string()),
+            Lookup::Missing => {}
+        }
+        None
+    }
+
+    /// Node `id`'s inputs: each single input obtained (and released) now, each per-item
+    /// list handed over as `fetch`. A failed single input skips the node.
+    fn gather<'a>(
+        &self,
+        id: usize,
+        fetch: &'a (dyn Fn(usize) -> Result<Value, InputError> + Sync),
+    ) -> Result<Vec<Input<'a>>, Fail> {
+        let n = &self.plan.nodes[id];
         let mut inputs = Vec::with_capacity(n.inputs.len());
         for inp in &n.inputs {
             match inp {
@@ -256,85 +329,66 @@ impl Runner<'_> {
                 },
                 NodeInput::All(v) => inputs.push(Input::All(Items {
                     nodes: v.clone(),
-                    fetch: &fetch,
+                    fetch,
                 })),
             }
         }
-        let ds = &self.plan.datasets[n.dataset];
-        let item = n.item.map(|i| &ds.items[i]);
-        // After the inputs: an item fails once, at its first missing node.
-        if let Some(ex) = &self.excuses
-            && stored
-            && n.item_only
-            && st.scope() == Scope::Item
-        {
-            let reason = item
-                .and_then(|i| ex.reasons.get(&i.path))
-                .unwrap_or(&ex.default)
-                .clone();
-            return Err(self.fail(id, item.map(|i| i.path.clone()), reason));
+        Ok(inputs)
+    }
+
+    /// The excuse of a cluster run's final job for an item-only stored node its array
+    /// tasks did not compute; asked after the inputs, so an item fails once, at its first
+    /// missing node.
+    fn excused(&self, id: usize) -> Option<String> {
+        let n = &self.plan.nodes[id];
+        let ex = self.excuses.as_ref()?;
+        let st = &self.exp.pipeline.stages[n.stage];
+        if !(self.exp.stores(n.stage) && n.item_only && st.scope() == Scope::Item) {
+            return None;
         }
-        let ctx = Ctx {
-            dataset: ds,
-            item,
-            seed: n.seed,
-            precision: self.exp.cache.precision,
-            inputs: &inputs,
-        };
-        let params = &self.exp.cells[n.cell].params[n.stage];
-        let t0 = Instant::now();
-        let computed = st.compute(&params.0, &ctx);
-        if input_failed.load(Ordering::Relaxed) {
-            return Err(if self.abort.load(Ordering::Relaxed) {
-                Fail::Aborted
-            } else {
-                self.skip(id)
-            });
-        }
-        if !stored {
-            return match computed {
-                Ok(v) => {
-                    // Counted once, however many consumers recompute it; its provenance
-                    // (who, how long) is kept like a stored entry's, for the manifest.
-                    if !self.published[id].swap(true, Ordering::AcqRel) {
-                        c.computed.fetch_add(1, Ordering::Relaxed);
-                        let origin = self.origin_now(t0.elapsed().as_secs_f64());
-                        let _ = self.cache.write_origin(st.name(), &n.key, &origin);
-                    }
-                    Ok(v)
-                }
-                Err(e) => Err(self.fail(id, item.map(|i| i.path.clone()), e.to_string())),
-            };
-        }
-        let result = computed.map_err(|e| e.to_string()).and_then(|v| {
-            let seconds = t0.elapsed().as_secs_f64();
-            let bytes = st.encode(&v).map_err(|e| e.to_string())?;
-            self.cache
-                .put(st.name(), st.version(), &n.key, &bytes)
-                .map_err(|e| format!("cannot write the cache entry: {e}"))?;
+        let item = n.item.map(|i| &self.plan.datasets[n.dataset].items[i]);
+        let reason = item
+            .and_then(|i| ex.reasons.get(&i.path))
+            .unwrap_or(&ex.default);
+        Some(reason.clone())
+    }
+
+    /// A derived node's value was computed: counted once, however many consumers
+    /// recompute it; its provenance (who, how long) is kept like a stored entry's, for
+    /// the manifest.
+    fn publish_derived(&self, id: usize, seconds: f64) {
+        if !self.published[id].swap(true, Ordering::AcqRel) {
+            let n = &self.plan.nodes[id];
+            let st = &self.exp.pipeline.stages[n.stage];
+            self.counters[n.stage]
+                .computed
+                .fetch_add(1, Ordering::Relaxed);
             let origin = self.origin_now(seconds);
-            // Provenance only: failing to write it loses no result.
             let _ = self.cache.write_origin(st.name(), &n.key, &origin);
-            let rec = Record {
-                stage: st.name().to_string(),
-                algorithm_version: st.version(),
-                key: n.key.hex(),
-                params: params.1.clone(),
-                inputs: n.input_keys.clone(),
-            };
-            // The index only explains misses: failing to write it loses no result.
-            let _ = self.cache.write_record(&n.identity, &rec);
-            Ok(v)
-        });
-        match result {
-            Ok(v) => {
-                c.computed.fetch_add(1, Ordering::Relaxed);
-                self.published[id].store(true, Ordering::Release);
-                self.remember(id, &v);
-                Ok(v)
-            }
-            Err(reason) => Err(self.fail(id, item.map(|i| i.path.clone()), reason)),
         }
+    }
+
+    /// Node `id`'s computed value into the cache, with its provenance and index record.
+    fn store(&self, id: usize, v: &Value, seconds: f64) -> Result<(), String> {
+        let n = &self.plan.nodes[id];
+        let st = &self.exp.pipeline.stages[n.stage];
+        let bytes = st.encode(v).map_err(|e| e.to_string())?;
+        self.cache
+            .put(st.name(), st.version(), &n.key, &bytes)
+            .map_err(|e| format!("cannot write the cache entry: {e}"))?;
+        let origin = self.origin_now(seconds);
+        // Provenance only: failing to write it loses no result.
+        let _ = self.cache.write_origin(st.name(), &n.key, &origin);
+        let rec = Record {
+            stage: st.name().to_string(),
+            algorithm_version: st.version(),
+            key: n.key.hex(),
+            params: self.exp.cells[n.cell].params[n.stage].1.clone(),
+            inputs: n.input_keys.clone(),
+        };
+        // The index only explains misses: failing to write it loses no result.
+        let _ = self.cache.write_record(&n.identity, &rec);
+        Ok(())
     }
 
     /// This run's provenance of a value computed in `seconds`.
@@ -915,15 +969,24 @@ impl<'a> Runner<'a> {
     /// The pass's outcome: counters, failures in node order, corrupt entries, values.
     fn into_pass(self, stats: Vec<StageStats>, held_back: bool) -> Pass {
         let aborted = self.abort.load(Ordering::Relaxed);
-        let mut failures = self.failures.into_inner().unwrap_or_default();
+        let mut failures = self
+            .failures
+            .into_inner()
+            .unwrap_or_else(PoisonError::into_inner);
         failures.sort_by_key(|(id, _)| *id);
         let failures: Vec<Failure> = failures.into_iter().map(|(_, f)| f).collect();
         Pass {
             stats,
             failures,
-            corrupt: self.corrupt.into_inner().unwrap_or_default(),
+            corrupt: self
+                .corrupt
+                .into_inner()
+                .unwrap_or_else(PoisonError::into_inner),
             aborted,
-            memo: self.memo.into_inner().unwrap_or_default(),
+            memo: self
+                .memo
+                .into_inner()
+                .unwrap_or_else(PoisonError::into_inner),
             held_back,
         }
     }
