@@ -37,6 +37,18 @@ impl From<SyntheticError> for StageError {
     }
 }
 
+/// A stage's `encode` and `decode` for a value that is one f64 (little-endian).
+macro_rules! one_f64_codec {
+    () => {
+        fn encode(v: &f64) -> Result<Vec<u8>, CodecError> {
+            Ok(codec::f64s_to_le(&[*v]))
+        }
+        fn decode(b: &[u8]) -> Result<f64, CodecError> {
+            one_f64(b)
+        }
+    };
+}
+
 fn one_f64(bytes: &[u8]) -> Result<f64, CodecError> {
     match codec::f64s_from_le(bytes)?.as_slice() {
         [x] => Ok(*x),
@@ -78,12 +90,7 @@ impl Stage for Load {
             })?;
         Ok(x)
     }
-    fn encode(v: &f64) -> Result<Vec<u8>, CodecError> {
-        Ok(codec::f64s_to_le(&[*v]))
-    }
-    fn decode(b: &[u8]) -> Result<f64, CodecError> {
-        one_f64(b)
-    }
+    one_f64_codec!();
 }
 
 /// `[square]` parameters.
@@ -120,12 +127,7 @@ impl Stage for Square {
         }
         Ok((x + p.offset) * (x + p.offset))
     }
-    fn encode(v: &f64) -> Result<Vec<u8>, CodecError> {
-        Ok(codec::f64s_to_le(&[*v]))
-    }
-    fn decode(b: &[u8]) -> Result<f64, CodecError> {
-        one_f64(b)
-    }
+    one_f64_codec!();
 }
 
 /// `[scale]` parameters.
@@ -170,12 +172,7 @@ impl Stage for Scale {
         }
         Ok(v)
     }
-    fn encode(v: &f64) -> Result<Vec<u8>, CodecError> {
-        Ok(codec::f64s_to_le(&[*v]))
-    }
-    fn decode(b: &[u8]) -> Result<f64, CodecError> {
-        one_f64(b)
-    }
+    one_f64_codec!();
 }
 
 /// `[sum]` parameters.
