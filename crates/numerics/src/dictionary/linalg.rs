@@ -17,6 +17,35 @@ pub(crate) fn chunks(n: usize) -> Vec<(usize, usize)> {
         .collect()
 }
 
+/// What makes per-row weights unusable, checked in this order: not one per row, the
+/// first weight that is not finite and non-negative, or a sum that is not finite and
+/// positive (the fits and the encodings divide by it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum WeightFault {
+    Length { len: usize, rows: usize },
+    Bad { index: usize, value: f64 },
+    Sum(f64),
+}
+
+/// The sum of weights `w` for `rows` rows, or their first fault.
+pub(crate) fn checked_weight_sum(w: &[f64], rows: usize) -> Result<f64, WeightFault> {
+    if w.len() != rows {
+        return Err(WeightFault::Length { len: w.len(), rows });
+    }
+    if let Some((index, &value)) = w
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+    {
+        return Err(WeightFault::Bad { index, value });
+    }
+    let total: f64 = w.iter().sum();
+    if !(total > 0.0 && total.is_finite()) {
+        return Err(WeightFault::Sum(total));
+    }
+    Ok(total)
+}
+
 /// The first non-finite entry, scanning rows then columns.
 pub(crate) fn first_non_finite(x: MatRef<'_, f64>) -> Option<(usize, usize)> {
     let mut best: Option<(usize, usize)> = None;
@@ -154,6 +183,31 @@ const INV_FACT: [f64; 14] = [
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn weight_faults_in_order_and_the_sum_of_usable_weights() {
+        use WeightFault::*;
+        assert_eq!(checked_weight_sum(&[0.5, 1.5, 2.0], 3), Ok(4.0));
+        assert_eq!(checked_weight_sum(&[0.0, 1.0], 2), Ok(1.0));
+        assert_eq!(
+            checked_weight_sum(&[1.0, f64::NAN], 3),
+            Err(Length { len: 2, rows: 3 })
+        );
+        let bad = checked_weight_sum(&[1.0, 2.0, f64::NAN, -1.0], 4);
+        assert!(matches!(bad, Err(Bad { index: 2, value }) if value.is_nan()));
+        assert_eq!(
+            checked_weight_sum(&[1.0, -0.5], 2),
+            Err(Bad {
+                index: 1,
+                value: -0.5
+            })
+        );
+        assert_eq!(checked_weight_sum(&[0.0, 0.0], 2), Err(Sum(0.0)));
+        assert_eq!(
+            checked_weight_sum(&[f64::MAX, f64::MAX], 2),
+            Err(Sum(f64::INFINITY))
+        );
+    }
 
     /// Distance in units in the last place between two positive finite doubles.
     fn ulps(a: f64, b: f64) -> u64 {

@@ -150,30 +150,19 @@ pub(crate) fn check_data(
     if let Some((row, col)) = linalg::first_non_finite(data) {
         return Err(DictionaryError::NonFinite { row, col });
     }
-    let w = match weights {
-        None => vec![1.0; rows],
-        Some(w) => {
-            if w.len() != rows {
-                return Err(DictionaryError::WeightLength { len: w.len(), rows });
-            }
-            if let Some((index, &value)) = w
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
-            {
-                return Err(DictionaryError::BadWeight { index, value });
-            }
-            w.to_vec()
-        }
+    let Some(w) = weights else {
+        return Ok((vec![1.0; rows], rows as f64));
     };
-    let total: f64 = w.iter().sum();
-    if !(total > 0.0 && total.is_finite()) {
-        return Err(DictionaryError::BadWeight {
-            index: 0,
-            value: total,
-        });
+    match linalg::checked_weight_sum(w, rows) {
+        Ok(total) => Ok((w.to_vec(), total)),
+        Err(linalg::WeightFault::Length { len, rows }) => {
+            Err(DictionaryError::WeightLength { len, rows })
+        }
+        Err(linalg::WeightFault::Bad { index, value }) => {
+            Err(DictionaryError::BadWeight { index, value })
+        }
+        Err(linalg::WeightFault::Sum(value)) => Err(DictionaryError::BadWeight { index: 0, value }),
     }
-    Ok((w, total))
 }
 
 pub(crate) fn invalid(field: &'static str, reason: impl Into<String>) -> DictionaryError {

@@ -22,7 +22,9 @@ pub use normalise::{Normalisation, l2_normalise, power_normalise};
 pub use super_vector::{SuperVectorParams, SvScaling};
 pub use vq::VqParams;
 
-use crate::dictionary::linalg::{chunks, first_non_finite, row_sq_norms, sq_dists_t};
+use crate::dictionary::linalg::{
+    WeightFault, checked_weight_sum, chunks, first_non_finite, row_sq_norms, sq_dists_t,
+};
 use crate::dictionary::{DictionaryModel, GmmModel, KMeansModel};
 use faer::{ColRef, Mat, MatRef};
 use rayon::prelude::*;
@@ -278,24 +280,12 @@ fn checked_weights(weights: Option<&[f64]>, rows: usize) -> Result<Vec<f64>, Enc
     let Some(w) = weights else {
         return Ok(vec![1.0 / rows as f64; rows]);
     };
-    if w.len() != rows {
-        return Err(EncodingError::WeightLength { len: w.len(), rows });
+    match checked_weight_sum(w, rows) {
+        Ok(_) => Ok(w.to_vec()),
+        Err(WeightFault::Length { len, rows }) => Err(EncodingError::WeightLength { len, rows }),
+        Err(WeightFault::Bad { index, value }) => Err(EncodingError::BadWeight { index, value }),
+        Err(WeightFault::Sum(value)) => Err(EncodingError::BadWeight { index: 0, value }),
     }
-    if let Some((index, &value)) = w
-        .iter()
-        .enumerate()
-        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
-    {
-        return Err(EncodingError::BadWeight { index, value });
-    }
-    let total: f64 = w.iter().sum();
-    if !(total > 0.0 && total.is_finite()) {
-        return Err(EncodingError::BadWeight {
-            index: 0,
-            value: total,
-        });
-    }
-    Ok(w.to_vec())
 }
 
 pub(crate) fn invalid(field: &'static str, reason: impl Into<String>) -> EncodingError {
