@@ -139,23 +139,24 @@ fn cloud_operator(
     operator: OperatorKind,
     points: &[[f64; 3]],
 ) -> Result<(LaplaceOperator, String)> {
-    let (label, short) = match operator {
+    match operator {
         OperatorKind::Tufted => return tufted_cloud_operator(args, points),
-        OperatorKind::Gl => ("GL", "GL"),
-        OperatorKind::Wgl => ("WGL", "WGL"),
-        OperatorKind::Mflo => ("MFLO", "MFLO"),
-        OperatorKind::Pcdl => ("PCDLaplace", "PCDL"),
-        OperatorKind::Pbmht => ("PB-MHT", "PB-MHT"),
         OperatorKind::Lbo | OperatorKind::Klbo => {
             bail!("{}: a mesh operator needs a mesh", args.shape.display())
         }
-    };
+        OperatorKind::Gl
+        | OperatorKind::Wgl
+        | OperatorKind::Mflo
+        | OperatorKind::Pcdl
+        | OperatorKind::Pbmht => {}
+    }
+    let label = operator.label();
     let neighbours = args.neighbours;
     let params = OperatorParams::cloud(operator, neighbours)?;
     let op = cloud_laplacian(points, &params)
         .with_context(|| format!("{}: building the {label}", args.shape.display()))?;
     let s = format!(
-        "{short}: {} points, k = {neighbours} neighbours, {} stored entries",
+        "{label}: {} points, k = {neighbours} neighbours, {} stored entries",
         op.mass.len(),
         op.stiffness.compute_nnz()
     );
